@@ -1,0 +1,40 @@
+"""Analytic truth for the solver tests: exact silhouette lines of a cylinder in a rectified stereo rig."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from app.vision.solver import EdgeLine
+
+
+def rectified_rig(f: float = 1500.0, cx: float = 960.0, cy: float = 540.0, baseline: float = 60.0):
+    K = np.array([[f, 0, cx], [0, f, cy], [0, 0, 1.0]])
+    P1 = np.hstack([K, np.zeros((3, 1))])
+    P2 = np.hstack([K, K @ np.array([[-baseline], [0.0], [0.0]])])
+    return P1, P2
+
+
+def exact_edges(P: np.ndarray, centre: np.ndarray, axis: np.ndarray, radius: float, y_ref: float = 540.0
+                ) -> list[EdgeLine]:
+    """The two silhouette lines of the infinite cylinder (centre, axis, radius) seen by camera P."""
+    M = P[:, :3]
+    C = -np.linalg.solve(M, P[:, 3])
+    a = axis / np.linalg.norm(axis)
+    w = C - centre
+    w_perp = w - (w @ a) * a  # camera centre relative to the axis, in the cross-section
+    dist = np.linalg.norm(w_perp)
+    u = w_perp / dist
+    v = np.cross(a, u)
+    alpha = np.arccos(radius / dist)
+    edges = []
+    for sign in (1.0, -1.0):
+        # The tangent point in the cross-section, seen from C.
+        p = centre + (w @ a) * a + radius * (np.cos(alpha) * u + sign * np.sin(alpha) * v)
+        n = np.cross(a, p - C)
+        n /= np.linalg.norm(n)
+        line = np.linalg.solve(M.T, n)  # P^T l = pi  =>  M^T l = n
+        slope = -line[1] / line[0]
+        x_ref = -(line[1] * y_ref + line[2]) / line[0]
+        edges.append(EdgeLine(slope, x_ref, y_ref, np.diag([1e-10, 1e-4]), (y_ref - 200, y_ref + 200), 400, 0.0))
+    edges.sort(key=lambda e: e.x_ref)
+    return edges
