@@ -150,6 +150,7 @@ def load_calibration(path: str | Path, extrinsics: str | Path | None = None) -> 
     ``path`` may also be a directory holding ``intrinsics.yml`` and ``extrinsics.yml``.
     """
     path = Path(path)
+    extr: Path | None
     if path.is_dir():
         intr, extr = path / "intrinsics.yml", path / "extrinsics.yml"
     else:

@@ -78,21 +78,19 @@ class CircleFit:
 
 
 def camera_centre(P: FloatArray) -> FloatArray:
-    """(3,) centre of a finite 3x4 camera: the null vector of P."""
-    _, _, vt = np.linalg.svd(P)
-    c = vt[-1]
-    return c[:3] / c[3]
+    """(3,) centre of a finite 3x4 camera P = [M | p4]: C = -M^-1 p4."""
+    return np.asarray(-np.linalg.solve(P[:, :3], P[:, 3]), np.float64)
 
 
-def tangent_plane(P: FloatArray, line: FloatArray) -> FloatArray:
-    """(4,) plane pi = P^T l through the camera centre, scaled so its normal has unit length."""
-    pi = P.T @ line
-    return pi / np.linalg.norm(pi[:3])
+def tangent_planes(Ps: list[FloatArray], lines: FloatArray) -> FloatArray:
+    """(4, 4) planes pi_i = P_i^T l_i through each camera centre, scaled to unit normals."""
+    planes = np.stack([P.T @ line for P, line in zip(Ps, lines, strict=True)])
+    return planes / np.linalg.norm(planes[:, :3], axis=1, keepdims=True)
 
 
 def estimate_axis(planes: FloatArray) -> FloatArray:
     """(3,) unit axis direction from (4, 4) tangent planes: the direction most nearly perpendicular to all
-    four normals. Its sign is chosen to point along +y (down the image)."""
+    four normals (smallest right singular vector). Its sign is chosen to point along +y (down the image)."""
     _, _, vt = np.linalg.svd(planes[:, :3])
     a = vt[-1]
     return a if a[1] >= 0 else -a
@@ -115,16 +113,14 @@ def cross_section_lines(planes: FloatArray, a: FloatArray, ref_point: FloatArray
     """
     e1, e2 = cross_section_basis(a)
     s0 = float(a @ ref_point)
-    lines = np.empty((4, 3))
-    for i, pi in enumerate(planes):
-        n, d = pi[:3], pi[3]
-        if n @ interior[i] + d < 0:
-            n, d = -n, -d
-        m = np.array([n @ e1, n @ e2])
-        norm = np.linalg.norm(m)
-        if norm < 0.5:
-            raise NoBobbinError("a silhouette plane is nearly perpendicular to the estimated axis")
-        lines[i] = np.array([m[0], m[1], d + s0 * (n @ a)]) / norm
+    n, d = planes[:, :3], planes[:, 3]
+    sign = np.where(np.einsum("ij,ij->i", n, interior) + d < 0, -1.0, 1.0)
+    n, d = n * sign[:, None], d * sign
+    m = np.column_stack([n @ e1, n @ e2])
+    norm = np.linalg.norm(m, axis=1)
+    if np.any(norm < 0.5):
+        raise NoBobbinError("a silhouette plane is nearly perpendicular to the estimated axis")
+    lines = np.column_stack([m, d + s0 * (n @ a)]) / norm[:, None]
     return lines, e1, e2
 
 
@@ -150,7 +146,7 @@ def solve_tangent_lsq(lines: FloatArray) -> tuple[FloatArray, float]:
     """Linear least squares of L_i(c) = r over the four lines (geometry.md Sec. 4)."""
     A = np.column_stack([lines[:, :2], -np.ones(4)])
     sol, *_ = np.linalg.lstsq(A, -lines[:, 2], rcond=None)
-    return sol[:2], float(sol[2])
+    return np.asarray(sol[:2], np.float64), float(sol[2])
 
 
 def solve_eq6(lines: FloatArray, start: FloatArray, iterations: int = 50) -> tuple[FloatArray, float]:
@@ -178,43 +174,76 @@ def solve_eq6(lines: FloatArray, start: FloatArray, iterations: int = 50) -> tup
 SOLVERS = ("bisector", "eq6", "tangent_lsq")
 
 
-def fit_circle(P_left: FloatArray, P_right: FloatArray, edges: list[EdgeLine], ref_y: float,
-               solver: str = "bisector") -> CircleFit:
-    """Solve the package cross-section from four rectified edge lines (left-left, left-right,
-    right-left, right-right) at the reference image row ``ref_y`` of the left eye."""
-    if solver not in SOLVERS:
-        raise ValueError(f"unknown solver {solver!r}; expected one of {SOLVERS}")
-    Ps = [P_left, P_left, P_right, P_right]
-    planes = np.array([tangent_plane(P, e.homogeneous()) for P, e in zip(Ps, edges, strict=True)])
-    a = estimate_axis(planes)
+@dataclass(frozen=True)
+class _Setup:
+    """What a fit needs besides the four lines; fixed while the lines are perturbed for propagation."""
+
+    Ps: list[FloatArray]
+    rough: FloatArray  # (3,) crossing of the two eyes' central rays: a rough axis point
+    interior: FloatArray  # (4, 3) a point inside each plane's wedge
+
+
+def _setup(P_left: FloatArray, P_right: FloatArray, edges: list[EdgeLine], ref_y: float) -> _Setup:
     centres = [camera_centre(P_left), camera_centre(P_right)]
     # Each eye's central ray through the middle of its two edges: it runs inside both of that eye's
     # wedges, orients the lines, and the crossing of the two rays is a rough centre.
     rays = []
     for k, P in enumerate((P_left, P_right)):
-        e_a, e_b = edges[2 * k], edges[2 * k + 1]
-        u = 0.5 * (e_a.x_at(ref_y) + e_b.x_at(ref_y))
-        M = P[:, :3]
-        d = np.linalg.solve(M, np.array([u, ref_y, 1.0]))
+        u = 0.5 * (edges[2 * k].x_at(ref_y) + edges[2 * k + 1].x_at(ref_y))
+        d = np.linalg.solve(P[:, :3], np.array([u, ref_y, 1.0]))
         rays.append(d / np.linalg.norm(d) * np.sign(d[2]))
     rough = _closest_point(centres[0], rays[0], centres[1], rays[1])
     depth = float(np.linalg.norm(rough - centres[0]))
     interior = np.array([centres[k // 2] + rays[k // 2] * depth * 0.5 for k in range(4)])
-    lines, e1, e2 = cross_section_lines(planes, a, rough, interior)
-    start = np.array([rough @ e1, rough @ e2])
+    return _Setup([P_left, P_left, P_right, P_right], rough, interior)
+
+
+def _fit(setup: _Setup, edges: list[EdgeLine], solver: str, axis: FloatArray | None) -> CircleFit:
+    planes = tangent_planes(setup.Ps, np.array([e.homogeneous() for e in edges]))
+    a = estimate_axis(planes) if axis is None else axis / np.linalg.norm(axis)
+    lines, e1, e2 = cross_section_lines(planes, a, setup.rough, setup.interior)
     if solver == "bisector":
         c, r = solve_bisector(lines)
     elif solver == "eq6":
-        c, r = solve_eq6(lines, start)
+        c, r = solve_eq6(lines, np.array([setup.rough @ e1, setup.rough @ e2]))
     else:
         c, r = solve_tangent_lsq(lines)
     vals = _line_values(lines, c)
-    point = c[0] * e1 + c[1] * e2 + float(a @ rough) * a
+    point = c[0] * e1 + c[1] * e2 + float(a @ setup.rough) * a
     return CircleFit(
         radius_mm=float(r), axis_point_mm=point, axis_dir=a,
         radius_left_mm=float(np.mean(vals[:2])), radius_right_mm=float(np.mean(vals[2:])),
         residual_mm=float(np.sqrt(np.mean((vals - r) ** 2))),
     )
+
+
+def fit_circle(P_left: FloatArray, P_right: FloatArray, edges: list[EdgeLine], ref_y: float,
+               solver: str = "bisector", axis: FloatArray | None = None) -> CircleFit:
+    """Solve the package cross-section from four rectified edge lines (left-left, left-right,
+    right-left, right-right) at the reference image row ``ref_y`` of the left eye.
+
+    ``axis``: a known axis direction (the core tube shares the package's), else estimated from the planes.
+    """
+    if solver not in SOLVERS:
+        raise ValueError(f"unknown solver {solver!r}; expected one of {SOLVERS}")
+    return _fit(_setup(P_left, P_right, edges, ref_y), edges, solver, axis)
+
+
+def fit_circle_with_covariance(P_left: FloatArray, P_right: FloatArray, edges: list[EdgeLine], ref_y: float,
+                               solver: str = "bisector", axis: FloatArray | None = None
+                               ) -> tuple[CircleFit, FloatArray]:
+    """``fit_circle`` plus the (2, 2) covariance of (radius, left-minus-right radius), propagated from the
+    edge lines' covariances (see ``propagate``)."""
+    if solver not in SOLVERS:
+        raise ValueError(f"unknown solver {solver!r}; expected one of {SOLVERS}")
+    setup = _setup(P_left, P_right, edges, ref_y)
+    fit = _fit(setup, edges, solver, axis)
+
+    def values(es: list[EdgeLine]) -> FloatArray:
+        f = _fit(setup, es, solver, axis)
+        return np.array([f.radius_mm, f.radius_left_mm - f.radius_right_mm])
+
+    return fit, propagate(values, edges)
 
 
 def _closest_point(c1: FloatArray, d1: FloatArray, c2: FloatArray, d2: FloatArray) -> FloatArray:
@@ -233,9 +262,10 @@ def _closest_point(c1: FloatArray, d1: FloatArray, c2: FloatArray, d2: FloatArra
 def propagate(fn: Callable[[list[EdgeLine]], FloatArray], edges: list[EdgeLine]) -> FloatArray:
     """Covariance of ``fn(edges)`` (a vector) from the edge lines' (slope, x_ref) covariances.
 
-    Numerical first-order propagation: the solvers are smooth in the line parameters and the errors are
-    a small fraction of a pixel, so central differences at 1e-3 of each sigma are exact enough and far
-    simpler to keep correct than an analytic Jacobian through SVD and orientation.
+    Numerical first-order propagation along each line's covariance eigenvectors. The solvers are smooth
+    in the line parameters and the errors are a small fraction of a pixel, so forward differences at
+    1e-3 of each sigma are exact enough (relative error ~1e-3) and far simpler to keep correct than an
+    analytic Jacobian through the SVD and the orientation step.
     """
     base = np.asarray(fn(edges), float)
     cov = np.zeros((base.size, base.size))
@@ -246,13 +276,9 @@ def propagate(fn: Callable[[list[EdgeLine]], FloatArray], edges: list[EdgeLine])
             if sigma == 0:
                 continue
             h = 1e-3 * sigma
-            cols = []
-            for sign in (1.0, -1.0):
-                ds, dx = sign * h * V[:, k]
-                moved = list(edges)
-                moved[i] = EdgeLine(e.slope + ds, e.x_ref + dx, e.y_ref, e.cov, e.y_span, e.n_points,
-                                    e.residual_px)
-                cols.append(np.asarray(fn(moved), float))
-            deriv = (cols[0] - cols[1]) / (2 * h)  # per unit along the eigenvector
+            ds, dx = h * V[:, k]
+            moved = list(edges)
+            moved[i] = EdgeLine(e.slope + ds, e.x_ref + dx, e.y_ref, e.cov, e.y_span, e.n_points, e.residual_px)
+            deriv = (np.asarray(fn(moved), float) - base) / h  # per unit along the eigenvector
             cov += np.outer(deriv, deriv) * sigma**2
     return cov

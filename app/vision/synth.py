@@ -443,7 +443,9 @@ def _finish(img: FloatArray, imaging: Imaging, rng: np.random.Generator) -> NDAr
     if imaging.jpeg_quality is not None:
         ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, int(imaging.jpeg_quality)])
         assert ok
-        bgr = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+        decoded = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+        assert decoded is not None
+        return np.asarray(decoded, np.uint8)
     return bgr
 
 
@@ -541,3 +543,18 @@ def render_chessboard_pair(cal: StereoCalibration, R_board: FloatArray, t_board:
         grey = _render_board_eye(eye, cal.image_size, R_board, t_board, board, square_mm, imaging.supersample)
         out.append(_finish(np.repeat(grey[..., None], 3, axis=2), imaging, rng))
     return out[0], out[1]
+
+
+def demo_scene(seed: int = 1) -> Scene:
+    """One creel column of two stacked bobbins at about 620 mm, a neighbouring column at the left edge,
+    a busy workshop behind: what the patrol camera sees at one stop."""
+    rng = np.random.default_rng(seed)
+    z = 620.0 + rng.uniform(-20, 20)
+    pitch, height, core_len = 200.0, 140.0, 180.0
+    bobbins = [
+        Bobbin((15.0, -pitch / 2, z), float(rng.uniform(45, 75)), height, 19.0, core_len),
+        Bobbin((15.0, pitch / 2, z), float(rng.uniform(30, 75)), height, 19.0, core_len,
+               yarn_rgb=(0.78, 0.86, 0.95)),
+        Bobbin((-330.0, -pitch / 2, z + 10), float(rng.uniform(50, 80)), height, 19.0, core_len),
+    ]
+    return Scene(bobbins=bobbins, clutter=0.6, uneven_light=0.15, seed=seed)

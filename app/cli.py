@@ -1,0 +1,245 @@
+"""The ``yarn-margin`` command: calibrate, measure, build a template, run a demo.
+
+Errors never end in a traceback: a bad input prints one clear message (as ``{"error": ...}`` on stdout
+with ``--json``, else on stderr) and exits non-zero.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import NoReturn
+
+import numpy as np
+
+from app.vision.camera import StereoCalibration, load_calibration, save_calibration, split_side_by_side
+from app.vision.errors import VisionError
+from app.vision.imageio import read_image
+from app.vision.localise import Roi, load_template, save_template, template_from_image
+from app.vision.measure import METHODS, MeasureOptions, measure_stereo
+
+EXIT_OK, EXIT_INPUT, EXIT_USAGE = 0, 1, 2
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
+
+
+class CommandError(Exception):
+    """A problem with the command's input, reported without a traceback."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports usage errors as JSON when the command line asked for ``--json``."""
+
+    json_errors = False
+
+    def error(self, message: str) -> NoReturn:
+        if self.json_errors:
+            print(json.dumps({"error": f"{self.prog}: {message}"}))
+            sys.exit(EXIT_USAGE)
+        super().error(message)
+
+
+def _board(text: str) -> tuple[int, int]:
+    try:
+        cols, rows = (int(v) for v in text.lower().split("x"))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"board must be COLSxROWS inner corners, e.g. 9x6; got {text!r}") from exc
+    if cols < 2 or rows < 2:
+        raise argparse.ArgumentTypeError(f"board needs at least 2x2 inner corners; got {text!r}")
+    return cols, rows
+
+
+def _roi(text: str) -> Roi:
+    try:
+        return Roi.parse(text)
+    except VisionError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from exc
+
+
+def _range(text: str) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in text.replace("-", ",", 1).split(","))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"range must be MIN,MAX in mm; got {text!r}") from exc
+    return lo, hi
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a number; got {text!r}") from exc
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive; got {text!r}")
+    return value
+
+
+def build_parser() -> _Parser:
+    parser = _Parser(prog="yarn-margin", description="Yarn Margin: yarn left on every bobbin, by binocular camera.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    cal = sub.add_parser("calibrate", help="stereo calibration from chessboard pairs (Zhang's method)")
+    cal.add_argument("--pairs", required=True, type=Path,
+                     help="folder of left*/right* image pairs, or of side-by-side frames")
+    cal.add_argument("--board", type=_board, default=(9, 6), help="inner corners COLSxROWS (default 9x6)")
+    cal.add_argument("--square-mm", type=_positive, default=25.0, help="chessboard square size in mm")
+    cal.add_argument("--out", required=True, type=Path, help="calibration file to write (OpenCV YAML)")
+    cal.add_argument("--swap-halves", action="store_true", help="side-by-side frames carry the right eye on the left")
+
+    meas = sub.add_parser("measure", help="measure the bobbins in one stereo frame")
+    meas.add_argument("--calibration", required=True, type=Path,
+                      help="calibration YAML, or a folder with intrinsics.yml + extrinsics.yml")
+    src = meas.add_mutually_exclusive_group(required=True)
+    src.add_argument("--frame", type=Path, help="one side-by-side frame (left eye in the left half)")
+    src.add_argument("--left", type=Path, help="left image (with --right)")
+    meas.add_argument("--right", type=Path, help="right image (with --left)")
+    meas.add_argument("--swap-halves", action="store_true", help="the frame carries the right eye on the left")
+    meas.add_argument("--roi", type=_roi, action="append", default=None, metavar="X,Y,W,H",
+                      help="region of one spindle in the raw left image (repeat per spindle)")
+    meas.add_argument("--method", choices=METHODS, default="geometric")
+    meas.add_argument("--core-radius-mm", type=_positive, default=None,
+                      help="core radius to use where the core tube does not show")
+    meas.add_argument("--working-range-mm", type=_range, default=(540.0, 671.0), metavar="MIN,MAX",
+                      help="recommended camera-to-axis distance (default 540,671, from the paper)")
+    meas.add_argument("--template", type=Path, default=None, help="centroid-distance template JSON")
+    meas.add_argument("--json", action="store_true", help="print exactly one JSON object")
+
+    tpl = sub.add_parser("template", help="build a centroid-distance template from a reference image")
+    tpl.add_argument("--image", required=True, type=Path)
+    tpl.add_argument("--roi", type=_roi, default=None, metavar="X,Y,W,H")
+    tpl.add_argument("--out", required=True, type=Path)
+
+    demo = sub.add_parser("demo", help="render a synthetic HBVCAM frame of a creel and measure it")
+    demo.add_argument("--seed", type=int, default=1)
+    demo.add_argument("--json", action="store_true")
+    return parser
+
+
+# --------------------------------------------------------------------------------------------------
+
+def _pairs_in(folder: Path, swap: bool) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    if not folder.is_dir():
+        raise CommandError(f"--pairs: {folder} is not a folder")
+    files = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    lefts = [p for p in files if p.name.lower().startswith("left")]
+    views = []
+    if lefts:
+        for left in lefts:
+            key = left.name[4:]
+            right = next((p for p in files if p.name.lower().startswith("right") and p.name[5:] == key), None)
+            if right is None:
+                raise CommandError(f"--pairs: {left.name} has no matching right{key}")
+            views.append((key.rsplit(".", 1)[0], read_image(str(left)), read_image(str(right))))
+    else:
+        for frame in files:
+            left_img, right_img = split_side_by_side(read_image(str(frame)), swap=swap)
+            views.append((frame.stem, left_img, right_img))
+    if not views:
+        raise CommandError(f"--pairs: no JPEG or PNG images in {folder}")
+    return views
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from app.vision.calibrate import calibrate_stereo
+
+    views = _pairs_in(args.pairs, args.swap_halves)
+    print(f"calibrating from {len(views)} pairs in {args.pairs}, board {args.board[0]}x{args.board[1]}, "
+          f"square {args.square_mm:g} mm", flush=True)
+    result = calibrate_stereo(views, args.board, args.square_mm, progress=lambda line: print(line, flush=True))
+    print("per-view stereo RMS reprojection error:")
+    for v in result.views:
+        rms = "   -   " if v.rms_px is None else f"{v.rms_px:7.3f}"
+        print(f"  {v.name:>12}  {rms} px  {'used' if v.used else 'dropped: ' + v.reason}")
+    used = sum(v.used for v in result.views)
+    c = result.calibration
+    print(f"overall stereo RMS {result.rms_px:.3f} px over {used} views "
+          f"(left {result.left_rms_px:.3f} px, right {result.right_rms_px:.3f} px)")
+    print(f"baseline {c.baseline_mm:.3f} mm, f = {c.M1[0, 0]:.1f} / {c.M2[0, 0]:.1f} px")
+    save_calibration(c, args.out)
+    print(f"wrote {args.out}")
+    return EXIT_OK
+
+
+def _load_pair(args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray]:
+    if args.frame is not None:
+        if args.right is not None:
+            raise CommandError("--right goes with --left, not with --frame")
+        return split_side_by_side(read_image(str(args.frame)), swap=args.swap_halves)
+    if args.right is None:
+        raise CommandError("--left needs --right")
+    return read_image(str(args.left)), read_image(str(args.right))
+
+
+def cmd_measure(args: argparse.Namespace) -> int:
+    calib: StereoCalibration = load_calibration(args.calibration)
+    left, right = _load_pair(args)
+    options = MeasureOptions(
+        method=args.method, core_radius_mm=args.core_radius_mm, working_range_mm=args.working_range_mm,
+        template=load_template(args.template) if args.template else None,
+    )
+    result = measure_stereo(left, right, calib, rois=args.roi, options=options)
+    if args.json:
+        print(json.dumps(result.to_dict()))
+        return EXIT_OK
+    print(f"{len(result.bobbins)} bobbin(s), method {result.method}, {result.elapsed_ms:.1f} ms")
+    print(f"{'#':>2} {'radius mm':>10} {'+-':>6} {'core mm':>8} {'source':>8} {'margin mm':>10} "
+          f"{'distance mm':>12} {'score':>6}  flags")
+    for i, b in enumerate(result.bobbins, start=1):
+        core = "-" if b.core_radius_mm is None else f"{b.core_radius_mm:.2f}"
+        margin = "-" if b.margin_mm is None else f"{b.margin_mm:.2f}"
+        print(f"{i:>2} {b.radius_mm:>10.3f} {b.uncertainty_mm:>6.3f} {core:>8} {b.core_source or '-':>8} "
+              f"{margin:>10} {b.distance_mm:>12.1f} {b.match_score:>6.3f}  {','.join(b.flags) or '-'}")
+    return EXIT_OK
+
+
+def cmd_template(args: argparse.Namespace) -> int:
+    image = read_image(str(args.image))
+    sequence = template_from_image(image, roi=args.roi)
+    save_template(sequence, args.out, source=str(args.image))
+    print(f"wrote template of {len(sequence)} samples to {args.out}")
+    return EXIT_OK
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from app.vision.synth import demo_scene, hbvcam_truth, render_stereo
+
+    calib = hbvcam_truth()
+    scene = demo_scene(args.seed)
+    render = render_stereo(calib, scene)
+    result = measure_stereo(render.left, render.right, calib)
+    if args.json:
+        print(json.dumps({"truth_radius_mm": [b.package_radius_mm for b in scene.bobbins], **result.to_dict()}))
+        return EXIT_OK
+    print("Rendered a synthetic HBVCAM frame (3840x1080 side by side) of one creel and measured it:")
+    for b in result.bobbins:
+        truth = min(scene.bobbins, key=lambda t: float(np.linalg.norm(np.array(t.centre_mm) - b.center_mm)))
+        print(f"  bobbin at {b.distance_mm:6.1f} mm: radius {b.radius_mm:7.3f} +- {b.uncertainty_mm:.3f} mm "
+              f"(true {truth.package_radius_mm:.3f}), core {b.core_radius_mm or float('nan'):.2f} mm, "
+              f"margin {b.margin_mm or float('nan'):.2f} mm  {','.join(b.flags)}")
+    print(f"measurement took {result.elapsed_ms:.1f} ms")
+    return EXIT_OK
+
+
+COMMANDS = {"calibrate": cmd_calibrate, "measure": cmd_measure, "template": cmd_template, "demo": cmd_demo}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    want_json = "--json" in argv
+    _Parser.json_errors = want_json
+    args = parser.parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except (VisionError, CommandError) as exc:
+        if want_json:
+            print(json.dumps({"error": str(exc)}))
+        else:
+            print(f"yarn-margin {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,85 @@
+"""The two comparison methods of the paper's Table 1 (Sec. 4.3.3).
+
+- ``monocular``: the package's pixel width times a millimetre-per-pixel scale fixed at a reference
+  distance (Z_ref / f). It needs the true distance to be the reference one, and it measures the chord
+  between the two tangent rays, not the diameter (the paper's Fig. 3), so it underestimates.
+- ``sgbm``: dense disparity from ``cv2.StereoSGBM`` on whole rectified images; the radius is the core
+  radius plus the depth difference between the core's front surface and the package's front surface.
+  Repetitive yarn texture and self-occlusion make the matching unreliable, which is the paper's point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from app.vision.camera import StereoCalibration
+from app.vision.edges import Silhouette, rectify_points
+from app.vision.errors import NoBobbinError
+from app.vision.localise import Candidate, Region
+
+FloatArray = NDArray[np.float64]
+
+
+def monocular_radius_mm(left: Silhouette, focal_px: float, reference_distance_mm: float) -> float:
+    """Half the rectified pixel width at mid-height, scaled at the reference distance."""
+    y = 0.5 * (left.left.y_ref + left.right.y_ref)
+    width_px = left.right.x_at(y) - left.left.x_at(y)
+    return 0.5 * width_px * reference_distance_mm / focal_px
+
+
+@dataclass(frozen=True)
+class SgbmDepth:
+    """Depth (mm) of every rectified left pixel from SGBM disparity; NaN where matching failed."""
+
+    depth_mm: NDArray[np.float32]
+
+    @classmethod
+    def compute(cls, left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCalibration,
+                max_disparity: int = 256) -> SgbmDepth:
+        rect = calib.rect
+        size = (left.shape[1], left.shape[0])
+        gl = cv2.cvtColor(left, cv2.COLOR_BGR2GRAY) if left.ndim == 3 else left
+        gr = cv2.cvtColor(right, cv2.COLOR_BGR2GRAY) if right.ndim == 3 else right
+        m1 = cv2.initUndistortRectifyMap(calib.M1, calib.D1, rect.R1, rect.P1, size, cv2.CV_16SC2)
+        m2 = cv2.initUndistortRectifyMap(calib.M2, calib.D2, rect.R2, rect.P2, size, cv2.CV_16SC2)
+        rl = cv2.remap(gl, m1[0], m1[1], cv2.INTER_LINEAR)
+        rr = cv2.remap(gr, m2[0], m2[1], cv2.INTER_LINEAR)
+        block = 5
+        sgbm = cv2.StereoSGBM_create(  # type: ignore[attr-defined]
+            minDisparity=0, numDisparities=max_disparity, blockSize=block,
+            P1=8 * block * block, P2=32 * block * block, disp12MaxDiff=1, uniquenessRatio=10,
+            speckleWindowSize=100, speckleRange=2, mode=cv2.STEREO_SGBM_MODE_SGBM,
+        )
+        disp = sgbm.compute(rl, rr).astype(np.float32) / 16.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            depth = np.where(disp > 0, rect.focal_px * rect.baseline_mm / disp, np.nan).astype(np.float32)
+        return cls(depth)
+
+    def _front_depth(self, region: Region, calib: StereoCalibration) -> float:
+        """Median depth over the central fifth of a region's columns, in the rectified image."""
+        rect = calib.rect
+        x, y, w, h = region.bbox
+        xs = np.array([x + 0.4 * w, x + 0.6 * w, x + 0.5 * w, x + 0.5 * w])
+        ys = np.array([y + 0.5 * h, y + 0.5 * h, y + 0.2 * h, y + 0.8 * h])
+        rx, ry = rectify_points(xs, ys, calib.M1, calib.D1, rect.R1, rect.P1)
+        x0, x1 = int(max(rx[0], 0)), int(min(rx[1], self.depth_mm.shape[1] - 1))
+        y0, y1 = int(max(ry[2], 0)), int(min(ry[3], self.depth_mm.shape[0] - 1))
+        patch = self.depth_mm[y0:y1 + 1, x0:x1 + 1]
+        valid = patch[np.isfinite(patch)]
+        if valid.size < 10:
+            raise NoBobbinError("SGBM found no valid disparity on the bobbin")
+        return float(np.median(valid))
+
+    def radius_mm(self, cand: Candidate, cores: list[Region], calib: StereoCalibration,
+                  core_radius_mm: float | None) -> float:
+        if not cores:
+            raise NoBobbinError("the SGBM method needs the core tube in view")
+        if core_radius_mm is None:
+            raise NoBobbinError("the SGBM method needs a core radius (measured or given)")
+        z_pkg = self._front_depth(cand.package, calib)
+        z_core = float(np.median([self._front_depth(c, calib) for c in cores]))
+        return core_radius_mm + (z_core - z_pkg)

@@ -1,0 +1,247 @@
+"""Sub-pixel silhouette edges along many rows, mapped to rectified coordinates and fitted as lines.
+
+Why this design (shared/reference/geometry.md Sec. 5):
+
+- One pixel of edge error is Z/f mm in object space (Eq. 7), about 0.4 mm at 600 mm. A line fitted
+  through N rows of independent sub-pixel edge points averages noise down by about sqrt(N), so every
+  usable row of the silhouette is measured, not a few contour points.
+- The edge points are found in the raw image and then mapped exactly with ``cv2.undistortPoints``
+  (rectification ``R1/P1``); the images are never resampled, so the blur that interpolation causes, worst
+  near the borders where the paper saw its errors grow, never touches an edge.
+- Bias matters more than noise. The shaded limb darkens towards the silhouette, which moves a gradient
+  maximum inwards; so the edge is located where the profile crosses the level half-way between the
+  background and the package *next to the edge* (a blurred step's centre), and the gradient peak only
+  says where to look.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from app.vision.solver import EdgeLine
+
+FloatArray = NDArray[np.float64]
+
+UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 1e-10)
+SCAN_IN_PX = 8  # the first pass starts this far inside the coarse outline ...
+SCAN_OUT_FRACTION, SCAN_OUT_MIN_PX, SCAN_OUT_MAX_PX = 0.45, 16, 160  # ... and scans this far outward
+REFINE_PX = 4  # half-window around the first line fit for the second pass
+LEVEL_OFFSETS = (2, 3, 4)  # samples this far either side of the edge give the two plateau trends
+MIN_GRADIENT = 4.0  # grey levels per pixel: below this no row holds a usable silhouette step
+MIN_ROWS = 12
+
+
+@dataclass(frozen=True)
+class RawEdge:
+    """Edge points of one silhouette in raw pixel coordinates: x (N,), y (N,), contrast (N,)."""
+
+    x: FloatArray
+    y: FloatArray
+    contrast: FloatArray
+
+
+def _profiles(img: NDArray[np.float32], rows: NDArray[np.int64], starts: NDArray[np.int64], length: int
+              ) -> FloatArray:
+    """(len(rows), length) row profiles beginning at ``starts``, each the [1, 2, 1] mean of three rows."""
+    h, w = img.shape
+    cols = np.clip(starts[:, None] + np.arange(length)[None, :], 0, w - 1)
+    up = np.clip(rows - 1, 0, h - 1)[:, None]
+    dn = np.clip(rows + 1, 0, h - 1)[:, None]
+    r = rows[:, None]
+    return (img[up, cols] + 2.0 * img[r, cols] + img[dn, cols]).astype(np.float64) / 4.0
+
+
+def _level_crossings(prof: FloatArray, centre: NDArray[np.int64]) -> tuple[FloatArray, FloatArray]:
+    """Sub-pixel positions (index units) of the blurred step nearest ``centre`` in each profile.
+
+    The step is modelled as a blur of two sloping plateaus. Each plateau's trend is fitted to the samples
+    2-4 px to its side of the peak and extrapolated to the edge; the edge is where the profile crosses
+    the mean of the two extrapolated levels. A flat-plateau model would read a shaded limb (darkening
+    towards the silhouette) as a step of the wrong height and put the edge up to half a pixel off.
+    Returns (position, step height); position is NaN where no crossing lies within 2 px of the peak.
+    """
+    n, length = prof.shape
+    idx = np.arange(n)
+    offs = np.asarray(LEVEL_OFFSETS, float)
+
+    def extrapolated(sign: int) -> FloatArray:
+        cols = np.clip(centre[:, None] + sign * offs[None, :].astype(np.int64), 0, length - 1)
+        vals = prof[idx[:, None], cols]
+        slope = (vals[:, -1] - vals[:, 0]) / (offs[-1] - offs[0])
+        return vals.mean(axis=1) - slope * offs.mean()
+
+    lower, upper = extrapolated(-1), extrapolated(1)
+    mid = 0.5 * (lower + upper)
+    pos = np.full(n, np.nan)
+    best = np.full(n, np.inf)
+    for k in range(-2, 2):
+        a = np.clip(centre + k, 0, length - 2)
+        pa, pb = prof[idx, a] - mid, prof[idx, a + 1] - mid
+        crosses = (pa * pb <= 0) & (pa != pb)
+        frac = np.where(crosses, pa / np.where(pa != pb, pa - pb, 1.0), 0.0)
+        p = a + frac
+        dist = np.abs(p - centre)
+        take = crosses & (dist < best)
+        pos[take] = p[take]
+        best[take] = dist[take]
+    return pos, upper - lower
+
+
+def _gradient(prof: FloatArray) -> FloatArray:
+    grad = np.zeros_like(prof)
+    grad[:, 1:-1] = 0.5 * (prof[:, 2:] - prof[:, :-2])
+    return np.abs(grad)
+
+
+def find_edge_points(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_x: FloatArray, side: str,
+                     scan_out_px: int | None = None) -> RawEdge:
+    """Sub-pixel silhouette positions on each row, searched from ``guess_x``.
+
+    ``side``: "left" (background at smaller x) or "right".
+    With ``scan_out_px`` (first pass) each row is scanned from ``SCAN_IN_PX`` inside the guess outwards,
+    and the *first* sharp step wins: a shaded limb's smooth gradient and texture stay below the threshold,
+    and clutter further out never gets a chance. Without it (second pass) the strongest step within
+    ``REFINE_PX`` of the guess wins.
+    """
+    outward = -1 if side == "left" else 1
+    guess = np.round(guess_x).astype(np.int64)
+    pad = LEVEL_OFFSETS[-1] + 2
+    if scan_out_px is not None:
+        near, far = SCAN_IN_PX, scan_out_px
+    else:
+        near, far = REFINE_PX, REFINE_PX
+    # Window in scan order: index 0 is `near` px inside the guess, increasing outwards.
+    length = near + far + 1 + 2 * pad
+    start = guess - near - pad if outward > 0 else guess - far - pad
+    prof = _profiles(gray, rows, start, length)
+    if outward < 0:
+        prof = prof[:, ::-1]  # scan order: inside -> outside
+    grad = _gradient(prof)
+    inner = grad[:, pad:length - pad]
+    if scan_out_px is not None:
+        row_max = inner.max(axis=1)
+        threshold = max(MIN_GRADIENT, 0.4 * float(np.median(row_max)))
+        above = inner >= threshold
+        first = np.argmax(above, axis=1)
+        found = above[np.arange(len(rows)), first]
+        # Climb to the peak of that step (within 3 px).
+        cols = np.clip(first[:, None] + np.arange(4)[None, :], 0, inner.shape[1] - 1)
+        peak = first + np.argmax(inner[np.arange(len(rows))[:, None], cols], axis=1)
+    else:
+        peak = np.argmax(inner, axis=1)
+        found = inner[np.arange(len(rows)), peak] >= MIN_GRADIENT
+    pos, contrast = _level_crossings(prof, peak + pad)
+    # Back from scan order to image columns.
+    x = start + pos if outward > 0 else start + (length - 1 - pos)
+    w = gray.shape[1]
+    ok = found & np.isfinite(x) & (start >= 0) & (start + length <= w)
+    return RawEdge(x[ok], rows[ok].astype(np.float64), contrast[ok])
+
+
+def rectify_points(x: FloatArray, y: FloatArray, M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray
+                   ) -> tuple[FloatArray, FloatArray]:
+    """Map raw pixel points to rectified pixel coordinates (exact, iterated to convergence)."""
+    pts = np.column_stack([x, y]).reshape(-1, 1, 2).astype(np.float64)
+    out = cv2.undistortPoints(pts, M, D, None, R, P, UNDISTORT_CRITERIA).reshape(-1, 2)
+    return out[:, 0], out[:, 1]
+
+
+def _effective_count(res: FloatArray) -> float:
+    """Number of independent residuals, allowing for correlation between neighbouring rows.
+
+    Texture, JPEG blocks and the [1, 2, 1] row mean correlate adjacent residuals; ignoring that would
+    make the reported uncertainty too small. n_eff = n / (1 + 2 sum_k rho_k) over the first lags.
+    """
+    n = len(res)
+    r = res - res.mean()
+    var = float(r @ r) / n
+    if var <= 0 or n < 8:
+        return float(n)
+    tau = 1.0
+    for k in range(1, min(16, n // 4)):
+        rho = float(r[:-k] @ r[k:]) / (n * var)
+        if rho <= 0.05:
+            break
+        tau += 2.0 * rho
+    return max(n / tau, 2.0)
+
+
+def fit_edge_line(x: FloatArray, y: FloatArray, min_points: int = MIN_ROWS, floor_px: float = 0.25
+                  ) -> EdgeLine | None:
+    """Robust line ``x = slope (y - y_ref) + x_ref`` through edge points; None if too few survive.
+
+    Least squares, then points beyond 3 robust sigmas (never tighter than ``floor_px``) are dropped, up
+    to three times: outliers are rows where a background edge or a stray fibre won the search.
+    """
+    keep = np.isfinite(x) & np.isfinite(y)
+    for _ in range(4):
+        if keep.sum() < min_points:
+            return None
+        yr = float(np.mean(y[keep]))
+        A = np.column_stack([y[keep] - yr, np.ones(keep.sum())])
+        (slope, x0), *_ = np.linalg.lstsq(A, x[keep], rcond=None)
+        res_all = x - (slope * (y - yr) + x0)
+        mad = float(np.median(np.abs(res_all[keep] - np.median(res_all[keep]))))
+        limit = max(3.0 * 1.4826 * mad, floor_px)
+        new_keep = keep & (np.abs(res_all) <= limit)
+        if np.array_equal(new_keep, keep):
+            break
+        keep = new_keep
+    if keep.sum() < min_points:
+        return None
+    yr = float(np.mean(y[keep]))
+    A = np.column_stack([y[keep] - yr, np.ones(keep.sum())])
+    (slope, x0), *_ = np.linalg.lstsq(A, x[keep], rcond=None)
+    res = x[keep] - (slope * (y[keep] - yr) + x0)
+    n = int(keep.sum())
+    sigma2 = float(res @ res) / max(n - 2, 1)
+    inflate = n / _effective_count(np.asarray(res[np.argsort(y[keep])]))
+    cov = sigma2 * inflate * np.linalg.inv(A.T @ A)
+    return EdgeLine(float(slope), float(x0), yr, cov, (float(y[keep].min()), float(y[keep].max())), n,
+                    float(np.sqrt(np.mean(res**2))))
+
+
+@dataclass(frozen=True)
+class Silhouette:
+    """The two fitted silhouette lines of one object in one eye (rectified coordinates)."""
+
+    left: EdgeLine
+    right: EdgeLine
+    raw_x_span: tuple[float, float]  # raw-image x extent of the edge points, for the border check
+
+
+def measure_silhouette(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_left: FloatArray,
+                       guess_right: FloatArray, M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray,
+                       min_points: int = MIN_ROWS) -> Silhouette | None:
+    """Both silhouette lines of an object from coarse raw-image outline positions on ``rows``.
+
+    Two passes: a wide search seeded by the coarse outline, then a narrow one around the first fit
+    (mapped back to raw pixels), which discards rows where clutter won the wide search.
+    """
+    lines = []
+    xs: list[float] = []
+    width = float(np.median(guess_right - guess_left))
+    scan = int(np.clip(SCAN_OUT_FRACTION * width, SCAN_OUT_MIN_PX, SCAN_OUT_MAX_PX))
+    for side, guess in (("left", guess_left), ("right", guess_right)):
+        first = find_edge_points(gray, rows, guess, side, scan_out_px=scan)
+        if len(first.x) < min_points:
+            return None
+        # Raw silhouettes bend a little with the lens distortion: a loose first fit only aims the second pass.
+        fit_raw = fit_edge_line(first.x, first.y, min_points, floor_px=1.5)
+        if fit_raw is None:
+            return None
+        predicted = np.asarray(fit_raw.slope * (rows - fit_raw.y_ref) + fit_raw.x_ref, np.float64)
+        second = find_edge_points(gray, rows, predicted, side)
+        if len(second.x) < min_points:
+            return None
+        rx, ry = rectify_points(second.x, second.y, M, D, R, P)
+        line = fit_edge_line(rx, ry, min_points)
+        if line is None:
+            return None
+        lines.append(line)
+        xs.extend([float(second.x.min()), float(second.x.max())])
+    return Silhouette(lines[0], lines[1], (min(xs), max(xs)))

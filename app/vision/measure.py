@@ -1,0 +1,350 @@
+"""The measurement pipeline: one stereo pair in, one typed result per bobbin out.
+
+left image -> candidate cells scored by the centroid-distance template (``localise``)
+           -> package rows and coarse silhouette (the cell's outline)
+           -> sub-pixel silhouette lines in both eyes, rectified (``edges``)
+           -> four tangent planes -> axis and radius (``solver``), with propagated uncertainty
+           -> the core tube the same way, sharing the package's axis
+           -> quality flags.
+The same bobbin is found in the right image among its own candidates, along the epipolar band: the
+rectified rows must overlap and the disparity must fall in the search range.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from app.vision import baselines
+from app.vision.camera import StereoCalibration, check_pair
+from app.vision.edges import Silhouette, measure_silhouette, rectify_points
+from app.vision.errors import InputError, NoBobbinError, VisionError
+from app.vision.localise import Candidate, Region, Roi, load_template, locate_bobbins
+from app.vision.solver import CircleFit, fit_circle_with_covariance
+
+FloatArray = NDArray[np.float64]
+
+METHODS = ("geometric", "lsq", "monocular", "sgbm")
+_SOLVER_OF = {"geometric": "bisector", "lsq": "eq6"}
+
+# Rows of a cell whose width is at least this fraction of its typical width belong to the straight sides.
+SIDE_WIDTH_FRACTION = 0.9
+# Rows trimmed off each end of the straight sides (the end faces curve into them).
+END_TRIM_PX, END_TRIM_FRACTION = 4, 0.04
+MIN_CORE_ROWS = 16
+
+
+@dataclass(frozen=True)
+class MeasureOptions:
+    """Settings of one measurement; the defaults are the paper's recommendations where it makes them."""
+
+    method: str = "geometric"
+    core_radius_mm: float | None = None  # used where the core tube does not show
+    working_range_mm: tuple[float, float] = (540.0, 671.0)  # paper Sec. 4.3.1
+    border_px: int = 20  # paper Sec. 4.3.2: contours closer than this to the border lose accuracy
+    min_match_score: float = 0.8
+    search_range_mm: tuple[float, float] = (250.0, 1500.0)  # distances at which anything counts as a bobbin
+    plausible_radius_mm: tuple[float, float] = (8.0, 200.0)
+    reference_distance_mm: float = 600.0  # the monocular method's fixed scale distance
+    template: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise InputError(f"unknown method {self.method!r}; expected one of {', '.join(METHODS)}")
+        if self.core_radius_mm is not None and self.core_radius_mm <= 0:
+            raise InputError(f"core radius must be positive; got {self.core_radius_mm} mm")
+        lo, hi = self.working_range_mm
+        if not 0 < lo < hi:
+            raise InputError(f"working range must be 0 < min < max; got {lo}-{hi} mm")
+
+
+@dataclass(frozen=True)
+class BobbinMeasurement:
+    radius_mm: float
+    core_radius_mm: float | None
+    core_source: str | None  # "measured", "given" or None
+    margin_mm: float | None
+    distance_mm: float
+    center_mm: tuple[float, float, float]  # a point on the axis at the package's mid-height, left camera frame
+    uncertainty_mm: float  # one sigma of radius_mm
+    roi: tuple[int, int, int, int]
+    match_score: float
+    flags: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "radius_mm": round(self.radius_mm, 4),
+            "core_radius_mm": None if self.core_radius_mm is None else round(self.core_radius_mm, 4),
+            "core_source": self.core_source,
+            "margin_mm": None if self.margin_mm is None else round(self.margin_mm, 4),
+            "distance_mm": round(self.distance_mm, 2),
+            "center_mm": [round(v, 3) for v in self.center_mm],
+            "uncertainty_mm": round(self.uncertainty_mm, 4),
+            "roi": list(self.roi),
+            "match_score": round(self.match_score, 4),
+            "flags": list(self.flags),
+        }
+
+
+@dataclass(frozen=True)
+class MeasureResult:
+    bobbins: list[BobbinMeasurement]
+    method: str
+    elapsed_ms: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"bobbins": [b.to_dict() for b in self.bobbins], "method": self.method,
+                "elapsed_ms": round(self.elapsed_ms, 2)}
+
+
+# --------------------------------------------------------------------------------------------------
+
+def _side_rows(rows: NDArray[np.int64], left: FloatArray, right: FloatArray) -> NDArray[np.bool_]:
+    """Rows of a cell on its straight sides: wide enough, in the longest run, ends trimmed."""
+    width = right - left
+    if len(width) == 0:
+        return np.zeros(0, bool)
+    typical = float(np.percentile(width, 75))
+    ok = width >= SIDE_WIDTH_FRACTION * typical
+    # Longest contiguous run of qualifying rows.
+    best_start, best_len, start = 0, 0, None
+    for i, flag in enumerate(np.append(ok, False)):
+        if flag and start is None:
+            start = i
+        elif not flag and start is not None:
+            if i - start > best_len:
+                best_start, best_len = start, i - start
+            start = None
+    keep = np.zeros(len(rows), bool)
+    trim = int(END_TRIM_PX + END_TRIM_FRACTION * best_len)
+    if best_len > 2 * trim:
+        keep[best_start + trim:best_start + best_len - trim] = True
+    return keep
+
+
+def _silhouette(gray: NDArray[np.float32], regions: list[Region], M: FloatArray, D: FloatArray,
+                R: FloatArray, P: FloatArray, min_points: int = 12) -> Silhouette | None:
+    rows_all, left_all, right_all = [], [], []
+    for region in regions:
+        rows, left, right = region.row_extent()
+        keep = _side_rows(rows, left, right)
+        rows_all.append(rows[keep])
+        left_all.append(left[keep])
+        right_all.append(right[keep])
+    rows_cat = np.concatenate(rows_all)
+    if len(rows_cat) < min_points:
+        return None
+    return measure_silhouette(gray, rows_cat, np.concatenate(left_all), np.concatenate(right_all), M, D, R, P,
+                              min_points=min_points)
+
+
+def _rect_rows(region: Region, M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray
+               ) -> tuple[float, float, float]:
+    """(top, bottom, centre x) of a region in rectified coordinates of its eye."""
+    x, y, w, h = region.bbox
+    xs = np.array([x + w / 2, x + w / 2, x + w / 2], float)
+    ys = np.array([y, y + h, y + h / 2], float)
+    rx, ry = rectify_points(xs, ys, M, D, R, P)
+    return float(ry[0]), float(ry[1]), float(rx[2])
+
+
+def _match_right(cand: Candidate, right_cands: list[Candidate], calib: StereoCalibration,
+                 options: MeasureOptions) -> Candidate | None:
+    """The right-image candidate of the same bobbin: same rectified rows, plausible disparity."""
+    rect = calib.rect
+    top, bottom, cx = _rect_rows(cand.package, calib.M1, calib.D1, rect.R1, rect.P1)
+    f, b = rect.focal_px, rect.baseline_mm
+    d_min, d_max = f * b / options.search_range_mm[1], f * b / options.search_range_mm[0]
+    best, best_score = None, 0.0
+    for other in right_cands:
+        t2, b2, cx2 = _rect_rows(other.package, calib.M2, calib.D2, rect.R2, rect.P2)
+        overlap = (min(bottom, b2) - max(top, t2)) / max(bottom - top, b2 - t2)
+        disparity = cx - cx2
+        if overlap < 0.7 or not d_min <= disparity <= d_max:
+            continue
+        w1, w2 = cand.package.bbox[2], other.package.bbox[2]
+        if not 0.75 < w2 / w1 < 1.33:
+            continue
+        score = overlap + 0.5 * other.score
+        if score > best_score:
+            best, best_score = other, score
+    return best
+
+
+@dataclass(frozen=True)
+class _Solved:
+    fit: CircleFit
+    sigma_mm: float
+    sigma_lr_mm: float  # sigma of the left-minus-right radius difference
+
+
+def _solve(calib: StereoCalibration, left: Silhouette, right: Silhouette, solver: str,
+           axis: FloatArray | None = None) -> _Solved:
+    rect = calib.rect
+    edges = [left.left, left.right, right.left, right.right]
+    ref_y = 0.5 * (left.left.y_ref + left.right.y_ref)
+    fit, cov = fit_circle_with_covariance(rect.P1, rect.P2, edges, ref_y, solver=solver, axis=axis)
+    return _Solved(fit, float(np.sqrt(cov[0, 0])), float(np.sqrt(cov[1, 1])))
+
+
+def _near_border(regions: list[Region | None], size: tuple[int, int], margin: int) -> bool:
+    w, h = size
+    for r in regions:
+        if r is None:
+            continue
+        x, y, rw, rh = r.bbox
+        if x < margin or y < margin or x + rw > w - margin or y + rh > h - margin:
+            return True
+    return False
+
+
+def _cores(c: Candidate) -> list[Region]:
+    return [r for r in (c.core_above, c.core_below) if r is not None]
+
+
+def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: NDArray[np.float32],
+                 gray_r: NDArray[np.float32], calib: StereoCalibration, options: MeasureOptions,
+                 roi: Roi | None, sgbm: baselines.SgbmDepth | None) -> BobbinMeasurement:
+    rect = calib.rect
+    other = _match_right(cand, right_cands, calib, options)
+    if other is None:
+        raise NoBobbinError("bobbin found in the left image but not along the same rows of the right image")
+    sil_l = _silhouette(gray_l, [cand.package], calib.M1, calib.D1, rect.R1, rect.P1)
+    sil_r = _silhouette(gray_r, [other.package], calib.M2, calib.D2, rect.R2, rect.P2)
+    if sil_l is None or sil_r is None:
+        raise NoBobbinError("too few rows of clean silhouette edge to fit the package sides")
+    solver = _SOLVER_OF.get(options.method, "bisector")
+    pkg = _solve(calib, sil_l, sil_r, solver)
+    flags: list[str] = []
+
+    # The core tube shares the package's axis; both stubs together give the longest lines.
+    core_radius, core_source = None, None
+    core_l, core_r = _cores(cand), _cores(other)
+    if core_l and core_r:
+        c_l = _silhouette(gray_l, core_l, calib.M1, calib.D1, rect.R1, rect.P1, min_points=MIN_CORE_ROWS)
+        c_r = _silhouette(gray_r, core_r, calib.M2, calib.D2, rect.R2, rect.P2, min_points=MIN_CORE_ROWS)
+        if c_l is not None and c_r is not None:
+            try:
+                core = _solve(calib, c_l, c_r, "bisector", axis=pkg.fit.axis_dir)
+                if 0 < core.fit.radius_mm < pkg.fit.radius_mm:
+                    core_radius, core_source = core.fit.radius_mm, "measured"
+            except VisionError:
+                pass
+    if core_radius is None:
+        flags.append("core_not_visible")
+        if options.core_radius_mm is not None:
+            core_radius, core_source = options.core_radius_mm, "given"
+
+    radius, sigma = pkg.fit.radius_mm, pkg.sigma_mm
+    if options.method == "monocular":
+        radius = baselines.monocular_radius_mm(sil_l, rect.focal_px, options.reference_distance_mm)
+    elif options.method == "sgbm":
+        assert sgbm is not None
+        radius = sgbm.radius_mm(cand, core_l, calib, core_radius)
+
+    # Geometry of the axis, in the left camera frame (rectified frame rotated back by R1^T).
+    a_rect, p_rect = pkg.fit.axis_dir, pkg.fit.axis_point_mm
+    centre = rect.R1.T @ p_rect
+    distance = float(np.linalg.norm(p_rect - (p_rect @ a_rect) * a_rect))
+
+    lo, hi = options.working_range_mm
+    if not lo <= distance <= hi:
+        flags.append("outside_working_range")
+    size = (gray_l.shape[1], gray_l.shape[0])
+    if _near_border([cand.package, *core_l], size, options.border_px) or _near_border(
+            [other.package, *core_r], size, options.border_px):
+        flags.append("near_image_border")
+    if cand.score < options.min_match_score:
+        flags.append("low_match_score")
+    diff = pkg.fit.radius_left_mm - pkg.fit.radius_right_mm
+    if abs(diff) > max(4.0 * pkg.sigma_lr_mm, 0.3):
+        flags.append("left_right_disagree")
+    margin = None if core_radius is None else radius - core_radius
+    x, y, w, h = roi.as_list() if roi is not None else cand.package.bbox
+    return BobbinMeasurement(
+        radius_mm=float(radius), core_radius_mm=core_radius, core_source=core_source, margin_mm=margin,
+        distance_mm=distance, center_mm=(float(centre[0]), float(centre[1]), float(centre[2])),
+        uncertainty_mm=sigma, roi=(x, y, w, h), match_score=cand.score, flags=sorted(flags),
+    )
+
+
+def _plausible(m: BobbinMeasurement, options: MeasureOptions) -> bool:
+    lo, hi = options.search_range_mm
+    r_lo, r_hi = options.plausible_radius_mm
+    return lo <= m.distance_mm <= hi and r_lo <= m.radius_mm <= r_hi
+
+
+def to_gray_float(image: NDArray[np.uint8]) -> NDArray[np.float32]:
+    gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
+    return gray.astype(np.float32)
+
+
+def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCalibration,
+                   rois: list[Roi] | None = None, options: MeasureOptions | None = None) -> MeasureResult:
+    """Measure every bobbin in a stereo pair (BGR or grey, raw, unrectified).
+
+    With ``rois`` (raw left-image boxes, one per spindle) the best candidate inside each box is measured
+    and reported in the order given; otherwise every bobbin found is reported, top to bottom. Raises a
+    ``VisionError`` subclass when the input cannot give a single measurement.
+    """
+    options = options or MeasureOptions()
+    t0 = time.perf_counter()
+    check_pair(left, right, calib)
+    if calib.image_size is None:
+        calib = calib.with_image_size((left.shape[1], left.shape[0]))
+    calib = calib.rectified()
+    for roi in rois or []:
+        roi.check_inside(left.shape[1], left.shape[0])
+    template = options.template if options.template is not None else load_template()
+    gray_l, gray_r = to_gray_float(left), to_gray_float(right)
+    right_cands = locate_bobbins(right, template, min_score=0.5 * options.min_match_score)
+    sgbm = baselines.SgbmDepth.compute(left, right, calib) if options.method == "sgbm" else None
+    results: list[BobbinMeasurement] = []
+    if rois:
+        for roi in rois:
+            cands = locate_bobbins(left, template, roi=roi)
+            if not cands:
+                raise NoBobbinError(f"no bobbin outline found inside ROI {','.join(map(str, roi.as_list()))}")
+            errors = []
+            for cand in cands[:3]:  # best score first; fall back when the best cannot be measured
+                try:
+                    results.append(_measure_one(cand, right_cands, gray_l, gray_r, calib, options, roi, sgbm))
+                    break
+                except VisionError as exc:
+                    errors.append(str(exc))
+            else:
+                raise NoBobbinError(f"bobbin in ROI {','.join(map(str, roi.as_list()))} not measurable: {errors[0]}")
+    else:
+        cands = locate_bobbins(left, template, min_score=options.min_match_score)
+        reasons: list[str] = []
+        for cand in cands:
+            try:
+                m = _measure_one(cand, right_cands, gray_l, gray_r, calib, options, None, sgbm)
+            except VisionError as exc:
+                reasons.append(str(exc))
+                continue
+            if _plausible(m, options):
+                results.append(m)
+            else:
+                reasons.append(f"outline at {m.distance_mm:.0f} mm with radius {m.radius_mm:.1f} mm is not a bobbin")
+        if not results:
+            detail = f"; {len(cands)} candidate outline(s): {reasons[0]}" if reasons else ""
+            raise NoBobbinError(f"no bobbin found in the image{detail}")
+        results = _dedupe(results)
+        results.sort(key=lambda m: (m.roi[1], m.roi[0]))
+    return MeasureResult(results, options.method, (time.perf_counter() - t0) * 1000.0)
+
+
+def _dedupe(results: list[BobbinMeasurement]) -> list[BobbinMeasurement]:
+    """Two cells of one bobbin (a split package) give the same axis: keep the better-scoring one."""
+    kept: list[BobbinMeasurement] = []
+    for m in sorted(results, key=lambda m: -m.match_score):
+        c = np.array(m.center_mm)
+        if all(np.linalg.norm(c - np.array(k.center_mm)) > 0.5 * k.radius_mm for k in kept):
+            kept.append(m)
+    return kept
