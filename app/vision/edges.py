@@ -97,15 +97,65 @@ def _gradient(prof: FloatArray) -> FloatArray:
     return np.abs(grad)
 
 
+RANSAC_TRIALS = 300
+RANSAC_INLIER_PX = 2.0  # raw silhouettes bend by about a pixel over their length with the lens distortion
+CANDIDATES_PER_ROW = 4
+
+
+def _coherent_steps(grad: FloatArray, rows: NDArray[np.int64], seed: int = 0
+                    ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """Per row, the step that lies on the straight line through the most rows.
+
+    ``grad``: (rows, window) absolute gradients in scan order. Every row offers its strongest local
+    maxima; the silhouette is the one straight line that runs through nearly all rows, while texture,
+    the limb's shading and fibres give steps at scattered places (RANSAC over pairs of candidates).
+    Returns (index in the window, found) per row.
+    """
+    n, _length = grad.shape
+    threshold = max(MIN_GRADIENT, 0.25 * float(np.median(grad.max(axis=1))))
+    is_max = np.zeros_like(grad, dtype=bool)
+    is_max[:, 1:-1] = (grad[:, 1:-1] >= grad[:, :-2]) & (grad[:, 1:-1] > grad[:, 2:]) & (grad[:, 1:-1] >= threshold)
+    strength = np.where(is_max, grad, 0.0)
+    top = np.argsort(-strength, axis=1)[:, :CANDIDATES_PER_ROW]
+    valid = np.take_along_axis(strength, top, axis=1) > 0
+    row_idx = np.repeat(np.arange(n), CANDIDATES_PER_ROW).reshape(n, -1)
+    cx, cy, ci = top[valid].astype(float), rows[row_idx[valid]].astype(float), row_idx[valid]
+    if len(cx) < 2:
+        return np.zeros(n, np.int64), np.zeros(n, bool)
+    rng = np.random.default_rng(seed)
+    upper = np.flatnonzero(cy <= np.median(cy))
+    lower = np.flatnonzero(cy > np.median(cy))
+    if len(upper) == 0 or len(lower) == 0:
+        upper = lower = np.arange(len(cx))
+    a = rng.choice(upper, RANSAC_TRIALS)
+    b = rng.choice(lower, RANSAC_TRIALS)
+    dy = cy[b] - cy[a]
+    ok = np.abs(dy) > 1.0
+    slope = np.where(ok, (cx[b] - cx[a]) / np.where(ok, dy, 1.0), 0.0)
+    pred = cx[a][:, None] + slope[:, None] * (cy[None, :] - cy[a][:, None])  # (trials, candidates)
+    near = np.abs(pred - cx[None, :]) <= RANSAC_INLIER_PX
+    # Count rows, not candidates: a row contributes once however many of its maxima are near.
+    votes = np.zeros((RANSAC_TRIALS, n), bool)
+    t_idx, c_idx = np.nonzero(near)
+    votes[t_idx, ci[c_idx]] = True
+    score = np.where(ok, votes.sum(axis=1), -1)
+    best = int(np.argmax(score))
+    line = cx[a[best]] + slope[best] * (rows.astype(float) - cy[a[best]])
+    # Per row, the candidate nearest the winning line, if it is an inlier.
+    dist = np.abs(top - line[:, None]) + np.where(valid, 0.0, np.inf)
+    pick = np.argmin(dist, axis=1)
+    found = dist[np.arange(n), pick] <= RANSAC_INLIER_PX
+    return top[np.arange(n), pick].astype(np.int64), found
+
+
 def find_edge_points(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_x: FloatArray, side: str,
                      scan_out_px: int | None = None) -> RawEdge:
     """Sub-pixel silhouette positions on each row, searched from ``guess_x``.
 
     ``side``: "left" (background at smaller x) or "right".
-    With ``scan_out_px`` (first pass) each row is scanned from ``SCAN_IN_PX`` inside the guess outwards,
-    and the *first* sharp step wins: a shaded limb's smooth gradient and texture stay below the threshold,
-    and clutter further out never gets a chance. Without it (second pass) the strongest step within
-    ``REFINE_PX`` of the guess wins.
+    With ``scan_out_px`` (first pass) each row is searched from ``SCAN_IN_PX`` inside the guess to
+    ``scan_out_px`` outside it, and the step on the line through most rows wins (``_coherent_steps``).
+    Without it (second pass, aimed by the first) the strongest step within ``REFINE_PX`` wins.
     """
     outward = -1 if side == "left" else 1
     guess = np.round(guess_x).astype(np.int64)
@@ -123,22 +173,18 @@ def find_edge_points(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_x
     grad = _gradient(prof)
     inner = grad[:, pad:length - pad]
     if scan_out_px is not None:
-        row_max = inner.max(axis=1)
-        threshold = max(MIN_GRADIENT, 0.4 * float(np.median(row_max)))
-        above = inner >= threshold
-        first = np.argmax(above, axis=1)
-        found = above[np.arange(len(rows)), first]
-        # Climb to the peak of that step (within 3 px).
-        cols = np.clip(first[:, None] + np.arange(4)[None, :], 0, inner.shape[1] - 1)
-        peak = first + np.argmax(inner[np.arange(len(rows))[:, None], cols], axis=1)
+        peak, found = _coherent_steps(inner, rows)
     else:
         peak = np.argmax(inner, axis=1)
         found = inner[np.arange(len(rows)), peak] >= MIN_GRADIENT
     pos, contrast = _level_crossings(prof, peak + pad)
     # Back from scan order to image columns.
     x = start + pos if outward > 0 else start + (length - 1 - pos)
+    # Windows may run past the image border (the profile repeats the border pixel there); an edge is
+    # kept only where its level samples lie inside the image.
     w = gray.shape[1]
-    ok = found & np.isfinite(x) & (start >= 0) & (start + length <= w)
+    margin = LEVEL_OFFSETS[-1] + 1
+    ok = found & np.isfinite(x) & (x >= margin) & (x <= w - 1 - margin)
     return RawEdge(x[ok], rows[ok].astype(np.float64), contrast[ok])
 
 
@@ -170,20 +216,34 @@ def _effective_count(res: FloatArray) -> float:
     return max(n / tau, 2.0)
 
 
-def fit_edge_line(x: FloatArray, y: FloatArray, min_points: int = MIN_ROWS, floor_px: float = 0.25
-                  ) -> EdgeLine | None:
-    """Robust line ``x = slope (y - y_ref) + x_ref`` through edge points; None if too few survive.
+def fit_edge_line(x: FloatArray, y: FloatArray, min_points: int = MIN_ROWS, floor_px: float = 0.25,
+                  contrast: FloatArray | None = None) -> EdgeLine | None:
+    """Robust weighted line ``x = slope (y - y_ref) + x_ref`` through edge points; None if too few survive.
 
-    Least squares, then points beyond 3 robust sigmas (never tighter than ``floor_px``) are dropped, up
-    to three times: outliers are rows where a background edge or a stray fibre won the search.
+    Weights: the variance of a step's located position grows as 1/contrast^2, so each row is weighted
+    by its step height squared (relative to the median). Rows where the background is nearly as bright
+    as the limb carry little information and, worse, a shape-dependent bias; the weight keeps them from
+    pulling the line. Then points beyond 3 robust sigmas (never tighter than ``floor_px``) are dropped,
+    up to three times: rows where a background edge or a stray fibre won the search.
     """
     keep = np.isfinite(x) & np.isfinite(y)
+    if contrast is None:
+        w_all = np.ones(len(x))
+    else:
+        c2 = np.asarray(contrast, float) ** 2
+        w_all = np.clip(c2 / max(float(np.median(c2[keep])) if keep.any() else 1.0, 1e-9), 0.01, 4.0)
+
+    def solve(mask: NDArray[np.bool_]) -> tuple[float, float, float, FloatArray]:
+        yr = float(np.average(y[mask], weights=w_all[mask]))
+        A = np.column_stack([y[mask] - yr, np.ones(mask.sum())])
+        sw = np.sqrt(w_all[mask])
+        (slope, x0), *_ = np.linalg.lstsq(A * sw[:, None], x[mask] * sw, rcond=None)
+        return float(slope), float(x0), yr, A
+
     for _ in range(4):
         if keep.sum() < min_points:
             return None
-        yr = float(np.mean(y[keep]))
-        A = np.column_stack([y[keep] - yr, np.ones(keep.sum())])
-        (slope, x0), *_ = np.linalg.lstsq(A, x[keep], rcond=None)
+        slope, x0, yr, _ = solve(keep)
         res_all = x - (slope * (y - yr) + x0)
         mad = float(np.median(np.abs(res_all[keep] - np.median(res_all[keep]))))
         limit = max(3.0 * 1.4826 * mad, floor_px)
@@ -193,15 +253,15 @@ def fit_edge_line(x: FloatArray, y: FloatArray, min_points: int = MIN_ROWS, floo
         keep = new_keep
     if keep.sum() < min_points:
         return None
-    yr = float(np.mean(y[keep]))
-    A = np.column_stack([y[keep] - yr, np.ones(keep.sum())])
-    (slope, x0), *_ = np.linalg.lstsq(A, x[keep], rcond=None)
+    slope, x0, yr, A = solve(keep)
+    w = w_all[keep]
     res = x[keep] - (slope * (y[keep] - yr) + x0)
     n = int(keep.sum())
-    sigma2 = float(res @ res) / max(n - 2, 1)
-    inflate = n / _effective_count(np.asarray(res[np.argsort(y[keep])]))
-    cov = sigma2 * inflate * np.linalg.inv(A.T @ A)
-    return EdgeLine(float(slope), float(x0), yr, cov, (float(y[keep].min()), float(y[keep].max())), n,
+    sigma2 = float(np.sum(w * res**2)) / max(n - 2, 1)
+    order = np.argsort(y[keep])
+    inflate = n / _effective_count(np.asarray((res * np.sqrt(w))[order]))
+    cov = sigma2 * inflate * np.linalg.inv((A * w[:, None]).T @ A)
+    return EdgeLine(slope, x0, yr, cov, (float(y[keep].min()), float(y[keep].max())), n,
                     float(np.sqrt(np.mean(res**2))))
 
 
@@ -239,7 +299,7 @@ def measure_silhouette(gray: NDArray[np.float32], rows: NDArray[np.int64], guess
         if len(second.x) < min_points:
             return None
         rx, ry = rectify_points(second.x, second.y, M, D, R, P)
-        line = fit_edge_line(rx, ry, min_points)
+        line = fit_edge_line(rx, ry, min_points, contrast=second.contrast)
         if line is None:
             return None
         lines.append(line)

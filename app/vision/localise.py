@@ -229,7 +229,8 @@ def _split_leaks(labels: NDArray[np.int32], stats: NDArray[np.int32]) -> tuple[N
     next_label = len(stats)
     for i in range(1, len(stats)):
         x, y, w, h, area = (int(v) for v in stats[i])
-        if h < 40 or w < 10 or area > 0.9 * w * h:
+        whole = w == labels.shape[1] and h == labels.shape[0]  # the background around everything
+        if h < 40 or w < 10 or (area > 0.9 * w * h and not whole):
             continue  # small, or already box-like: nothing to split
         cell = (labels[y:y + h, x:x + w] == i).astype(np.uint8)
         opened = cv2.morphologyEx(cell, cv2.MORPH_OPEN, kernel)

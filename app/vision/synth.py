@@ -558,3 +558,45 @@ def demo_scene(seed: int = 1) -> Scene:
         Bobbin((-330.0, -pitch / 2, z + 10), float(rng.uniform(50, 80)), height, 19.0, core_len),
     ]
     return Scene(bobbins=bobbins, clutter=0.6, uneven_light=0.15, seed=seed)
+
+
+def bench_scene(kind: str, radius_mm: float, distance_mm: float, seed: int, tilt_deg: tuple[float, float] = (0, 0)
+                ) -> tuple[Scene, Imaging]:
+    """One scene of the Table 1 benchmark: a bobbin of ``radius_mm`` whose axis is ``distance_mm`` from
+    the left camera, in a 'lab' (plain wall, even light, one bobbin) or a 'workshop' (clutter, uneven
+    light, a stacked bobbin above or below and neighbours left and right, stronger JPEG).
+
+    ``tilt_deg``: (pitch, roll) of the bobbin axes relative to the camera, degrees.
+    """
+    if kind not in ("lab", "workshop"):
+        raise ValueError(f"kind must be 'lab' or 'workshop', not {kind!r}")
+    rng = np.random.default_rng(seed)
+    axis = tuple(float(v) for v in rotation_xyz(tilt_deg[0], 0.0, tilt_deg[1]) @ np.array([0.0, 1.0, 0.0]))
+    # Keep the whole bobbin in view: the package and core stubs fit the vertical field at this distance.
+    half_view_mm = 0.5 * 1080 / 1500.0 * distance_mm
+    height = float(min(rng.uniform(140, 200), 2 * half_view_mm - 120))
+    stub = float(min(25.0, max(12.0, half_view_mm - height / 2 - 25)))
+    core = float(rng.uniform(16, 24))
+    x = float(rng.uniform(-0.15, 0.15) * distance_mm * 0.64 + 30.0)
+    y = float(rng.uniform(-0.2, 0.2) * (half_view_mm - height / 2 - stub))
+    colours = [(0.92, 0.90, 0.86), (0.78, 0.86, 0.95), (0.95, 0.85, 0.70), (0.85, 0.92, 0.80)]
+    main = Bobbin((x, y, distance_mm), radius_mm, height, core, height + 2 * stub, axis=axis,
+                  yarn_rgb=colours[int(rng.integers(len(colours)))],
+                  wind_period_mm=float(rng.uniform(5, 9)), wind_angle_deg=float(rng.uniform(10, 18)))
+    bobbins = [main]
+    if kind == "lab":
+        scene = Scene(bobbins=bobbins, clutter=0.0, uneven_light=0.0, seed=seed,
+                      background_rgb=(0.40, 0.42, 0.45))
+        return scene, Imaging(noise_sigma=1.5, jpeg_quality=95)
+    pitch = height + 2 * stub + 20.0
+    side = 1.0 if rng.random() < 0.5 else -1.0
+    bobbins.append(Bobbin((x, y + side * pitch, distance_mm), float(rng.uniform(35, 115)), height, core,
+                          height + 2 * stub, axis=axis, yarn_rgb=colours[int(rng.integers(len(colours)))]))
+    spacing = 2 * 115.0 + 60.0
+    for dx in (-spacing, spacing):
+        bobbins.append(Bobbin((x + dx, y, distance_mm + float(rng.uniform(-30, 30))), float(rng.uniform(35, 115)),
+                              height, core, height + 2 * stub, axis=axis,
+                              yarn_rgb=colours[int(rng.integers(len(colours)))]))
+    scene = Scene(bobbins=bobbins, clutter=float(rng.uniform(0.5, 1.0)), uneven_light=float(rng.uniform(0.1, 0.25)),
+                  seed=seed, background_mm=float(rng.uniform(1500, 2500)))
+    return scene, Imaging(noise_sigma=2.5, jpeg_quality=85)

@@ -1,0 +1,125 @@
+"""The full measurement pipeline against rendered ground truth, with a calibration estimated from
+rendered chessboards (so calibration error is part of every figure)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from app.vision.errors import InputError, NoBobbinError
+from app.vision.localise import Roi
+from app.vision.measure import MeasureOptions, measure_stereo
+from app.vision.synth import Bobbin, Imaging, Scene, bench_scene, render_stereo
+from tests.tolerances import (
+    CORE_MM,
+    DISTANCE_MM,
+    PIPELINE_LAB_MM,
+    PIPELINE_TILT_MM,
+    PIPELINE_WORKSHOP_MM,
+)
+
+
+def _nearest(result, truth: Bobbin):
+    return min(result.bobbins, key=lambda b: float(np.linalg.norm(np.array(b.center_mm) - truth.centre_mm)))
+
+
+def test_lab_bobbin_in_working_range(true_calibration, estimated_calibration) -> None:
+    scene, imaging = bench_scene("lab", 62.0, 600.0, seed=11)
+    render = render_stereo(true_calibration, scene, imaging)
+    result = measure_stereo(render.left, render.right, estimated_calibration)
+    assert len(result.bobbins) == 1
+    b, truth = result.bobbins[0], scene.bobbins[0]
+    assert abs(b.radius_mm - 62.0) < PIPELINE_LAB_MM
+    assert b.core_source == "measured"
+    assert abs(b.core_radius_mm - truth.core_radius_mm) < CORE_MM
+    assert b.margin_mm == pytest.approx(b.radius_mm - b.core_radius_mm)
+    assert abs(b.distance_mm - truth.distance_mm()) < DISTANCE_MM
+    assert 0 < b.uncertainty_mm < 0.5
+    assert b.flags == []
+    assert b.match_score > 0.8
+    assert result.method == "geometric" and result.elapsed_ms > 0
+
+
+def test_workshop_stacked_bobbins_top_to_bottom(demo_render, estimated_calibration) -> None:
+    scene, render = demo_render
+    result = measure_stereo(render.left, render.right, estimated_calibration)
+    column = [b for b in scene.bobbins if b.centre_mm[0] > 0]
+    found = [_nearest(result, t) for t in column]
+    for b, t in zip(found, column, strict=True):
+        assert abs(b.radius_mm - t.package_radius_mm) < PIPELINE_WORKSHOP_MM
+        assert np.linalg.norm(np.array(b.center_mm) - t.centre_mm) < 10.0
+    ys = [b.roi[1] for b in result.bobbins]
+    assert ys == sorted(ys), "bobbins are reported top to bottom"
+
+
+def test_tilted_camera_is_not_biased(true_calibration, estimated_calibration) -> None:
+    scene, imaging = bench_scene("lab", 70.0, 600.0, seed=12, tilt_deg=(3.0, 3.0))
+    render = render_stereo(true_calibration, scene, imaging)
+    b = measure_stereo(render.left, render.right, estimated_calibration).bobbins[0]
+    assert abs(b.radius_mm - 70.0) < PIPELINE_TILT_MM
+
+
+def test_roi_selects_one_spindle(demo_render, estimated_calibration) -> None:
+    scene, render = demo_render
+    lower = scene.bobbins[1]
+    roi = Roi(760, 560, 480, 480)
+    result = measure_stereo(render.left, render.right, estimated_calibration, rois=[roi])
+    assert len(result.bobbins) == 1
+    b = result.bobbins[0]
+    assert b.roi == (760, 560, 480, 480)
+    assert abs(b.radius_mm - lower.package_radius_mm) < PIPELINE_WORKSHOP_MM
+
+
+def test_hidden_core_uses_given_radius(true_calibration, estimated_calibration) -> None:
+    bobbin = Bobbin((20.0, 0.0, 600.0), 55.0, 180.0, 20.0, 180.0)  # the tube ends flush with the package
+    render = render_stereo(true_calibration, Scene([bobbin], seed=5), Imaging(jpeg_quality=92))
+    bare = measure_stereo(render.left, render.right, estimated_calibration).bobbins[0]
+    assert "core_not_visible" in bare.flags
+    assert bare.core_radius_mm is None and bare.core_source is None and bare.margin_mm is None
+    given = measure_stereo(render.left, render.right, estimated_calibration,
+                           options=MeasureOptions(core_radius_mm=21.0)).bobbins[0]
+    assert given.core_source == "given" and given.core_radius_mm == 21.0
+    assert given.margin_mm == pytest.approx(given.radius_mm - 21.0)
+
+
+def test_quality_flags(true_calibration, estimated_calibration) -> None:
+    far = Bobbin((0.0, 0.0, 800.0), 50.0, 170.0, 20.0, 230.0)
+    # A bobbin whose right silhouette is about 10 px from the left image's right border (the right eye
+    # sees it further from its border, so it is measurable).
+    edge = Bobbin((385.0, 0.0, 690.0), 50.0, 170.0, 20.0, 230.0)
+    render = render_stereo(true_calibration, Scene([far, edge], seed=6), Imaging(jpeg_quality=92))
+    result = measure_stereo(render.left, render.right, estimated_calibration)
+    by_x = sorted(result.bobbins, key=lambda b: b.center_mm[0])
+    assert len(by_x) == 2
+    assert by_x[0].flags == ["outside_working_range"]
+    assert abs(by_x[0].radius_mm - 50.0) < PIPELINE_WORKSHOP_MM
+    assert "near_image_border" in by_x[1].flags
+
+
+@pytest.mark.parametrize("method", ["lsq", "monocular", "sgbm"])
+def test_other_methods_measure(method, demo_render, estimated_calibration) -> None:
+    scene, render = demo_render
+    result = measure_stereo(render.left, render.right, estimated_calibration, options=MeasureOptions(method=method))
+    assert result.method == method and result.bobbins
+    upper = _nearest(result, scene.bobbins[0])
+    if method == "lsq":  # the iterative solver agrees with the geometric one on clean lines
+        assert abs(upper.radius_mm - scene.bobbins[0].package_radius_mm) < PIPELINE_WORKSHOP_MM
+    else:  # the baselines measure something bobbin-sized, with their known errors
+        assert 10.0 < upper.radius_mm < 200.0
+
+
+def test_no_bobbin_is_an_error(estimated_calibration) -> None:
+    blank = np.full((1080, 1920, 3), 110, np.uint8)
+    with pytest.raises(NoBobbinError, match="no bobbin"):
+        measure_stereo(blank, blank.copy(), estimated_calibration)
+
+
+def test_mismatched_and_wrong_resolution_inputs(estimated_calibration, demo_render) -> None:
+    _, render = demo_render
+    with pytest.raises(InputError, match="differ in size"):
+        measure_stereo(render.left, render.right[:, :1900], estimated_calibration)
+    small = np.zeros((480, 640, 3), np.uint8)
+    with pytest.raises(InputError, match="calibration is for 1920x1080"):
+        measure_stereo(small, small, estimated_calibration)
+    with pytest.raises(InputError, match="outside"):
+        measure_stereo(render.left, render.right, estimated_calibration, rois=[Roi(1800, 900, 300, 300)])
