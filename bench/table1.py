@@ -19,6 +19,7 @@ import argparse
 import json
 import platform
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -133,9 +134,9 @@ def run(count: int, seed: int, boards: int) -> dict[str, object]:
 
 
 def summarise(rows: list[Row], calib_rms: float, boards: int) -> dict[str, object]:
-    def mae(method: str, pred) -> tuple[float | None, int, int]:
+    def mae(method: str, pred: Callable[[Row], bool]) -> tuple[float | None, int, int]:
         sel = [r for r in rows if pred(r)]
-        errs = [abs(r.measured[method] - r.true_mm) for r in sel if r.measured[method] is not None]
+        errs = [abs(v - r.true_mm) for r in sel if (v := r.measured[method]) is not None]
         fails = sum(r.measured[method] is None for r in sel)
         return (float(np.mean(errs)) if errs else None), len(sel), fails
 

@@ -260,7 +260,7 @@ def fit_edge_line(x: FloatArray, y: FloatArray, min_points: int = MIN_ROWS, floo
     sigma2 = float(np.sum(w * res**2)) / max(n - 2, 1)
     order = np.argsort(y[keep])
     inflate = n / _effective_count(np.asarray((res * np.sqrt(w))[order]))
-    cov = sigma2 * inflate * np.linalg.inv((A * w[:, None]).T @ A)
+    cov = np.asarray(sigma2 * inflate * np.linalg.inv((A * w[:, None]).T @ A), np.float64)
     return EdgeLine(slope, x0, yr, cov, (float(y[keep].min()), float(y[keep].max())), n,
                     float(np.sqrt(np.mean(res**2))))
 

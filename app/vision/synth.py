@@ -571,7 +571,8 @@ def bench_scene(kind: str, radius_mm: float, distance_mm: float, seed: int, tilt
     if kind not in ("lab", "workshop"):
         raise ValueError(f"kind must be 'lab' or 'workshop', not {kind!r}")
     rng = np.random.default_rng(seed)
-    axis = tuple(float(v) for v in rotation_xyz(tilt_deg[0], 0.0, tilt_deg[1]) @ np.array([0.0, 1.0, 0.0]))
+    ax = rotation_xyz(tilt_deg[0], 0.0, tilt_deg[1]) @ np.array([0.0, 1.0, 0.0])
+    axis = (float(ax[0]), float(ax[1]), float(ax[2]))
     # Keep the whole bobbin in view: the package and core stubs fit the vertical field at this distance.
     half_view_mm = 0.5 * 1080 / 1500.0 * distance_mm
     height = float(min(rng.uniform(140, 200), 2 * half_view_mm - 120))
