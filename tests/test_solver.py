@@ -69,3 +69,19 @@ def test_propagated_sigma_matches_monte_carlo() -> None:
     samples_arr = np.array(samples)
     assert 0.8 < samples_arr.std() / sigma_r < 1.2
     assert abs(samples_arr.mean() - 60.0) < SOLVER_NOISY_Z * sigma_r / np.sqrt(len(samples))
+
+
+def test_batched_propagation_equals_the_generic_one() -> None:
+    from app.vision.solver import fit_circle_with_covariance
+
+    P1, P2, _, _, edges = _case((30.0, 10.0, 650.0), 70.0, (2.0, -1.0))
+    noisy = [EdgeLine(e.slope, e.x_ref, e.y_ref, np.array([[1e-8, 2e-7], [2e-7, 4e-4]]), e.y_span, e.n_points, 0.0)
+             for e in edges]
+    _, fast = fit_circle_with_covariance(P1, P2, noisy, 540.0)
+
+    def values(es):
+        f = fit_circle(P1, P2, es, 540.0)
+        return np.array([f.radius_mm, f.radius_left_mm - f.radius_right_mm])
+
+    slow = propagate(values, noisy)
+    np.testing.assert_allclose(fast, slow, rtol=1e-3, atol=1e-12)

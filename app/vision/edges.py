@@ -16,7 +16,7 @@ Why this design (shared/reference/geometry.md Sec. 5):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -30,9 +30,15 @@ UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 1e-10
 SCAN_IN_PX = 8  # the first pass starts this far inside the coarse outline ...
 SCAN_OUT_FRACTION, SCAN_OUT_MIN_PX, SCAN_OUT_MAX_PX = 0.45, 16, 160  # ... and scans this far outward
 REFINE_PX = 4  # half-window around the first line fit for the second pass
+AIM_ROW_STEP = 3  # rows used by the first pass: one in this many
 LEVEL_OFFSETS = (2, 3, 4)  # samples this far either side of the edge give the two plateau trends
 MIN_GRADIENT = 4.0  # grey levels per pixel: below this no row holds a usable silhouette step
 MIN_ROWS = 12
+# Systematic edge-location error (px, one sigma) that averaging over rows cannot remove: the residual bias
+# of the blurred-step model at a shaded limb, JPEG blocking, and what calibration leaves in the
+# rectification. Measured on renders with known truth (bench/table1.py: per-line offsets of 0.05-0.13 px);
+# added to each line's offset variance so that the reported uncertainty covers it.
+EDGE_BIAS_PX = 0.08
 
 
 @dataclass(frozen=True)
@@ -116,7 +122,7 @@ def _coherent_steps(grad: FloatArray, rows: NDArray[np.int64], seed: int = 0
     is_max = np.zeros_like(grad, dtype=bool)
     is_max[:, 1:-1] = (grad[:, 1:-1] >= grad[:, :-2]) & (grad[:, 1:-1] > grad[:, 2:]) & (grad[:, 1:-1] >= threshold)
     strength = np.where(is_max, grad, 0.0)
-    top = np.argsort(-strength, axis=1)[:, :CANDIDATES_PER_ROW]
+    top = np.argpartition(-strength, CANDIDATES_PER_ROW, axis=1)[:, :CANDIDATES_PER_ROW]
     valid = np.take_along_axis(strength, top, axis=1) > 0
     row_idx = np.repeat(np.arange(n), CANDIDATES_PER_ROW).reshape(n, -1)
     cx, cy, ci = top[valid].astype(float), rows[row_idx[valid]].astype(float), row_idx[valid]
@@ -286,12 +292,14 @@ def measure_silhouette(gray: NDArray[np.float32], rows: NDArray[np.int64], guess
     xs: list[float] = []
     width = float(np.median(guess_right - guess_left))
     scan = int(np.clip(SCAN_OUT_FRACTION * width, SCAN_OUT_MIN_PX, SCAN_OUT_MAX_PX))
+    # The first pass only aims the second: every third row is enough for it.
+    aim = slice(None, None, AIM_ROW_STEP)
     for side, guess in (("left", guess_left), ("right", guess_right)):
-        first = find_edge_points(gray, rows, guess, side, scan_out_px=scan)
-        if len(first.x) < min_points:
+        first = find_edge_points(gray, rows[aim], guess[aim], side, scan_out_px=scan)
+        if len(first.x) < max(min_points // AIM_ROW_STEP, 6):
             return None
         # Raw silhouettes bend a little with the lens distortion: a loose first fit only aims the second pass.
-        fit_raw = fit_edge_line(first.x, first.y, min_points, floor_px=1.5)
+        fit_raw = fit_edge_line(first.x, first.y, max(min_points // AIM_ROW_STEP, 6), floor_px=1.5)
         if fit_raw is None:
             return None
         predicted = np.asarray(fit_raw.slope * (rows - fit_raw.y_ref) + fit_raw.x_ref, np.float64)
@@ -302,6 +310,8 @@ def measure_silhouette(gray: NDArray[np.float32], rows: NDArray[np.int64], guess
         line = fit_edge_line(rx, ry, min_points, contrast=second.contrast)
         if line is None:
             return None
-        lines.append(line)
+        cov = line.cov.copy()
+        cov[1, 1] += EDGE_BIAS_PX**2
+        lines.append(replace(line, cov=cov))
         xs.extend([float(second.x.min()), float(second.x.max())])
     return Silhouette(lines[0], lines[1], (min(xs), max(xs)))

@@ -45,6 +45,8 @@ def image_dimensions(data: bytes) -> tuple[int, int]:
             if marker == 0xFF:  # fill byte
                 i += 1
                 continue
+            if marker == 0xD9:  # end of image before any frame header
+                break
             if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:
                 i += 2
                 continue

@@ -164,19 +164,33 @@ class Candidate:
         return self.package.bbox
 
 
-def _step_gradients(channel: NDArray[np.float32]) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-    """(dx, dy) that respond to long, sharp steps and not to texture or shading.
+def _gauss_kernels(sigma: float, radius: int) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """(Gaussian, derivative of Gaussian) 1-D kernels of the given sigma, as columns for sepFilter2D."""
+    x = np.arange(-radius, radius + 1, dtype=np.float64)
+    g = np.exp(-0.5 * (x / sigma) ** 2)
+    g /= g.sum()
+    dg = -x / sigma**2 * g  # d/dx of the normalised Gaussian; correlation order for cv2 (x increases right)
+    return g.astype(np.float32).reshape(-1, 1), (-dg).astype(np.float32).reshape(-1, 1)
 
-    Each derivative is taken across the edge at a fine scale and along it at a coarse one (the
-    cross-wound texture averages out along a silhouette), minus the same derivative at a coarse scale
-    across: a linear ramp, like the shading of a limb, has the same slope at both scales and cancels,
-    a step does not.
+
+_FINE, _COARSE, _RADIUS = 1.0, 4.0, 12
+_G_COARSE, _DG_COARSE = _gauss_kernels(_COARSE, _RADIUS)
+_, _DG_FINE = _gauss_kernels(_FINE, _RADIUS)
+# Scaled by 8 to the units of a 3x3 Sobel, in which the Canny thresholds below are given.
+_STEP_KERNEL = 8.0 * (_DG_FINE - _DG_COARSE)
+
+
+def _step_gradients(image: NDArray[np.float32]) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """(dx, dy) (H, W[, C]) that respond to long, sharp steps and not to texture or shading.
+
+    Each derivative is taken across the edge at a fine scale (sigma 1) and smoothed along it at a coarse
+    one (sigma 4: the cross-wound texture averages out along a silhouette), minus the derivative at the
+    coarse scale across: a linear ramp, like the shading of a limb, has the same slope at both scales and
+    cancels; a step does not. Both terms share the along-edge smoothing, so each derivative is one
+    separable filter.
     """
-    fine_x = cv2.GaussianBlur(channel, (0, 0), sigmaX=1.0, sigmaY=4.0)
-    fine_y = cv2.GaussianBlur(channel, (0, 0), sigmaX=4.0, sigmaY=1.0)
-    coarse = cv2.GaussianBlur(channel, (0, 0), sigmaX=4.0, sigmaY=4.0)
-    dx = cv2.Sobel(fine_x, cv2.CV_32F, 1, 0) - cv2.Sobel(coarse, cv2.CV_32F, 1, 0)
-    dy = cv2.Sobel(fine_y, cv2.CV_32F, 0, 1) - cv2.Sobel(coarse, cv2.CV_32F, 0, 1)
+    dx = cv2.sepFilter2D(image, cv2.CV_32F, _STEP_KERNEL, _G_COARSE)
+    dy = cv2.sepFilter2D(image, cv2.CV_32F, _G_COARSE, _STEP_KERNEL)
     return dx, dy
 
 
@@ -192,14 +206,13 @@ MAX_CORE_GAP = 4 * EDGE_GROW + 6
 def _cells(bgr: NDArray[np.uint8]) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
     """Label image of the edge-map cells at work scale, and their stats (cv2 connectedComponents)."""
     small = cv2.resize(bgr, None, fx=WORK_SCALE, fy=WORK_SCALE, interpolation=cv2.INTER_AREA)
-    channels = cv2.split(small.astype(np.float32)) if small.ndim == 3 else [small.astype(np.float32)]
     # Per pixel, the colour channel with the strongest step: a silhouette weak in grey may be strong in
     # one channel.
-    dx, dy = _step_gradients(channels[0])
-    for ch in channels[1:]:
-        cx, cy = _step_gradients(ch)
-        stronger = cx * cx + cy * cy > dx * dx + dy * dy
-        dx, dy = np.where(stronger, cx, dx), np.where(stronger, cy, dy)
+    dx, dy = _step_gradients(small.astype(np.float32))
+    if dx.ndim == 3:
+        best = np.argmax(dx * dx + dy * dy, axis=2)[..., None]
+        dx = np.take_along_axis(dx, best, axis=2)[..., 0]
+        dy = np.take_along_axis(dy, best, axis=2)[..., 0]
     edges = cv2.Canny(np.clip(dx, -32767, 32767).astype(np.int16), np.clip(dy, -32767, 32767).astype(np.int16),
                       CANNY_LOW, CANNY_HIGH, L2gradient=True)
     # Curved, high-contrast outlines (the end faces' arcs) are blurred by the anisotropic filters; an

@@ -273,6 +273,21 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: NDArray[
     )
 
 
+EPIPOLAR_SLACK_PX = 40  # raw rows of the two eyes differ by the rectifying rotations and the distortion
+
+
+def _epipolar_band(roi: Roi, calib: StereoCalibration, options: MeasureOptions) -> Roi:
+    """The part of the right image where a bobbin seen inside ``roi`` of the left image can appear."""
+    assert calib.image_size is not None
+    w, h = calib.image_size
+    d_max = calib.rect.focal_px * calib.rect.baseline_mm / options.search_range_mm[0]
+    x0 = max(int(roi.x - d_max) - EPIPOLAR_SLACK_PX, 0)
+    x1 = min(roi.x + roi.w + EPIPOLAR_SLACK_PX, w)
+    y0 = max(roi.y - EPIPOLAR_SLACK_PX, 0)
+    y1 = min(roi.y + roi.h + EPIPOLAR_SLACK_PX, h)
+    return Roi(x0, y0, x1 - x0, y1 - y0)
+
+
 def _plausible(m: BobbinMeasurement, options: MeasureOptions) -> bool:
     lo, hi = options.search_range_mm
     r_lo, r_hi = options.plausible_radius_mm
@@ -302,11 +317,13 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
         roi.check_inside(left.shape[1], left.shape[0])
     template = options.template if options.template is not None else load_template()
     gray_l, gray_r = to_gray_float(left), to_gray_float(right)
-    right_cands = locate_bobbins(right, template, min_score=0.5 * options.min_match_score)
     sgbm = baselines.SgbmDepth.compute(left, right, calib) if options.method == "sgbm" else None
     results: list[BobbinMeasurement] = []
     if rois:
         for roi in rois:
+            # The same bobbin in the right eye lies along the same rows, shifted left by its disparity.
+            right_cands = locate_bobbins(right, template, roi=_epipolar_band(roi, calib, options),
+                                         min_score=0.5 * options.min_match_score)
             cands = locate_bobbins(left, template, roi=roi)
             if not cands:
                 raise NoBobbinError(f"no bobbin outline found inside ROI {','.join(map(str, roi.as_list()))}")
@@ -320,6 +337,7 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
             else:
                 raise NoBobbinError(f"bobbin in ROI {','.join(map(str, roi.as_list()))} not measurable: {errors[0]}")
     else:
+        right_cands = locate_bobbins(right, template, min_score=0.5 * options.min_match_score)
         cands = locate_bobbins(left, template, min_score=options.min_match_score)
         reasons: list[str] = []
         for cand in cands:

@@ -229,6 +229,43 @@ def fit_circle(P_left: FloatArray, P_right: FloatArray, edges: list[EdgeLine], r
     return _fit(_setup(P_left, P_right, edges, ref_y), edges, solver, axis)
 
 
+def _bisector_batch(setup: _Setup, slopes: FloatArray, x_refs: FloatArray, y_refs: FloatArray,
+                    axis: FloatArray | None) -> FloatArray:
+    """(B, 2) of (radius, left-minus-right radius) for B variants of the four lines at once.
+
+    The same steps as ``_fit`` with the bisector solver, vectorised over the batch: the covariance
+    propagation needs nine fits per solve, and one batched pass costs about what one fit does.
+    ``slopes``, ``x_refs``: (B, 4); ``y_refs``: (4,).
+    """
+    b = slopes.shape[0]
+    lines = np.stack([np.ones_like(slopes), -slopes, slopes * y_refs[None, :] - x_refs], axis=2)  # (B, 4, 3)
+    Ps = np.stack(setup.Ps)  # (4, 3, 4)
+    planes = np.einsum("ijk,bij->bik", Ps, lines)
+    planes /= np.linalg.norm(planes[:, :, :3], axis=2, keepdims=True)
+    if axis is None:
+        _, _, vt = np.linalg.svd(planes[:, :, :3])
+        a = vt[:, -1, :]
+        a *= np.where(a[:, 1:2] >= 0, 1.0, -1.0)
+    else:
+        a = np.broadcast_to(axis / np.linalg.norm(axis), (b, 3))
+    e1 = np.array([1.0, 0.0, 0.0])[None, :] - a[:, :1] * a
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(a, e1)
+    n, d = planes[:, :, :3], planes[:, :, 3]
+    sign = np.where(np.einsum("bij,ij->bi", n, setup.interior) + d < 0, -1.0, 1.0)
+    n, d = n * sign[:, :, None], d * sign
+    m = np.stack([np.einsum("bij,bj->bi", n, e1), np.einsum("bij,bj->bi", n, e2)], axis=2)  # (B, 4, 2)
+    norm = np.linalg.norm(m, axis=2)
+    s0 = a @ setup.rough  # (B,)
+    dd = (d + s0[:, None] * np.einsum("bij,bj->bi", n, a)) / norm
+    m = m / norm[:, :, None]
+    A = np.stack([m[:, 0] - m[:, 1], m[:, 2] - m[:, 3]], axis=1)  # (B, 2, 2)
+    rhs = -np.stack([dd[:, 0] - dd[:, 1], dd[:, 2] - dd[:, 3]], axis=1)
+    c = np.linalg.solve(A, rhs[:, :, None])[:, :, 0]
+    vals = np.einsum("bij,bj->bi", m, c) + dd  # (B, 4)
+    return np.stack([vals.mean(axis=1), vals[:, :2].mean(axis=1) - vals[:, 2:].mean(axis=1)], axis=1)
+
+
 def fit_circle_with_covariance(P_left: FloatArray, P_right: FloatArray, edges: list[EdgeLine], ref_y: float,
                                solver: str = "bisector", axis: FloatArray | None = None
                                ) -> tuple[CircleFit, FloatArray]:
@@ -238,12 +275,40 @@ def fit_circle_with_covariance(P_left: FloatArray, P_right: FloatArray, edges: l
         raise ValueError(f"unknown solver {solver!r}; expected one of {SOLVERS}")
     setup = _setup(P_left, P_right, edges, ref_y)
     fit = _fit(setup, edges, solver, axis)
+    if solver == "bisector":
+        return fit, _propagate_batch(setup, edges, axis)
 
     def values(es: list[EdgeLine]) -> FloatArray:
         f = _fit(setup, es, solver, axis)
         return np.array([f.radius_mm, f.radius_left_mm - f.radius_right_mm])
 
     return fit, propagate(values, edges)
+
+
+def _propagate_batch(setup: _Setup, edges: list[EdgeLine], axis: FloatArray | None) -> FloatArray:
+    """``propagate`` for the bisector solver, with all perturbed fits in one batched pass."""
+    slopes0 = np.array([e.slope for e in edges])
+    x0 = np.array([e.x_ref for e in edges])
+    y_refs = np.array([e.y_ref for e in edges])
+    steps, sigmas = [], []
+    for i, e in enumerate(edges):
+        w, V = np.linalg.eigh(e.cov)
+        for k in range(2):
+            sigma = float(np.sqrt(max(w[k], 0.0)))
+            if sigma > 0:
+                steps.append((i, 1e-3 * sigma * V[:, k]))
+                sigmas.append(sigma)
+    slopes = np.tile(slopes0, (len(steps) + 1, 1))
+    x_refs = np.tile(x0, (len(steps) + 1, 1))
+    for row, (i, (ds, dx)) in enumerate(steps, start=1):
+        slopes[row, i] += ds
+        x_refs[row, i] += dx
+    out = _bisector_batch(setup, slopes, x_refs, y_refs, axis)
+    cov = np.zeros((2, 2))
+    for row, sigma in enumerate(sigmas, start=1):
+        deriv = (out[row] - out[0]) / (1e-3 * sigma)
+        cov += np.outer(deriv, deriv) * sigma**2
+    return cov
 
 
 def _closest_point(c1: FloatArray, d1: FloatArray, c2: FloatArray, d2: FloatArray) -> FloatArray:

@@ -1,0 +1,51 @@
+"""Localisation pieces: the centroid-distance sequence and its template match (paper Sec. 3.2)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from app.vision.errors import InputError
+from app.vision.localise import (
+    Roi,
+    centroid_distance_sequence,
+    ideal_outline,
+    load_template,
+    locate_bobbins,
+    match_score,
+)
+
+
+def test_sequence_is_invariant_to_start_scale_and_aspect() -> None:
+    outline = ideal_outline()
+    base = centroid_distance_sequence(outline)
+    rolled = np.roll(outline, 17, axis=0)
+    stretched = (outline * np.array([3.0, 0.5])).astype(np.int32)
+    assert match_score(centroid_distance_sequence(rolled), base) > 0.99
+    assert match_score(centroid_distance_sequence(stretched), base) > 0.99
+
+
+def test_template_prefers_bobbins_to_other_shapes() -> None:
+    template = load_template()
+    box = cv2.convexHull(ideal_outline(0.0001, 0.0))
+    circle = cv2.ellipse2Poly((500, 500), (400, 400), 0, 0, 360, 3).reshape(-1, 1, 2)
+    triangle = np.array([[0, 0], [1000, 0], [500, 900]], np.int32).reshape(-1, 1, 2)
+    s_box = match_score(centroid_distance_sequence(box), template)
+    assert s_box > 0.9
+    assert match_score(centroid_distance_sequence(circle), template) < 0.5
+    assert match_score(centroid_distance_sequence(triangle), template) < s_box
+
+
+def test_locate_on_render(demo_render) -> None:
+    _scene, render = demo_render
+    found = locate_bobbins(render.left, load_template(), min_score=0.8)
+    assert len(found) >= 2
+    roi_found = locate_bobbins(render.left, load_template(), roi=Roi(760, 560, 480, 480), min_score=0.8)
+    assert roi_found and all(c.bbox[0] >= 760 and c.bbox[0] + c.bbox[2] <= 1240 for c in roi_found)
+
+
+@pytest.mark.parametrize("text", ["1,2,3", "a,b,c,d", "0,0,0,10", "1,2,-3,4"])
+def test_roi_parse_errors(text: str) -> None:
+    with pytest.raises(InputError):
+        Roi.parse(text)
