@@ -27,11 +27,15 @@ from app.vision.solver import EdgeLine
 FloatArray = NDArray[np.float64]
 
 UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 1e-10)
-SCAN_IN_PX = 8  # the first pass starts this far inside the coarse outline ...
-SCAN_OUT_FRACTION, SCAN_OUT_MIN_PX, SCAN_OUT_MAX_PX = 0.45, 16, 160  # ... and scans this far outward
-REFINE_PX = 4  # half-window around the first line fit for the second pass
+SCAN_IN_PX = 20  # the first pass starts this far inside the coarse outline (cells are only as exact as their
+# quarter-size image and the regrowth of their edges allow) ...
+# ... and scans this far outward: a few pixels more than a cell can be off, and no further, so that a
+# neighbouring bobbin's brighter silhouette beyond a faint dark limb never enters the search.
+SCAN_OUT_PX = 24
+REFINE_PX = 3  # half-window around the first line fit for the second pass
 AIM_ROW_STEP = 3  # rows used by the first pass: one in this many
 LEVEL_OFFSETS = (2, 3, 4)  # samples this far either side of the edge give the two plateau trends
+CLEAR_STEP = 25.0  # grey levels: a silhouette step this high in grey needs no colour channel
 MIN_GRADIENT = 4.0  # grey levels per pixel: below this no row holds a usable silhouette step
 MIN_ROWS = 12
 # Systematic edge-location error (px, one sigma) that averaging over rows cannot remove: the residual bias
@@ -103,18 +107,37 @@ def _gradient(prof: FloatArray) -> FloatArray:
     return np.abs(grad)
 
 
+def _nearest_step(grad: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """Per row, the step nearest the window's centre among the row's clear local maxima.
+
+    The second pass is aimed by the first to within a fraction of a pixel; taking the nearest clear
+    step rather than the strongest keeps a background edge a few pixels away from winning the row.
+    """
+    n, length = grad.shape
+    row_max = grad.max(axis=1, keepdims=True)
+    is_max = np.zeros_like(grad, dtype=bool)
+    is_max[:, 1:-1] = ((grad[:, 1:-1] >= grad[:, :-2]) & (grad[:, 1:-1] > grad[:, 2:])
+                       & (grad[:, 1:-1] >= np.maximum(MIN_GRADIENT, 0.3 * row_max)))
+    centre = (length - 1) / 2
+    dist = np.where(is_max, np.abs(np.arange(length)[None, :] - centre), np.inf)
+    peak = np.argmin(dist, axis=1)
+    return peak.astype(np.int64), np.isfinite(dist[np.arange(n), peak])
+
+
 RANSAC_TRIALS = 300
 RANSAC_INLIER_PX = 2.0  # raw silhouettes bend by about a pixel over their length with the lens distortion
 CANDIDATES_PER_ROW = 4
 
 
-def _coherent_steps(grad: FloatArray, rows: NDArray[np.int64], seed: int = 0
-                    ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+def _coherent_steps(grad: FloatArray, rows: NDArray[np.int64], origin: FloatArray, direction: int,
+                    seed: int = 0) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
     """Per row, the step that lies on the straight line through the most rows.
 
-    ``grad``: (rows, window) absolute gradients in scan order. Every row offers its strongest local
-    maxima; the silhouette is the one straight line that runs through nearly all rows, while texture,
-    the limb's shading and fibres give steps at scattered places (RANSAC over pairs of candidates).
+    ``grad``: (rows, window) absolute gradients in scan order; window index i of row k lies at image
+    column ``origin[k] + direction * i`` (windows start at each row's own guess, so lines are fitted in
+    image columns, never in window indices). Every row offers its strongest local maxima; the
+    silhouette is the one straight line that runs through nearly all rows, while texture, the limb's
+    shading and fibres give steps at scattered places (RANSAC over pairs of candidates).
     Returns (index in the window, found) per row.
     """
     n, _length = grad.shape
@@ -125,7 +148,8 @@ def _coherent_steps(grad: FloatArray, rows: NDArray[np.int64], seed: int = 0
     top = np.argpartition(-strength, CANDIDATES_PER_ROW, axis=1)[:, :CANDIDATES_PER_ROW]
     valid = np.take_along_axis(strength, top, axis=1) > 0
     row_idx = np.repeat(np.arange(n), CANDIDATES_PER_ROW).reshape(n, -1)
-    cx, cy, ci = top[valid].astype(float), rows[row_idx[valid]].astype(float), row_idx[valid]
+    top_x = origin[:, None] + direction * top  # image columns of the candidates
+    cx, cy, ci = top_x[valid].astype(float), rows[row_idx[valid]].astype(float), row_idx[valid]
     if len(cx) < 2:
         return np.zeros(n, np.int64), np.zeros(n, bool)
     rng = np.random.default_rng(seed)
@@ -148,7 +172,7 @@ def _coherent_steps(grad: FloatArray, rows: NDArray[np.int64], seed: int = 0
     best = int(np.argmax(score))
     line = cx[a[best]] + slope[best] * (rows.astype(float) - cy[a[best]])
     # Per row, the candidate nearest the winning line, if it is an inlier.
-    dist = np.abs(top - line[:, None]) + np.where(valid, 0.0, np.inf)
+    dist = np.abs(top_x - line[:, None]) + np.where(valid, 0.0, np.inf)
     pick = np.argmin(dist, axis=1)
     found = dist[np.arange(n), pick] <= RANSAC_INLIER_PX
     return top[np.arange(n), pick].astype(np.int64), found
@@ -179,10 +203,11 @@ def find_edge_points(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_x
     grad = _gradient(prof)
     inner = grad[:, pad:length - pad]
     if scan_out_px is not None:
-        peak, found = _coherent_steps(inner, rows)
+        # Column of window index 0 (after the level padding), in scan order.
+        origin = (start + pad).astype(float) if outward > 0 else (start + length - 1 - pad).astype(float)
+        peak, found = _coherent_steps(inner, rows, origin, outward)
     else:
-        peak = np.argmax(inner, axis=1)
-        found = inner[np.arange(len(rows)), peak] >= MIN_GRADIENT
+        peak, found = _nearest_step(inner)
     pos, contrast = _level_crossings(prof, peak + pad)
     # Back from scan order to image columns.
     x = start + pos if outward > 0 else start + (length - 1 - pos)
@@ -280,30 +305,53 @@ class Silhouette:
     raw_x_span: tuple[float, float]  # raw-image x extent of the edge points, for the border check
 
 
-def measure_silhouette(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_left: FloatArray,
+def _aim(channels: list[NDArray[np.float32]], rows: NDArray[np.int64], guess: FloatArray, side: str,
+         min_points: int) -> tuple[int, EdgeLine] | None:
+    """First pass on grey, and on the colour channels where grey shows no clear silhouette.
+
+    A dark limb can be the same grey as the wall behind it and still differ in colour. Each channel is
+    scored by (rows found) x (median step height); grey is kept unless a colour channel scores twice as
+    high, because grey is JPEG's full-resolution luma while colour is subsampled (4:2:0), which blurs and
+    shifts colour edges. Returns (channel index, loose raw-image line).
+    """
+    best: tuple[float, int, EdgeLine] | None = None
+    for k, channel in enumerate(channels):
+        if k > 0 and best is not None and best[1] == 0 and best[2].n_points >= 0.8 * len(rows) and \
+                best[0] / best[2].n_points >= CLEAR_STEP:
+            break  # grey is clear: no need to look at colour
+        first = find_edge_points(channel, rows, guess, side, scan_out_px=SCAN_OUT_PX)
+        if len(first.x) < min_points:
+            continue
+        # Raw silhouettes bend a little with the lens distortion: a loose fit only aims the second pass.
+        fit_raw = fit_edge_line(first.x, first.y, min_points, floor_px=1.5)
+        if fit_raw is None:
+            continue
+        score = fit_raw.n_points * float(np.median(np.abs(first.contrast)))
+        if best is None or score > (2.0 if best[1] == 0 else 1.0) * best[0]:
+            best = (score, k, fit_raw)
+    return None if best is None else (best[1], best[2])
+
+
+def measure_silhouette(channels: list[NDArray[np.float32]], rows: NDArray[np.int64], guess_left: FloatArray,
                        guess_right: FloatArray, M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray,
                        min_points: int = MIN_ROWS) -> Silhouette | None:
     """Both silhouette lines of an object from coarse raw-image outline positions on ``rows``.
 
-    Two passes: a wide search seeded by the coarse outline, then a narrow one around the first fit
-    (mapped back to raw pixels), which discards rows where clutter won the wide search.
+    ``channels``: the image as float32 planes (grey first, then colour channels), all (H, W).
+    Two passes: a wide, coherent search seeded by the coarse outline on every channel, then a narrow one
+    on the clearest channel around the first fit, which discards rows where clutter won the wide search.
     """
     lines = []
     xs: list[float] = []
-    width = float(np.median(guess_right - guess_left))
-    scan = int(np.clip(SCAN_OUT_FRACTION * width, SCAN_OUT_MIN_PX, SCAN_OUT_MAX_PX))
     # The first pass only aims the second: every third row is enough for it.
     aim = slice(None, None, AIM_ROW_STEP)
     for side, guess in (("left", guess_left), ("right", guess_right)):
-        first = find_edge_points(gray, rows[aim], guess[aim], side, scan_out_px=scan)
-        if len(first.x) < max(min_points // AIM_ROW_STEP, 6):
+        aimed = _aim(channels, rows[aim], guess[aim], side, max(min_points // AIM_ROW_STEP, 6))
+        if aimed is None:
             return None
-        # Raw silhouettes bend a little with the lens distortion: a loose first fit only aims the second pass.
-        fit_raw = fit_edge_line(first.x, first.y, max(min_points // AIM_ROW_STEP, 6), floor_px=1.5)
-        if fit_raw is None:
-            return None
+        k, fit_raw = aimed
         predicted = np.asarray(fit_raw.slope * (rows - fit_raw.y_ref) + fit_raw.x_ref, np.float64)
-        second = find_edge_points(gray, rows, predicted, side)
+        second = find_edge_points(channels[k], rows, predicted, side)
         if len(second.x) < min_points:
             return None
         rx, ry = rectify_points(second.x, second.y, M, D, R, P)

@@ -31,7 +31,12 @@ from app.vision.errors import InputError
 
 FloatArray = NDArray[np.float64]
 SEQUENCE_LENGTH = 128
-WORK_SCALE = 0.5  # localisation runs on a half-size image: 4x fewer pixels, and the yarn texture blurs out
+WORK_SCALE = 0.25  # localisation runs on a quarter-size image: 16x fewer pixels, and the yarn texture blurs out
+
+
+def _work_px(full_res_px: float) -> int:
+    """A length given in full-resolution pixels, in work-scale pixels (at least 1)."""
+    return max(1, round(full_res_px * WORK_SCALE))
 
 
 @dataclass(frozen=True)
@@ -173,7 +178,8 @@ def _gauss_kernels(sigma: float, radius: int) -> tuple[NDArray[np.float32], NDAr
     return g.astype(np.float32).reshape(-1, 1), (-dg).astype(np.float32).reshape(-1, 1)
 
 
-_FINE, _COARSE, _RADIUS = 1.0, 4.0, 12
+_FINE, _COARSE = 2.0 * WORK_SCALE, 8.0 * WORK_SCALE  # 2 and 8 full-resolution pixels
+_RADIUS = int(np.ceil(3 * _COARSE))
 _G_COARSE, _DG_COARSE = _gauss_kernels(_COARSE, _RADIUS)
 _, _DG_FINE = _gauss_kernels(_FINE, _RADIUS)
 # Scaled by 8 to the units of a 3x3 Sobel, in which the Canny thresholds below are given.
@@ -197,10 +203,10 @@ def _step_gradients(image: NDArray[np.float32]) -> tuple[NDArray[np.float32], ND
 # Canny hysteresis thresholds on the step gradients (Sobel units: about 8x grey levels per pixel).
 CANNY_LOW, CANNY_HIGH = 12.0, 30.0
 STRONG_LOW, STRONG_HIGH = 60.0, 120.0  # isotropic Canny for strong curved outlines
-EDGE_GROW = 3  # work-scale pixels
+EDGE_GROW = _work_px(6)  # work-scale pixels
 # Work-scale rows between a package cell and its core's cell: the edge between them, thickened, plus
 # what an opening (``_split_leaks``) takes off a package cell's end.
-MAX_CORE_GAP = 4 * EDGE_GROW + 6
+MAX_CORE_GAP = 4 * EDGE_GROW + _work_px(12)
 
 
 def _cells(bgr: NDArray[np.uint8]) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
@@ -218,7 +224,7 @@ def _cells(bgr: NDArray[np.uint8]) -> tuple[NDArray[np.int32], NDArray[np.int32]
     # Curved, high-contrast outlines (the end faces' arcs) are blurred by the anisotropic filters; an
     # isotropic Canny with thresholds far above texture and shading keeps them closed.
     grey = cv2.cvtColor(small, cv2.COLOR_BGR2GRAY) if small.ndim == 3 else small
-    edges |= cv2.Canny(cv2.GaussianBlur(grey, (0, 0), 1.5), STRONG_LOW, STRONG_HIGH, L2gradient=True)
+    edges |= cv2.Canny(cv2.GaussianBlur(grey, (0, 0), 3.0 * WORK_SCALE), STRONG_LOW, STRONG_HIGH, L2gradient=True)
     # Thicken the edges so that gaps of a few pixels close (silhouettes fade where a side turns into an
     # end face). Cells shrink by the same amount; ``_region`` grows them back.
     edges = cv2.dilate(edges, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * EDGE_GROW + 1,) * 2))
@@ -226,7 +232,7 @@ def _cells(bgr: NDArray[np.uint8]) -> tuple[NDArray[np.int32], NDArray[np.int32]
     return _split_leaks(labels, stats)
 
 
-NECK_PX = 7  # work-scale: a cell joined to another through a neck narrower than 2x this is split there
+NECK_PX = _work_px(14)  # a cell joined to another through a neck narrower than 2x this is split there
 
 
 def _split_leaks(labels: NDArray[np.int32], stats: NDArray[np.int32]) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
@@ -243,7 +249,7 @@ def _split_leaks(labels: NDArray[np.int32], stats: NDArray[np.int32]) -> tuple[N
     for i in range(1, len(stats)):
         x, y, w, h, area = (int(v) for v in stats[i])
         whole = w == labels.shape[1] and h == labels.shape[0]  # the background around everything
-        if h < 40 or w < 10 or (area > 0.9 * w * h and not whole):
+        if h < _work_px(80) or w < _work_px(20) or (area > 0.9 * w * h and not whole):
             continue  # small, or already box-like: nothing to split
         cell = (labels[y:y + h, x:x + w] == i).astype(np.uint8)
         opened = cv2.morphologyEx(cell, cv2.MORPH_OPEN, kernel)
@@ -254,7 +260,7 @@ def _split_leaks(labels: NDArray[np.int32], stats: NDArray[np.int32]) -> tuple[N
             out = labels.copy()
         for k in range(1, n):
             sx, sy, sw, sh, sa = (int(v) for v in sub_stats[k])
-            if sh < 40 or sw < 10:
+            if sh < _work_px(80) or sw < _work_px(20):
                 continue
             part = out[y:y + h, x:x + w]
             part[sub == k] = next_label
@@ -289,7 +295,7 @@ def _core_cell(labels: NDArray[np.int32], stats: NDArray[np.int32], pkg: int, ab
     px, py, pw, ph = (int(v) for v in stats[pkg, :4])
     x, y, w, h, area = (stats[:, k].astype(np.int64) for k in range(5))
     gap = py - (y + h) if above else y - (py + ph)  # work-scale pixels between package and core
-    ok = ((0.08 * pw <= w) & (w <= 0.8 * pw) & (h >= 6) & (area >= 0.45 * w * h)
+    ok = ((0.08 * pw <= w) & (w <= 0.8 * pw) & (h >= _work_px(12)) & (area >= 0.45 * w * h)
           & (np.abs(x + w / 2 - (px + pw / 2)) <= 0.12 * pw) & (gap >= -2) & (gap < MAX_CORE_GAP))
     ok[0] = ok[pkg] = False
     if not ok.any():

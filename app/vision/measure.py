@@ -37,6 +37,7 @@ SIDE_WIDTH_FRACTION = 0.9
 # Rows trimmed off each end of the straight sides (the end faces curve into them).
 END_TRIM_PX, END_TRIM_FRACTION = 4, 0.04
 MIN_CORE_ROWS = 16
+MAX_RIGHT_TRIES = 3
 
 
 @dataclass(frozen=True)
@@ -127,7 +128,7 @@ def _side_rows(rows: NDArray[np.int64], left: FloatArray, right: FloatArray) -> 
     return keep
 
 
-def _silhouette(gray: NDArray[np.float32], regions: list[Region], M: FloatArray, D: FloatArray,
+def _silhouette(gray: list[NDArray[np.float32]], regions: list[Region], M: FloatArray, D: FloatArray,
                 R: FloatArray, P: FloatArray, min_points: int = 12) -> Silhouette | None:
     rows_all, left_all, right_all = [], [], []
     for region in regions:
@@ -154,26 +155,28 @@ def _rect_rows(region: Region, M: FloatArray, D: FloatArray, R: FloatArray, P: F
 
 
 def _match_right(cand: Candidate, right_cands: list[Candidate], calib: StereoCalibration,
-                 options: MeasureOptions) -> Candidate | None:
-    """The right-image candidate of the same bobbin: same rectified rows, plausible disparity."""
+                 options: MeasureOptions) -> list[Candidate]:
+    """Right-image candidates that may be the same bobbin, best first: the same rectified rows, a
+    disparity in the search range, about the same pixel width (the two eyes see a bobbin at nearly the
+    same scale)."""
     rect = calib.rect
     top, bottom, cx = _rect_rows(cand.package, calib.M1, calib.D1, rect.R1, rect.P1)
     f, b = rect.focal_px, rect.baseline_mm
     d_min, d_max = f * b / options.search_range_mm[1], f * b / options.search_range_mm[0]
-    best, best_score = None, 0.0
+    ranked = []
     for other in right_cands:
         t2, b2, cx2 = _rect_rows(other.package, calib.M2, calib.D2, rect.R2, rect.P2)
         overlap = (min(bottom, b2) - max(top, t2)) / max(bottom - top, b2 - t2)
         disparity = cx - cx2
         if overlap < 0.7 or not d_min <= disparity <= d_max:
             continue
-        w1, w2 = cand.package.bbox[2], other.package.bbox[2]
-        if not 0.75 < w2 / w1 < 1.33:
+        ratio = other.package.bbox[2] / cand.package.bbox[2]
+        if not 0.75 < ratio < 1.33:
             continue
-        score = overlap + 0.5 * other.score
-        if score > best_score:
-            best, best_score = other, score
-    return best
+        cost = (1.0 - overlap) + abs(np.log(ratio)) + 0.2 * (1.0 - other.score)
+        ranked.append((cost, other))
+    ranked.sort(key=lambda item: item[0])
+    return [other for _, other in ranked]
 
 
 @dataclass(frozen=True)
@@ -207,19 +210,35 @@ def _cores(c: Candidate) -> list[Region]:
     return [r for r in (c.core_above, c.core_below) if r is not None]
 
 
-def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: NDArray[np.float32],
-                 gray_r: NDArray[np.float32], calib: StereoCalibration, options: MeasureOptions,
+def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: list[NDArray[np.float32]],
+                 gray_r: list[NDArray[np.float32]], calib: StereoCalibration, options: MeasureOptions,
                  roi: Roi | None, sgbm: baselines.SgbmDepth | None) -> BobbinMeasurement:
     rect = calib.rect
-    other = _match_right(cand, right_cands, calib, options)
-    if other is None:
+    matches = _match_right(cand, right_cands, calib, options)
+    if not matches:
         raise NoBobbinError("bobbin found in the left image but not along the same rows of the right image")
     sil_l = _silhouette(gray_l, [cand.package], calib.M1, calib.D1, rect.R1, rect.P1)
-    sil_r = _silhouette(gray_r, [other.package], calib.M2, calib.D2, rect.R2, rect.P2)
-    if sil_l is None or sil_r is None:
+    if sil_l is None:
         raise NoBobbinError("too few rows of clean silhouette edge to fit the package sides")
     solver = _SOLVER_OF.get(options.method, "bisector")
-    pkg = _solve(calib, sil_l, sil_r, solver)
+    # The best-ranked right candidate normally is the bobbin; where neighbours look alike, the one whose
+    # tangents agree with the left eye's is.
+    tried: list[tuple[float, Candidate, Silhouette, _Solved]] = []
+    for other in matches[:MAX_RIGHT_TRIES]:
+        sil_r = _silhouette(gray_r, [other.package], calib.M2, calib.D2, rect.R2, rect.P2)
+        if sil_r is None:
+            continue
+        try:
+            solved = _solve(calib, sil_l, sil_r, solver)
+        except VisionError:
+            continue
+        disagreement = abs(solved.fit.radius_left_mm - solved.fit.radius_right_mm) / max(solved.sigma_lr_mm, 1e-6)
+        tried.append((disagreement, other, sil_r, solved))
+        if disagreement < 4.0:
+            break
+    if not tried:
+        raise NoBobbinError("too few rows of clean silhouette edge to fit the package sides")
+    _, other, sil_r, pkg = min(tried, key=lambda item: item[0])
     flags: list[str] = []
 
     # The core tube shares the package's axis; both stubs together give the longest lines.
@@ -255,7 +274,7 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: NDArray[
     lo, hi = options.working_range_mm
     if not lo <= distance <= hi:
         flags.append("outside_working_range")
-    size = (gray_l.shape[1], gray_l.shape[0])
+    size = (gray_l[0].shape[1], gray_l[0].shape[0])
     if _near_border([cand.package, *core_l], size, options.border_px) or _near_border(
             [other.package, *core_r], size, options.border_px):
         flags.append("near_image_border")
@@ -299,6 +318,13 @@ def to_gray_float(image: NDArray[np.uint8]) -> NDArray[np.float32]:
     return gray.astype(np.float32)
 
 
+def to_channels(image: NDArray[np.uint8]) -> list[NDArray[np.float32]]:
+    """Grey first, then the colour planes, as float32: the silhouette search tries each."""
+    if image.ndim == 2:
+        return [image.astype(np.float32)]
+    return [to_gray_float(image), *(c.astype(np.float32) for c in cv2.split(image))]
+
+
 def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCalibration,
                    rois: list[Roi] | None = None, options: MeasureOptions | None = None) -> MeasureResult:
     """Measure every bobbin in a stereo pair (BGR or grey, raw, unrectified).
@@ -316,7 +342,7 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
     for roi in rois or []:
         roi.check_inside(left.shape[1], left.shape[0])
     template = options.template if options.template is not None else load_template()
-    gray_l, gray_r = to_gray_float(left), to_gray_float(right)
+    gray_l, gray_r = to_channels(left), to_channels(right)
     sgbm = baselines.SgbmDepth.compute(left, right, calib) if options.method == "sgbm" else None
     results: list[BobbinMeasurement] = []
     if rois:
