@@ -84,6 +84,7 @@ class Row:
     roi_ms: float | None
     bobbins_in_frame: int
     uncertainty_mm: float | None
+    core_error_mm: float | None
 
 
 def run(count: int, seed: int, boards: int) -> dict[str, object]:
@@ -105,16 +106,21 @@ def run(count: int, seed: int, boards: int) -> dict[str, object]:
         main = scene.bobbins[0]
         measured: dict[str, float | None] = {}
         times: dict[str, float] = {}
-        n_found, sigma = 0, None
+        n_found, sigma, core_err = 0, None, None
         for method in METHODS:
             try:
-                res = measure_stereo(render.left, render.right, calib, options=MeasureOptions(method=method))
+                # Where the core tube is not measured, the spindle's configured core radius is used (here
+                # the true one), as it would be in the plant; SGBM cannot work without one.
+                opts = MeasureOptions(method=method, core_radius_mm=main.core_radius_mm)
+                res = measure_stereo(render.left, render.right, calib, options=opts)
                 measured[method] = _match(res, main)
                 times[method] = res.elapsed_ms
                 if method == "geometric":
                     n_found = len(res.bobbins)
                     hit = [b for b in res.bobbins if b.radius_mm == measured[method]]
                     sigma = hit[0].uncertainty_mm if hit else None
+                    core_err = (hit[0].core_radius_mm - main.core_radius_mm
+                                if hit and hit[0].core_source == "measured" and hit[0].core_radius_mm else None)
             except VisionError as exc:
                 measured[method] = None
                 times[method] = float("nan")
@@ -126,7 +132,7 @@ def run(count: int, seed: int, boards: int) -> dict[str, object]:
             roi_ms = res.elapsed_ms
         except VisionError as exc:
             print(f"  roi: {exc}")
-        row = Row(i, kind, main.distance_mm(), radius, measured, times, roi_ms, n_found, sigma)
+        row = Row(i, kind, main.distance_mm(), radius, measured, times, roi_ms, n_found, sigma, core_err)
         rows.append(row)
         errs = " ".join(f"{m}={'FAIL' if v is None else f'{v - radius:+.3f}'}" for m, v in measured.items())
         print(f"{i:3d} {kind:8s} d={row.distance_mm:6.1f} R={radius:7.3f}  {errs}", flush=True)
@@ -169,6 +175,9 @@ def summarise(rows: list[Row], calib_rms: float, boards: int) -> dict[str, objec
         "median_geometric_ms_per_bobbin_with_roi": float(np.median(roi_times)) if roi_times else None,
         "sgbm_over_geometric_speed": times["sgbm"] / times["geometric"],
         "fraction_within_1_sigma": float(np.mean(np.array(z) <= 1.0)) if z else None,
+        "core_measured": sum(r.core_error_mm is not None for r in rows),
+        "core_mae_mm": (float(np.mean([abs(r.core_error_mm) for r in rows if r.core_error_mm is not None]))
+                        if any(r.core_error_mm is not None for r in rows) else None),
     }
 
 
@@ -204,7 +213,7 @@ def main() -> None:
     print(markdown(summary))
     for key in ("median_time_ms_per_frame", "median_geometric_ms_per_bobbin_full_frame",
                 "median_geometric_ms_per_bobbin_with_roi", "sgbm_over_geometric_speed", "fraction_within_1_sigma",
-                "calibration_rms_px"):
+                "calibration_rms_px", "core_measured", "core_mae_mm"):
         print(f"{key}: {summary[key]}")
 
 

@@ -16,6 +16,7 @@ Why this design (shared/reference/geometry.md Sec. 5):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import cv2
@@ -264,17 +265,24 @@ def fit_edge_line(x: FloatArray, y: FloatArray, min_points: int = MIN_ROWS, floo
         c2 = np.asarray(contrast, float) ** 2
         w_all = np.clip(c2 / max(float(np.median(c2[keep])) if keep.any() else 1.0, 1e-9), 0.01, 4.0)
 
-    def solve(mask: NDArray[np.bool_]) -> tuple[float, float, float, FloatArray]:
-        yr = float(np.average(y[mask], weights=w_all[mask]))
-        A = np.column_stack([y[mask] - yr, np.ones(mask.sum())])
-        sw = np.sqrt(w_all[mask])
-        (slope, x0), *_ = np.linalg.lstsq(A * sw[:, None], x[mask] * sw, rcond=None)
-        return float(slope), float(x0), yr, A
+    def solve(mask: NDArray[np.bool_]) -> tuple[float, float, float, float, float]:
+        """Weighted least squares in closed form: (slope, x_ref, y_ref, sum w, sum w (y - y_ref)^2).
+
+        About y_ref = the weighted mean row, slope and offset decouple: the normal equations are diagonal.
+        """
+        wm, ym, xm = w_all[mask], y[mask], x[mask]
+        sw = float(wm.sum())
+        yr = float(wm @ ym) / sw
+        x0 = float(wm @ xm) / sw
+        dy = ym - yr
+        syy = float(wm @ (dy * dy))
+        slope = float(wm @ (dy * (xm - x0))) / syy if syy > 0 else 0.0
+        return slope, x0, yr, sw, syy
 
     for _ in range(4):
         if keep.sum() < min_points:
             return None
-        slope, x0, yr, _ = solve(keep)
+        slope, x0, yr, _, _ = solve(keep)
         res_all = x - (slope * (y - yr) + x0)
         mad = float(np.median(np.abs(res_all[keep] - np.median(res_all[keep]))))
         limit = max(3.0 * 1.4826 * mad, floor_px)
@@ -284,14 +292,16 @@ def fit_edge_line(x: FloatArray, y: FloatArray, min_points: int = MIN_ROWS, floo
         keep = new_keep
     if keep.sum() < min_points:
         return None
-    slope, x0, yr, A = solve(keep)
+    slope, x0, yr, sw, syy = solve(keep)
+    if syy <= 0:
+        return None
     w = w_all[keep]
     res = x[keep] - (slope * (y[keep] - yr) + x0)
     n = int(keep.sum())
     sigma2 = float(np.sum(w * res**2)) / max(n - 2, 1)
     order = np.argsort(y[keep])
     inflate = n / _effective_count(np.asarray((res * np.sqrt(w))[order]))
-    cov = np.asarray(sigma2 * inflate * np.linalg.inv((A * w[:, None]).T @ A), np.float64)
+    cov = sigma2 * inflate * np.diag([1.0 / syy, 1.0 / sw])
     return EdgeLine(slope, x0, yr, cov, (float(y[keep].min()), float(y[keep].max())), n,
                     float(np.sqrt(np.mean(res**2))))
 
@@ -305,7 +315,7 @@ class Silhouette:
     raw_x_span: tuple[float, float]  # raw-image x extent of the edge points, for the border check
 
 
-def _aim(channels: list[NDArray[np.float32]], rows: NDArray[np.int64], guess: FloatArray, side: str,
+def _aim(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess: FloatArray, side: str,
          min_points: int) -> tuple[int, EdgeLine] | None:
     """First pass on grey, and on the colour channels where grey shows no clear silhouette.
 
@@ -332,7 +342,7 @@ def _aim(channels: list[NDArray[np.float32]], rows: NDArray[np.int64], guess: Fl
     return None if best is None else (best[1], best[2])
 
 
-def measure_silhouette(channels: list[NDArray[np.float32]], rows: NDArray[np.int64], guess_left: FloatArray,
+def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess_left: FloatArray,
                        guess_right: FloatArray, M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray,
                        min_points: int = MIN_ROWS) -> Silhouette | None:
     """Both silhouette lines of an object from coarse raw-image outline positions on ``rows``.

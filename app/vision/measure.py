@@ -13,8 +13,9 @@ rectified rows must overlap and the disparity must fall in the search range.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, overload
 
 import cv2
 import numpy as np
@@ -128,7 +129,7 @@ def _side_rows(rows: NDArray[np.int64], left: FloatArray, right: FloatArray) -> 
     return keep
 
 
-def _silhouette(gray: list[NDArray[np.float32]], regions: list[Region], M: FloatArray, D: FloatArray,
+def _silhouette(gray: Planes, regions: list[Region], M: FloatArray, D: FloatArray,
                 R: FloatArray, P: FloatArray, min_points: int = 12) -> Silhouette | None:
     rows_all, left_all, right_all = [], [], []
     for region in regions:
@@ -210,8 +211,8 @@ def _cores(c: Candidate) -> list[Region]:
     return [r for r in (c.core_above, c.core_below) if r is not None]
 
 
-def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: list[NDArray[np.float32]],
-                 gray_r: list[NDArray[np.float32]], calib: StereoCalibration, options: MeasureOptions,
+def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
+                 gray_r: Planes, calib: StereoCalibration, options: MeasureOptions,
                  roi: Roi | None, sgbm: baselines.SgbmDepth | None) -> BobbinMeasurement:
     rect = calib.rect
     matches = _match_right(cand, right_cands, calib, options)
@@ -318,11 +319,30 @@ def to_gray_float(image: NDArray[np.uint8]) -> NDArray[np.float32]:
     return gray.astype(np.float32)
 
 
-def to_channels(image: NDArray[np.uint8]) -> list[NDArray[np.float32]]:
-    """Grey first, then the colour planes, as float32: the silhouette search tries each."""
-    if image.ndim == 2:
-        return [image.astype(np.float32)]
-    return [to_gray_float(image), *(c.astype(np.float32) for c in cv2.split(image))]
+class Planes(Sequence[NDArray[np.float32]]):
+    """Grey first, then the colour planes, as float32, each converted only when first asked for: the
+    silhouette search looks at colour only where grey shows no clear step."""
+
+    def __init__(self, image: NDArray[np.uint8]) -> None:
+        self._image = image
+        self._cache: dict[int, NDArray[np.float32]] = {}
+
+    def __len__(self) -> int:
+        return 4 if self._image.ndim == 3 else 1
+
+    @overload
+    def __getitem__(self, k: int) -> NDArray[np.float32]: ...
+    @overload
+    def __getitem__(self, k: slice) -> Sequence[NDArray[np.float32]]: ...
+
+    def __getitem__(self, k: int | slice) -> NDArray[np.float32] | Sequence[NDArray[np.float32]]:
+        if isinstance(k, slice):
+            return [self[i] for i in range(len(self))[k]]
+        if not 0 <= k < len(self):
+            raise IndexError(k)
+        if k not in self._cache:
+            self._cache[k] = to_gray_float(self._image) if k == 0 else self._image[:, :, k - 1].astype(np.float32)
+        return self._cache[k]
 
 
 def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCalibration,
@@ -342,7 +362,7 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
     for roi in rois or []:
         roi.check_inside(left.shape[1], left.shape[0])
     template = options.template if options.template is not None else load_template()
-    gray_l, gray_r = to_channels(left), to_channels(right)
+    gray_l, gray_r = Planes(left), Planes(right)
     sgbm = baselines.SgbmDepth.compute(left, right, calib) if options.method == "sgbm" else None
     results: list[BobbinMeasurement] = []
     if rois:
