@@ -17,9 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.vision.camera import StereoCalibration
-from app.vision.edges import Silhouette, rectify_points
+from app.vision.edges import Silhouette
 from app.vision.errors import NoBobbinError
-from app.vision.localise import Candidate, Region
 
 FloatArray = NDArray[np.float64]
 
@@ -59,27 +58,25 @@ class SgbmDepth:
             depth = np.where(disp > 0, rect.focal_px * rect.baseline_mm / disp, np.nan).astype(np.float32)
         return cls(depth)
 
-    def _front_depth(self, region: Region, calib: StereoCalibration) -> float:
-        """Median depth over the central fifth of a region's columns, in the rectified image."""
-        rect = calib.rect
-        x, y, w, h = region.bbox
-        xs = np.array([x + 0.4 * w, x + 0.6 * w, x + 0.5 * w, x + 0.5 * w])
-        ys = np.array([y + 0.5 * h, y + 0.5 * h, y + 0.2 * h, y + 0.8 * h])
-        rx, ry = rectify_points(xs, ys, calib.M1, calib.D1, rect.R1, rect.P1)
-        x0, x1 = int(max(rx[0], 0)), int(min(rx[1], self.depth_mm.shape[1] - 1))
-        y0, y1 = int(max(ry[2], 0)), int(min(ry[3], self.depth_mm.shape[0] - 1))
-        patch = self.depth_mm[y0:y1 + 1, x0:x1 + 1]
+    def _front_depth(self, sil: Silhouette) -> float:
+        """Median depth over the central fifth of an object's width and the middle of its rows, in the
+        rectified left image (where the silhouette lines live)."""
+        y0, y1 = sil.left.y_span[0], sil.left.y_span[1]
+        yc = 0.5 * (y0 + y1)
+        xl, xr = sil.left.x_at(yc), sil.right.x_at(yc)
+        h, w = self.depth_mm.shape
+        c0, c1 = int(max(xl + 0.4 * (xr - xl), 0)), int(min(xl + 0.6 * (xr - xl), w - 1))
+        r0, r1 = int(max(y0 + 0.2 * (y1 - y0), 0)), int(min(y0 + 0.8 * (y1 - y0), h - 1))
+        patch = self.depth_mm[r0:r1 + 1, c0:c1 + 1]
         valid = patch[np.isfinite(patch)]
         if valid.size < 10:
             raise NoBobbinError("SGBM found no valid disparity on the bobbin")
         return float(np.median(valid))
 
-    def radius_mm(self, cand: Candidate, cores: list[Region], calib: StereoCalibration,
-                  core_radius_mm: float | None) -> float:
-        if not cores:
+    def radius_mm(self, package: Silhouette, core: Silhouette | None, core_radius_mm: float | None) -> float:
+        """Core radius plus the depth of the core's front minus the package's front."""
+        if core is None:
             raise NoBobbinError("the SGBM method needs the core tube in view")
         if core_radius_mm is None:
             raise NoBobbinError("the SGBM method needs a core radius (measured or given)")
-        z_pkg = self._front_depth(cand.package, calib)
-        z_core = float(np.median([self._front_depth(c, calib) for c in cores]))
-        return core_radius_mm + (z_core - z_pkg)
+        return core_radius_mm + (self._front_depth(core) - self._front_depth(package))

@@ -34,9 +34,7 @@ SEQUENCE_LENGTH = 128
 WORK_SCALE = 0.25  # localisation runs on a quarter-size image: 16x fewer pixels, and the yarn texture blurs out
 
 
-def _work_px(full_res_px: float) -> int:
-    """A length given in full-resolution pixels, in work-scale pixels (at least 1)."""
-    return max(1, round(full_res_px * WORK_SCALE))
+
 
 
 @dataclass(frozen=True)
@@ -178,15 +176,42 @@ def _gauss_kernels(sigma: float, radius: int) -> tuple[NDArray[np.float32], NDAr
     return g.astype(np.float32).reshape(-1, 1), (-dg).astype(np.float32).reshape(-1, 1)
 
 
-_FINE, _COARSE = 2.0 * WORK_SCALE, 8.0 * WORK_SCALE  # 2 and 8 full-resolution pixels
-_RADIUS = int(np.ceil(3 * _COARSE))
-_G_COARSE, _DG_COARSE = _gauss_kernels(_COARSE, _RADIUS)
-_, _DG_FINE = _gauss_kernels(_FINE, _RADIUS)
-# Scaled by 8 to the units of a 3x3 Sobel, in which the Canny thresholds below are given.
-_STEP_KERNEL = 8.0 * (_DG_FINE - _DG_COARSE)
+@dataclass(frozen=True)
+class _Scale:
+    """Everything that depends on the size the cells are computed at; lengths in work-scale pixels."""
+
+    scale: float
+    step_kernel: NDArray[np.float32]
+    smooth_kernel: NDArray[np.float32]
+    edge_grow: int
+    neck: int
+    max_core_gap: int
+
+    @classmethod
+    def at(cls, scale: float) -> _Scale:
+        def px(full_res_px: float) -> int:
+            return max(1, round(full_res_px * scale))
+
+        fine, coarse = 2.0 * scale, 8.0 * scale  # 2 and 8 full-resolution pixels
+        radius = int(np.ceil(3 * coarse))
+        g_coarse, dg_coarse = _gauss_kernels(coarse, radius)
+        _, dg_fine = _gauss_kernels(fine, radius)
+        grow = px(6)
+        # Scaled by 8 to the units of a 3x3 Sobel, in which the Canny thresholds below are given.
+        return cls(scale, 8.0 * (dg_fine - dg_coarse), g_coarse, grow, px(14),
+                   # rows between a package cell and its core's: the edge between them, thickened, plus
+                   # what an opening (``_split_leaks``) takes off a package cell's end
+                   4 * grow + px(12))
+
+    def px(self, full_res_px: float) -> int:
+        return max(1, round(full_res_px * self.scale))
 
 
-def _step_gradients(image: NDArray[np.float32]) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+SEARCH = _Scale.at(WORK_SCALE)
+CORE_SEARCH = _Scale.at(0.5)  # core tubes are narrow: their cells are found at half size, locally
+
+
+def _step_gradients(image: NDArray[np.float32], sc: _Scale) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """(dx, dy) (H, W[, C]) that respond to long, sharp steps and not to texture or shading.
 
     Each derivative is taken across the edge at a fine scale (sigma 1) and smoothed along it at a coarse
@@ -195,26 +220,22 @@ def _step_gradients(image: NDArray[np.float32]) -> tuple[NDArray[np.float32], ND
     cancels; a step does not. Both terms share the along-edge smoothing, so each derivative is one
     separable filter.
     """
-    dx = cv2.sepFilter2D(image, cv2.CV_32F, _STEP_KERNEL, _G_COARSE)
-    dy = cv2.sepFilter2D(image, cv2.CV_32F, _G_COARSE, _STEP_KERNEL)
+    dx = cv2.sepFilter2D(image, cv2.CV_32F, sc.step_kernel, sc.smooth_kernel)
+    dy = cv2.sepFilter2D(image, cv2.CV_32F, sc.smooth_kernel, sc.step_kernel)
     return dx, dy
 
 
 # Canny hysteresis thresholds on the step gradients (Sobel units: about 8x grey levels per pixel).
 CANNY_LOW, CANNY_HIGH = 12.0, 30.0
 STRONG_LOW, STRONG_HIGH = 60.0, 120.0  # isotropic Canny for strong curved outlines
-EDGE_GROW = _work_px(6)  # work-scale pixels
-# Work-scale rows between a package cell and its core's cell: the edge between them, thickened, plus
-# what an opening (``_split_leaks``) takes off a package cell's end.
-MAX_CORE_GAP = 4 * EDGE_GROW + _work_px(12)
 
 
-def _cells(bgr: NDArray[np.uint8]) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
+def _cells(bgr: NDArray[np.uint8], sc: _Scale = SEARCH) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
     """Label image of the edge-map cells at work scale, and their stats (cv2 connectedComponents)."""
-    small = cv2.resize(bgr, None, fx=WORK_SCALE, fy=WORK_SCALE, interpolation=cv2.INTER_AREA)
+    small = cv2.resize(bgr, None, fx=sc.scale, fy=sc.scale, interpolation=cv2.INTER_AREA)
     # Per pixel, the colour channel with the strongest step: a silhouette weak in grey may be strong in
     # one channel.
-    dx, dy = _step_gradients(small.astype(np.float32))
+    dx, dy = _step_gradients(small.astype(np.float32), sc)
     if dx.ndim == 3:
         best = np.argmax(dx * dx + dy * dy, axis=2)[..., None]
         dx = np.take_along_axis(dx, best, axis=2)[..., 0]
@@ -224,32 +245,31 @@ def _cells(bgr: NDArray[np.uint8]) -> tuple[NDArray[np.int32], NDArray[np.int32]
     # Curved, high-contrast outlines (the end faces' arcs) are blurred by the anisotropic filters; an
     # isotropic Canny with thresholds far above texture and shading keeps them closed.
     grey = cv2.cvtColor(small, cv2.COLOR_BGR2GRAY) if small.ndim == 3 else small
-    edges |= cv2.Canny(cv2.GaussianBlur(grey, (0, 0), 3.0 * WORK_SCALE), STRONG_LOW, STRONG_HIGH, L2gradient=True)
+    edges |= cv2.Canny(cv2.GaussianBlur(grey, (0, 0), 3.0 * sc.scale), STRONG_LOW, STRONG_HIGH, L2gradient=True)
     # Thicken the edges so that gaps of a few pixels close (silhouettes fade where a side turns into an
     # end face). Cells shrink by the same amount; ``_region`` grows them back.
-    edges = cv2.dilate(edges, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * EDGE_GROW + 1,) * 2))
+    edges = cv2.dilate(edges, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * sc.edge_grow + 1,) * 2))
     _, labels, stats, _ = cv2.connectedComponentsWithStats((edges == 0).astype(np.uint8), connectivity=4)
-    return _split_leaks(labels, stats)
+    return _split_leaks(labels, stats, sc)
 
 
-NECK_PX = _work_px(14)  # a cell joined to another through a neck narrower than 2x this is split there
-
-
-def _split_leaks(labels: NDArray[np.int32], stats: NDArray[np.int32]) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
+def _split_leaks(labels: NDArray[np.int32], stats: NDArray[np.int32], sc: _Scale
+                 ) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
     """Split large non-convex cells at narrow necks and add the parts as new cells.
 
     Where a silhouette fades over a few pixels (a dark limb's shoulder against a dark wall) the package
     cell leaks into the background through a narrow gap; an opening cuts such necks, and the package
     comes out as a part of its own. The original cell stays too, so nothing that was whole is lost.
     """
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * NECK_PX + 1,) * 2)
+    # A cell joined to another through a neck narrower than 2 x sc.neck is split there.
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * sc.neck + 1,) * 2)
     extra_stats = []
     out = labels
     next_label = len(stats)
     for i in range(1, len(stats)):
         x, y, w, h, area = (int(v) for v in stats[i])
         whole = w == labels.shape[1] and h == labels.shape[0]  # the background around everything
-        if h < _work_px(80) or w < _work_px(20) or (area > 0.9 * w * h and not whole):
+        if h < sc.px(80) or w < sc.px(20) or (area > 0.9 * w * h and not whole):
             continue  # small, or already box-like: nothing to split
         cell = (labels[y:y + h, x:x + w] == i).astype(np.uint8)
         opened = cv2.morphologyEx(cell, cv2.MORPH_OPEN, kernel)
@@ -260,7 +280,7 @@ def _split_leaks(labels: NDArray[np.int32], stats: NDArray[np.int32]) -> tuple[N
             out = labels.copy()
         for k in range(1, n):
             sx, sy, sw, sh, sa = (int(v) for v in sub_stats[k])
-            if sh < _work_px(80) or sw < _work_px(20):
+            if sh < sc.px(80) or sw < sc.px(20):
                 continue
             part = out[y:y + h, x:x + w]
             part[sub == k] = next_label
@@ -271,15 +291,17 @@ def _split_leaks(labels: NDArray[np.int32], stats: NDArray[np.int32]) -> tuple[N
     return out, np.vstack([stats, np.asarray(extra_stats, stats.dtype)])
 
 
-def _region(labels: NDArray[np.int32], stats: NDArray[np.int32], i: int, offset: tuple[int, int]) -> Region:
+def _region(labels: NDArray[np.int32], stats: NDArray[np.int32], i: int, offset: tuple[int, int],
+            sc: _Scale = SEARCH) -> Region:
     x, y, w, h = (int(v) for v in stats[i, :4])
     small = (labels[y:y + h, x:x + w] == i).astype(np.uint8) * 255
     # Back to full resolution; the edge dilation shrank the cell, so grow it back by as much.
-    small = cv2.copyMakeBorder(small, EDGE_GROW, EDGE_GROW, EDGE_GROW, EDGE_GROW, cv2.BORDER_CONSTANT, value=0)
-    small = cv2.dilate(small, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * EDGE_GROW + 1,) * 2))
-    x, y = x - EDGE_GROW, y - EDGE_GROW
-    full = cv2.resize(small, None, fx=1 / WORK_SCALE, fy=1 / WORK_SCALE, interpolation=cv2.INTER_NEAREST)
-    s = 1 / WORK_SCALE
+    g = sc.edge_grow
+    small = cv2.copyMakeBorder(small, g, g, g, g, cv2.BORDER_CONSTANT, value=0)
+    small = cv2.dilate(small, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * g + 1,) * 2))
+    x, y = x - g, y - g
+    full = cv2.resize(small, None, fx=1 / sc.scale, fy=1 / sc.scale, interpolation=cv2.INTER_NEAREST)
+    s = 1 / sc.scale
     fx, fy = int(x * s), int(y * s)
     # Crop what the growth pushed past the image border.
     H, W = int(labels.shape[0] * s), int(labels.shape[1] * s)
@@ -289,19 +311,36 @@ def _region(labels: NDArray[np.int32], stats: NDArray[np.int32], i: int, offset:
     return Region((x0 + offset[0], y0 + offset[1], full.shape[1], full.shape[0]), full)
 
 
-def _core_cell(labels: NDArray[np.int32], stats: NDArray[np.int32], pkg: int, above: bool,
+def _find_core(image: NDArray[np.uint8], package: tuple[int, int, int, int], above: bool,
                offset: tuple[int, int]) -> Region | None:
-    """The cell of the core tube that continues the package upwards (``above``) or downwards."""
-    px, py, pw, ph = (int(v) for v in stats[pkg, :4])
+    """The core tube's cell directly above (``above``) or below a package box (full-resolution pixels).
+
+    Core tubes are narrow and their stubs short, too small for the quarter-size search; the cells are
+    recomputed at half size in a strip over the package's middle, reaching half a package height out.
+    """
+    H, W = image.shape[:2]
+    px, py, pw, ph = package
+    x0, x1 = max(int(px + 0.05 * pw), 0), min(int(px + 0.95 * pw), W)
+    if above:
+        y0, y1 = max(int(py - 0.5 * ph), 0), min(py + CORE_SEARCH.edge_grow * 4, H)
+    else:
+        y0, y1 = max(py + ph - CORE_SEARCH.edge_grow * 4, 0), min(int(py + ph + 0.5 * ph), H)
+    if x1 - x0 < 16 or y1 - y0 < 16:
+        return None
+    sc = CORE_SEARCH
+    labels, stats = _cells(image[y0:y1, x0:x1], sc)
+    # The package box in the strip's work-scale pixels.
+    qx, qw = (px - x0) * sc.scale, pw * sc.scale
+    edge = (py - y0) * sc.scale if above else (py + ph - y0) * sc.scale
     x, y, w, h, area = (stats[:, k].astype(np.int64) for k in range(5))
-    gap = py - (y + h) if above else y - (py + ph)  # work-scale pixels between package and core
-    ok = ((0.08 * pw <= w) & (w <= 0.8 * pw) & (h >= _work_px(12)) & (area >= 0.45 * w * h)
-          & (np.abs(x + w / 2 - (px + pw / 2)) <= 0.12 * pw) & (gap >= -2) & (gap < MAX_CORE_GAP))
-    ok[0] = ok[pkg] = False
+    gap = edge - (y + h) if above else y - edge
+    ok = ((0.08 * qw <= w) & (w <= 0.8 * qw) & (h >= sc.px(12)) & (area >= 0.45 * w * h)
+          & (np.abs(x + w / 2 - (qx + qw / 2)) <= 0.12 * qw) & (gap >= -sc.max_core_gap) & (gap < sc.max_core_gap))
+    ok[0] = False
     if not ok.any():
         return None
-    best = int(np.flatnonzero(ok)[np.argmin(gap[ok])])
-    return _region(labels, stats, best, offset)
+    best = int(np.flatnonzero(ok)[np.argmin(np.abs(gap[ok]))])
+    return _region(labels, stats, best, (x0 + offset[0], y0 + offset[1]), sc)
 
 
 def locate_bobbins(image: NDArray[np.uint8], template: FloatArray, roi: Roi | None = None,
@@ -334,10 +373,11 @@ def locate_bobbins(image: NDArray[np.uint8], template: FloatArray, roi: Roi | No
         score = match_score(centroid_distance_sequence(hull), template)
         if score < min_score:
             continue
+        package = _region(labels, stats, i, (0, 0))
         found.append(Candidate(
             package=_region(labels, stats, i, offset), score=score,
-            core_above=_core_cell(labels, stats, i, True, offset),
-            core_below=_core_cell(labels, stats, i, False, offset),
+            core_above=_find_core(image, package.bbox, True, offset),
+            core_below=_find_core(image, package.bbox, False, offset),
         ))
     found.sort(key=lambda cand: -cand.score)
     return found

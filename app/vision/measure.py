@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from app.vision import baselines
 from app.vision.camera import StereoCalibration, check_pair
-from app.vision.edges import Silhouette, measure_silhouette, rectify_points
+from app.vision.edges import Silhouette, first_steps, measure_silhouette, rectify_points
 from app.vision.errors import InputError, NoBobbinError, VisionError
 from app.vision.localise import Candidate, Region, Roi, load_template, locate_bobbins
 from app.vision.solver import CircleFit, fit_circle_with_covariance
@@ -196,6 +196,94 @@ def _solve(calib: StereoCalibration, left: Silhouette, right: Silhouette, solver
     return _Solved(fit, float(np.sqrt(cov[0, 0])), float(np.sqrt(cov[1, 1])))
 
 
+def _axis_columns(fit: CircleFit, calib: StereoCalibration, eye: str, rows: NDArray[np.int64]) -> FloatArray:
+    """Raw-image column of the solved axis on each raw row of one eye."""
+    rect = calib.rect
+    point, direction = rect.R1.T @ fit.axis_point_mm, rect.R1.T @ fit.axis_dir  # left camera frame
+    # Points along the axis within the field of view only: the distortion polynomial folds back on
+    # itself far outside the image and would give nonsense columns.
+    t = np.linspace(-0.45, 0.45, 181) * float(point[2])
+    pts = point[None, :] + t[:, None] * direction[None, :]
+    if eye == "left":
+        M, D, rvec, tvec = calib.M1, calib.D1, np.zeros(3), np.zeros(3)
+    else:
+        M, D = calib.M2, calib.D2
+        rvec, tvec = cv2.Rodrigues(calib.R)[0].ravel(), calib.T.astype(np.float64)
+    uv = cv2.projectPoints(pts.reshape(-1, 1, 3), rvec, tvec, M, D)[0].reshape(-1, 2)
+    order = np.argsort(uv[:, 1])
+    return np.interp(rows.astype(float), uv[order, 1], uv[order, 0])
+
+
+def _core_silhouette(gray: Planes, package: Region, fit: CircleFit, calib: StereoCalibration, eye: str
+                     ) -> Silhouette | None:
+    """The core tube's silhouette lines in one eye, found from the solved package axis.
+
+    On the rows just above and below the package, walking outwards from the projected axis, the first
+    clear step on each side is the tube's silhouette. Rows where both sides agree on a steady width form
+    the stubs; both stubs together are fitted as one pair of lines (the tube is one straight cylinder).
+    """
+    rect = calib.rect
+    M, D, R, P = (calib.M1, calib.D1, rect.R1, rect.P1) if eye == "left" else (calib.M2, calib.D2, rect.R2, rect.P2)
+    _, y, w, h = package.bbox
+    img_h = gray[0].shape[0]
+    reach = int(0.5 * h)
+    stubs = [np.arange(max(y - reach, 1), y, dtype=np.int64)[::-1],
+             np.arange(y + h, min(y + h + reach, img_h - 1), dtype=np.int64)]
+    rows_all, left_all, right_all = [], [], []
+    for rows in stubs:
+        if len(rows) < MIN_CORE_ROWS:
+            continue
+        axis_x = _axis_columns(fit, calib, eye, rows)
+        length = int(0.45 * w)
+        xl, fl = first_steps(gray[0], rows, axis_x, -1, length)
+        xr, fr = first_steps(gray[0], rows, axis_x, 1, length)
+        both = fl & fr
+        if both.sum() < MIN_CORE_ROWS:
+            continue
+        keep = _stub_rows(axis_x - xl, xr - axis_x, both)
+        trim = np.flatnonzero(keep)
+        if len(trim) < MIN_CORE_ROWS + 8:
+            continue
+        keep[trim[-4:]] = False  # the tube's own end face curves into the last rows
+        keep[trim[:4]] = False  # and the package's end face into the first
+        rows_all.append(rows[keep])
+        left_all.append(xl[keep])
+        right_all.append(xr[keep])
+    if not rows_all:
+        return None
+    rows_cat = np.concatenate(rows_all)
+    order = np.argsort(rows_cat)
+    return measure_silhouette(gray, rows_cat[order], np.concatenate(left_all)[order],
+                              np.concatenate(right_all)[order], M, D, R, P, min_points=MIN_CORE_ROWS)
+
+
+def _stub_rows(half_l: FloatArray, half_r: FloatArray, both: NDArray[np.bool_], settle: int = 12,
+               tolerance_px: float = 3.0) -> NDArray[np.bool_]:
+    """The rows of a core stub, walking outwards from the package (index 0 next to it).
+
+    The stub starts within ``settle`` rows of the package (its end face may hide the first ones) and
+    runs while both half-widths stay within ``tolerance_px`` of the run's median; it ends where the tube
+    ends, or where something else (the next bobbin, the creel) takes over.
+    """
+    keep = np.zeros(len(both), bool)
+    start = next((i for i in range(min(settle, len(both) - 5))
+                  if both[i:i + 5].all() and np.ptp(half_l[i:i + 5]) <= tolerance_px
+                  and np.ptp(half_r[i:i + 5]) <= tolerance_px), None)
+    if start is None:
+        return keep
+    ml, mr = float(np.median(half_l[start:start + 5])), float(np.median(half_r[start:start + 5]))
+    misses = 0
+    for i in range(start, len(both)):
+        if both[i] and abs(half_l[i] - ml) <= tolerance_px and abs(half_r[i] - mr) <= tolerance_px:
+            keep[i] = True
+            misses = 0
+        else:
+            misses += 1
+            if misses > 2:
+                break
+    return keep
+
+
 def _near_border(regions: list[Region | None], size: tuple[int, int], margin: int) -> bool:
     w, h = size
     for r in regions:
@@ -205,10 +293,6 @@ def _near_border(regions: list[Region | None], size: tuple[int, int], margin: in
         if x < margin or y < margin or x + rw > w - margin or y + rh > h - margin:
             return True
     return False
-
-
-def _cores(c: Candidate) -> list[Region]:
-    return [r for r in (c.core_above, c.core_below) if r is not None]
 
 
 def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
@@ -244,17 +328,15 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
 
     # The core tube shares the package's axis; both stubs together give the longest lines.
     core_radius, core_source = None, None
-    core_l, core_r = _cores(cand), _cores(other)
-    if core_l and core_r:
-        c_l = _silhouette(gray_l, core_l, calib.M1, calib.D1, rect.R1, rect.P1, min_points=MIN_CORE_ROWS)
-        c_r = _silhouette(gray_r, core_r, calib.M2, calib.D2, rect.R2, rect.P2, min_points=MIN_CORE_ROWS)
-        if c_l is not None and c_r is not None:
-            try:
-                core = _solve(calib, c_l, c_r, "bisector", axis=pkg.fit.axis_dir)
-                if 0 < core.fit.radius_mm < pkg.fit.radius_mm:
-                    core_radius, core_source = core.fit.radius_mm, "measured"
-            except VisionError:
-                pass
+    c_l = _core_silhouette(gray_l, cand.package, pkg.fit, calib, "left")
+    c_r = _core_silhouette(gray_r, other.package, pkg.fit, calib, "right")
+    if c_l is not None and c_r is not None:
+        try:
+            core = _solve(calib, c_l, c_r, "bisector", axis=pkg.fit.axis_dir)
+            if 0 < core.fit.radius_mm < pkg.fit.radius_mm:
+                core_radius, core_source = core.fit.radius_mm, "measured"
+        except VisionError:
+            pass
     if core_radius is None:
         flags.append("core_not_visible")
         if options.core_radius_mm is not None:
@@ -265,7 +347,7 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
         radius = baselines.monocular_radius_mm(sil_l, rect.focal_px, options.reference_distance_mm)
     elif options.method == "sgbm":
         assert sgbm is not None
-        radius = sgbm.radius_mm(cand, core_l, calib, core_radius)
+        radius = sgbm.radius_mm(sil_l, c_l if core_source == "measured" else None, core_radius)
 
     # Geometry of the axis, in the left camera frame (rectified frame rotated back by R1^T).
     a_rect, p_rect = pkg.fit.axis_dir, pkg.fit.axis_point_mm
@@ -276,8 +358,9 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
     if not lo <= distance <= hi:
         flags.append("outside_working_range")
     size = (gray_l[0].shape[1], gray_l[0].shape[0])
-    if _near_border([cand.package, *core_l], size, options.border_px) or _near_border(
-            [other.package, *core_r], size, options.border_px):
+    core_spans = [c.raw_x_span for c in (c_l, c_r) if c is not None and core_source == "measured"]
+    if _near_border([cand.package, other.package], size, options.border_px) or any(
+            lo < options.border_px or hi > size[0] - options.border_px for lo, hi in core_spans):
         flags.append("near_image_border")
     if cand.score < options.min_match_score:
         flags.append("low_match_score")
