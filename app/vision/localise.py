@@ -11,8 +11,6 @@ The paper finds edges with structured forests (a model file that OpenCV does not
    that the match does not depend on the bobbin's size or aspect.
 3. The normalised cross-correlation of that sequence with the bobbin template, maximised over circular
    shifts (a contour's start point is arbitrary): the four-peak profile of the paper's Fig. 6.
-4. The core tube: the narrower cells directly above and below the package, centred on it.
-
 Localisation only has to be right to a few pixels; the precise silhouette comes from ``edges``.
 """
 
@@ -155,12 +153,11 @@ class Region:
 
 @dataclass(frozen=True)
 class Candidate:
-    """One located bobbin: the package cell, its template score and the core cells next to it."""
+    """One located bobbin: the package cell and its template score. (The core tube is found later, from
+    the solved axis: see ``measure``.)"""
 
     package: Region
     score: float  # centroid-distance NCC with the template, in [-1, 1]
-    core_above: Region | None
-    core_below: Region | None
 
     @property
     def bbox(self) -> tuple[int, int, int, int]:
@@ -183,9 +180,8 @@ class _Scale:
     scale: float
     step_kernel: NDArray[np.float32]
     smooth_kernel: NDArray[np.float32]
-    edge_grow: int
-    neck: int
-    max_core_gap: int
+    edge_grow: int  # edges are thickened by this much so that small gaps close
+    neck: int  # a cell joined to another through a neck narrower than twice this is split there
 
     @classmethod
     def at(cls, scale: float) -> _Scale:
@@ -197,18 +193,14 @@ class _Scale:
         g_coarse, dg_coarse = _gauss_kernels(coarse, radius)
         _, dg_fine = _gauss_kernels(fine, radius)
         grow = px(6)
-        # Scaled by 8 to the units of a 3x3 Sobel, in which the Canny thresholds below are given.
-        return cls(scale, 8.0 * (dg_fine - dg_coarse), g_coarse, grow, px(14),
-                   # rows between a package cell and its core's: the edge between them, thickened, plus
-                   # what an opening (``_split_leaks``) takes off a package cell's end
-                   4 * grow + px(12))
+        # The step kernel is scaled by 8 to the units of a 3x3 Sobel, in which the Canny thresholds below are given.
+        return cls(scale, 8.0 * (dg_fine - dg_coarse), g_coarse, grow, px(14))
 
     def px(self, full_res_px: float) -> int:
         return max(1, round(full_res_px * self.scale))
 
 
 SEARCH = _Scale.at(WORK_SCALE)
-CORE_SEARCH = _Scale.at(0.5)  # core tubes are narrow: their cells are found at half size, locally
 
 
 def _step_gradients(image: NDArray[np.float32], sc: _Scale) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
@@ -311,38 +303,6 @@ def _region(labels: NDArray[np.int32], stats: NDArray[np.int32], i: int, offset:
     return Region((x0 + offset[0], y0 + offset[1], full.shape[1], full.shape[0]), full)
 
 
-def _find_core(image: NDArray[np.uint8], package: tuple[int, int, int, int], above: bool,
-               offset: tuple[int, int]) -> Region | None:
-    """The core tube's cell directly above (``above``) or below a package box (full-resolution pixels).
-
-    Core tubes are narrow and their stubs short, too small for the quarter-size search; the cells are
-    recomputed at half size in a strip over the package's middle, reaching half a package height out.
-    """
-    H, W = image.shape[:2]
-    px, py, pw, ph = package
-    x0, x1 = max(int(px + 0.05 * pw), 0), min(int(px + 0.95 * pw), W)
-    if above:
-        y0, y1 = max(int(py - 0.5 * ph), 0), min(py + CORE_SEARCH.edge_grow * 4, H)
-    else:
-        y0, y1 = max(py + ph - CORE_SEARCH.edge_grow * 4, 0), min(int(py + ph + 0.5 * ph), H)
-    if x1 - x0 < 16 or y1 - y0 < 16:
-        return None
-    sc = CORE_SEARCH
-    labels, stats = _cells(image[y0:y1, x0:x1], sc)
-    # The package box in the strip's work-scale pixels.
-    qx, qw = (px - x0) * sc.scale, pw * sc.scale
-    edge = (py - y0) * sc.scale if above else (py + ph - y0) * sc.scale
-    x, y, w, h, area = (stats[:, k].astype(np.int64) for k in range(5))
-    gap = edge - (y + h) if above else y - edge
-    ok = ((0.08 * qw <= w) & (w <= 0.8 * qw) & (h >= sc.px(12)) & (area >= 0.45 * w * h)
-          & (np.abs(x + w / 2 - (qx + qw / 2)) <= 0.12 * qw) & (gap >= -sc.max_core_gap) & (gap < sc.max_core_gap))
-    ok[0] = False
-    if not ok.any():
-        return None
-    best = int(np.flatnonzero(ok)[np.argmin(np.abs(gap[ok]))])
-    return _region(labels, stats, best, (x0 + offset[0], y0 + offset[1]), sc)
-
-
 def locate_bobbins(image: NDArray[np.uint8], template: FloatArray, roi: Roi | None = None,
                    min_height_px: int = 80, min_score: float = 0.0) -> list[Candidate]:
     """Every bobbin-like cell in the image (or inside ``roi``), best template score first.
@@ -373,12 +333,7 @@ def locate_bobbins(image: NDArray[np.uint8], template: FloatArray, roi: Roi | No
         score = match_score(centroid_distance_sequence(hull), template)
         if score < min_score:
             continue
-        package = _region(labels, stats, i, (0, 0))
-        found.append(Candidate(
-            package=_region(labels, stats, i, offset), score=score,
-            core_above=_find_core(image, package.bbox, True, offset),
-            core_below=_find_core(image, package.bbox, False, offset),
-        ))
+        found.append(Candidate(package=_region(labels, stats, i, offset), score=score))
     found.sort(key=lambda cand: -cand.score)
     return found
 
