@@ -58,16 +58,23 @@ class SgbmDepth:
             depth = np.where(disp > 0, rect.focal_px * rect.baseline_mm / disp, np.nan).astype(np.float32)
         return cls(depth)
 
-    def _front_depth(self, sil: Silhouette) -> float:
-        """Median depth over the central fifth of an object's width and the middle of its rows, in the
-        rectified left image (where the silhouette lines live)."""
-        y0, y1 = sil.left.y_span[0], sil.left.y_span[1]
-        yc = 0.5 * (y0 + y1)
-        xl, xr = sil.left.x_at(yc), sil.right.x_at(yc)
+    def _front_depth(self, sil: Silhouette, exclude_rows: tuple[float, float] | None = None) -> float:
+        """Median depth over the central fifth of an object's width on the middle of its rows, in the
+        rectified left image (where the silhouette lines live); rows inside ``exclude_rows`` are skipped
+        (a core's silhouette runs from one stub to the other, behind the package)."""
         h, w = self.depth_mm.shape
-        c0, c1 = int(max(xl + 0.4 * (xr - xl), 0)), int(min(xl + 0.6 * (xr - xl), w - 1))
-        r0, r1 = int(max(y0 + 0.2 * (y1 - y0), 0)), int(min(y0 + 0.8 * (y1 - y0), h - 1))
-        patch = self.depth_mm[r0:r1 + 1, c0:c1 + 1]
+        y0, y1 = sil.left.y_span
+        rows = np.arange(int(max(y0, 0)), int(min(y1, h - 1)) + 1)
+        if exclude_rows is None:
+            rows = rows[(rows >= y0 + 0.2 * (y1 - y0)) & (rows <= y0 + 0.8 * (y1 - y0))]
+        else:
+            rows = rows[(rows < exclude_rows[0]) | (rows > exclude_rows[1])]
+        values = []
+        for r in rows:
+            xl, xr = sil.left.x_at(float(r)), sil.right.x_at(float(r))
+            c0, c1 = int(max(xl + 0.4 * (xr - xl), 0)), int(min(xl + 0.6 * (xr - xl), w - 1))
+            values.append(self.depth_mm[r, c0:c1 + 1])
+        patch = np.concatenate(values) if values else np.zeros(0, np.float32)
         valid = patch[np.isfinite(patch)]
         if valid.size < 10:
             raise NoBobbinError("SGBM found no valid disparity on the bobbin")
@@ -79,4 +86,6 @@ class SgbmDepth:
             raise NoBobbinError("the SGBM method needs the core tube in view")
         if core_radius_mm is None:
             raise NoBobbinError("the SGBM method needs a core radius (measured or given)")
-        return core_radius_mm + (self._front_depth(core) - self._front_depth(package))
+        span = (min(package.left.y_span[0], package.right.y_span[0]) - 10,
+                max(package.left.y_span[1], package.right.y_span[1]) + 10)
+        return core_radius_mm + (self._front_depth(core, exclude_rows=span) - self._front_depth(package))
