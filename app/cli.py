@@ -114,6 +114,19 @@ def build_parser() -> _Parser:
     demo = sub.add_parser("demo", help="render a synthetic HBVCAM frame of a creel and measure it")
     demo.add_argument("--seed", type=int, default=1)
     demo.add_argument("--json", action="store_true")
+
+    serve = sub.add_parser("serve", help="run the API service (settings from YARN_* variables)")
+    serve.add_argument("--host", default="127.0.0.1")
+    serve.add_argument("--port", type=int, default=8000)
+    serve.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
+
+    db = sub.add_parser("db", help="database schema (Alembic migrations) for YARN_DATABASE_URL")
+    db.add_argument("action", choices=["upgrade", "downgrade", "current"])
+    db.add_argument("--revision", default=None, help="target revision (upgrade: head; downgrade: required)")
+
+    keys = sub.add_parser("keys", help="API keys")
+    keys.add_argument("action", choices=["new"])
+    keys.add_argument("--role", choices=["writer", "admin"], required=True)
     return parser
 
 
@@ -222,7 +235,53 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-COMMANDS = {"calibrate": cmd_calibrate, "measure": cmd_measure, "template": cmd_template, "demo": cmd_demo}
+def cmd_serve(args: argparse.Namespace) -> int:
+    import logging
+
+    import uvicorn
+
+    from app.main import create_app
+
+    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    app = create_app()  # settings, schema and layout are checked here, before the port opens
+    uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)
+    return EXIT_OK
+
+
+def cmd_db(args: argparse.Namespace) -> int:
+    from app.db import migrate
+    from app.db.engine import make_engine
+    from app.settings import load_settings
+
+    url = load_settings().database_url
+    if args.action == "upgrade":
+        migrate.upgrade(url, args.revision or "head")
+    elif args.action == "downgrade":
+        if not args.revision:
+            raise CommandError("db downgrade needs --revision (e.g. base)")
+        migrate.downgrade(url, args.revision)
+    engine = make_engine(url)
+    try:
+        print(f"schema revision: {migrate.current_revision(engine) or '(empty)'} (head {migrate.head_revision(url)})")
+    finally:
+        engine.dispose()
+    return EXIT_OK
+
+
+def cmd_keys(args: argparse.Namespace) -> int:
+    import secrets
+
+    from app.settings import hash_key
+
+    key = secrets.token_urlsafe(32)
+    print(f"key:   {key}")
+    print(f"entry: {args.role}:{hash_key(key)}")
+    print("Give the key to the client; add the entry to YARN_API_KEYS (comma-separated). The key is not stored.")
+    return EXIT_OK
+
+
+COMMANDS = {"calibrate": cmd_calibrate, "measure": cmd_measure, "template": cmd_template, "demo": cmd_demo,
+            "serve": cmd_serve, "db": cmd_db, "keys": cmd_keys}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -231,9 +290,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     want_json = "--json" in argv
     _Parser.json_errors = want_json
     args = parser.parse_args(argv)
+    from app.db.migrate import SchemaError
+    from app.layout import LayoutError
+    from app.settings import SettingsError
+
     try:
         return COMMANDS[args.command](args)
-    except (VisionError, CommandError) as exc:
+    except (VisionError, CommandError, SettingsError, SchemaError, LayoutError) as exc:
         if want_json:
             print(json.dumps({"error": str(exc)}))
         else:

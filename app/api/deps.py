@@ -1,0 +1,102 @@
+"""Dependencies of the routes, as ``Annotated`` aliases: the session, the settings, the layout, and auth."""
+
+from __future__ import annotations
+
+import hmac
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Annotated
+
+from fastapi import Depends, Header, Request
+from sqlalchemy.orm import Session
+
+from app.api.errors import Problem
+from app.layout import Layout
+from app.settings import Settings, hash_key
+
+
+def get_settings(request: Request) -> Settings:
+    settings: Settings = request.app.state.settings
+    return settings
+
+
+def get_session(request: Request) -> Iterator[Session]:
+    with request.app.state.sessionmaker() as session:
+        yield session
+
+
+def get_layout(request: Request) -> Layout:
+    layout: Layout | None = request.app.state.layout
+    if layout is None:
+        raise Problem(503, "Service unavailable", "no shop layout is loaded: set YARN_LAYOUT", kind="no-layout")
+    return layout
+
+
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+SessionDep = Annotated[Session, Depends(get_session)]
+LayoutDep = Annotated[Layout, Depends(get_layout)]
+
+
+@dataclass(frozen=True)
+class Caller:
+    role: str | None  # None: an anonymous reader (YARN_PUBLIC_READ)
+
+
+def _presented_key(x_api_key: str | None, authorization: str | None) -> str | None:
+    if x_api_key:
+        return x_api_key
+    if authorization and authorization.lower().startswith("bearer "):
+        return authorization[7:].strip() or None
+    return None
+
+
+def _role_of(settings: Settings, key: str) -> str | None:
+    digest = hash_key(key)
+    role = None
+    for entry in settings.api_keys:  # compare with every entry, in constant time, whatever matches
+        if hmac.compare_digest(digest, entry.sha256):
+            role = entry.role
+    return role
+
+
+def _caller(settings: Settings, x_api_key: str | None, authorization: str | None) -> Caller | None:
+    key = _presented_key(x_api_key, authorization)
+    if key is None:
+        return None
+    role = _role_of(settings, key)
+    if role is None:
+        raise Problem(401, "Unauthorized", "the API key is not valid", kind="invalid-key",
+                      headers={"WWW-Authenticate": "Bearer"})
+    return Caller(role)
+
+
+def require_reader(settings: SettingsDep, x_api_key: Annotated[str | None, Header()] = None,
+                   authorization: Annotated[str | None, Header()] = None) -> Caller:
+    caller = _caller(settings, x_api_key, authorization)
+    if caller is not None:
+        return caller
+    if settings.public_read:
+        return Caller(None)
+    raise Problem(401, "Unauthorized", "an API key is required (header X-API-Key or Authorization: Bearer)",
+                  kind="missing-key", headers={"WWW-Authenticate": "Bearer"})
+
+
+def _require(role: str):  # type: ignore[no-untyped-def]
+    def dep(settings: SettingsDep, x_api_key: Annotated[str | None, Header()] = None,
+            authorization: Annotated[str | None, Header()] = None) -> Caller:
+        caller = _caller(settings, x_api_key, authorization)
+        if caller is None:
+            raise Problem(401, "Unauthorized", "an API key is required (header X-API-Key or Authorization: Bearer)",
+                          kind="missing-key", headers={"WWW-Authenticate": "Bearer"})
+        allowed = {"writer": {"writer", "admin"}, "admin": {"admin"}}[role]
+        if caller.role not in allowed:
+            raise Problem(403, "Forbidden", f"this needs the {role} role; the key has {caller.role}",
+                          kind="wrong-role")
+        return caller
+
+    return dep
+
+
+Reader = Annotated[Caller, Depends(require_reader)]
+Writer = Annotated[Caller, Depends(_require("writer"))]
+Admin = Annotated[Caller, Depends(_require("admin"))]

@@ -1,0 +1,73 @@
+"""One error body across the API: RFC 9457 problem details (type, title, status, detail, field)."""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+log = logging.getLogger("yarn_margin.api")
+
+PROBLEM_TYPES = "https://yarn-margin.example/problems/"
+
+
+class Problem(Exception):
+    """An error to return as problem details."""
+
+    def __init__(self, status: int, title: str, detail: str, field: str | None = None,
+                 headers: dict[str, str] | None = None, kind: str | None = None) -> None:
+        super().__init__(detail)
+        self.status, self.title, self.detail, self.field = status, title, detail, field
+        self.headers = headers or {}
+        self.kind = kind or title.lower().replace(" ", "-")
+
+
+def problem_response(status: int, title: str, detail: str, field: str | None = None,
+                     headers: dict[str, str] | None = None, kind: str | None = None,
+                     extra: dict[str, Any] | None = None) -> JSONResponse:
+    body: dict[str, Any] = {"type": PROBLEM_TYPES + (kind or title.lower().replace(" ", "-")), "title": title,
+                            "status": status, "detail": detail}
+    if field is not None:
+        body["field"] = field
+    if extra:
+        body.update(extra)
+    return JSONResponse(body, status_code=status, headers=headers, media_type="application/problem+json")
+
+
+_TITLES = {400: "Bad request", 401: "Unauthorized", 403: "Forbidden", 404: "Not found", 405: "Method not allowed",
+           406: "Not acceptable", 409: "Conflict", 413: "Payload too large", 415: "Unsupported media type",
+           422: "Unprocessable content", 429: "Too many requests", 503: "Service unavailable"}
+
+
+def _field(loc: tuple[Any, ...]) -> str:
+    parts = [str(p) for p in loc if p not in ("body", "query", "path", "header", "form")]
+    return ".".join(parts) if parts else ".".join(str(p) for p in loc)
+
+
+def install(app: FastAPI) -> None:
+    @app.exception_handler(Problem)
+    async def _problem(_request: Request, exc: Problem) -> JSONResponse:
+        return problem_response(exc.status, exc.title, exc.detail, exc.field, exc.headers, exc.kind)
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation(_request: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = exc.errors()
+        first = errors[0] if errors else {"loc": (), "msg": "invalid request"}
+        field = _field(tuple(first.get("loc", ())))
+        detail = "; ".join(f"{_field(tuple(e.get('loc', ())))}: {e.get('msg')}" for e in errors[:10])
+        return problem_response(422, "Invalid request", detail, field, kind="invalid-request")
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(_request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        title = _TITLES.get(exc.status_code, "Error")
+        return problem_response(exc.status_code, title, str(exc.detail), headers=getattr(exc, "headers", None))
+
+    @app.exception_handler(Exception)
+    async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+        log.exception("unhandled error on %s %s", request.method, request.url.path)
+        return problem_response(500, "Internal error", "the service failed; the error is in its log",
+                                kind="internal-error")

@@ -1,0 +1,28 @@
+"""Administration: reload the shop layout without a restart."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Request
+
+from app.api.deps import Admin, SettingsDep
+from app.api.errors import Problem
+from app.layout import LayoutError, load_layout
+from app.store import sync_layout
+
+router = APIRouter(tags=["admin"])
+
+
+@router.post("/admin/layout/reload")
+def reload_layout(request: Request, settings: SettingsDep, _caller: Admin) -> dict[str, object]:
+    """Re-read YARN_LAYOUT. An invalid file changes nothing and says which line is wrong (422)."""
+    if settings.layout is None:
+        raise Problem(409, "Conflict", "no layout file is configured (YARN_LAYOUT)", kind="no-layout")
+    try:
+        layout = load_layout(settings.layout)
+    except LayoutError as exc:
+        raise Problem(422, "Invalid layout", str(exc), field="layout", kind="invalid-layout") from None
+    with request.app.state.sessionmaker() as session:
+        sync_layout(session, layout)
+        session.commit()
+    request.app.state.layout = layout
+    return {"machines": len(layout.machines), "spindles": len(layout.spindles)}

@@ -1,0 +1,128 @@
+"""Ad-hoc measurement of an uploaded stereo pair; with a spindle id the result is stored as ``adhoc``."""
+
+from __future__ import annotations
+
+import asyncio
+import uuid
+from datetime import UTC, datetime
+from typing import Annotated, Any
+
+from fastapi import APIRouter, File, Form, Request, UploadFile
+from starlette.concurrency import run_in_threadpool
+
+from app import measure_job
+from app.api.deps import LayoutDep, SessionDep, SettingsDep, Writer
+from app.api.errors import Problem
+from app.schemas import MeasurementCreate
+from app.store import store_measurements
+from app.vision.errors import InputError
+from app.vision.imageio import image_dimensions, sniff_format
+from app.vision.localise import Roi
+from app.vision.measure import METHODS
+
+router = APIRouter(tags=["measure"])
+
+RETRY_AFTER_S = "5"
+
+
+async def _read_limited(upload: UploadFile, name: str, limit: int) -> bytes:
+    data = await upload.read(limit + 1)
+    if len(data) > limit:
+        raise Problem(413, "Payload too large", f"{name} is larger than {limit} bytes (YARN_MAX_UPLOAD_BYTES)",
+                      field=name, kind="too-large")
+    return data
+
+
+def _check_image(data: bytes, name: str, max_pixels: int) -> tuple[int, int]:
+    if sniff_format(data) is None:
+        raise Problem(415, "Unsupported media type", f"{name} is not a JPEG or PNG image (checked by content)",
+                      field=name, kind="not-an-image")
+    try:
+        w, h = image_dimensions(data)
+    except InputError as exc:
+        raise Problem(422, "Invalid image", f"{name}: {exc}", field=name, kind="invalid-image") from None
+    if w * h > max_pixels:
+        raise Problem(413, "Payload too large", f"{name} declares {w}x{h} pixels, above the limit of {max_pixels} "
+                      "(YARN_MAX_UPLOAD_PIXELS)", field=name, kind="too-many-pixels")
+    return w, h
+
+
+@router.post("/measure")
+async def measure(
+    request: Request, settings: SettingsDep, layout: LayoutDep, session: SessionDep, _caller: Writer,
+    frame: Annotated[UploadFile | None, File(description="one side-by-side frame")] = None,
+    left: Annotated[UploadFile | None, File()] = None,
+    right: Annotated[UploadFile | None, File()] = None,
+    calibration: Annotated[UploadFile | None, File(description="calibration YAML to use instead")] = None,
+    roi: Annotated[list[str] | None, Form(description="X,Y,W,H in the raw left image, per spindle")] = None,
+    spindle_id: Annotated[str | None, Form()] = None,
+    method: Annotated[str, Form()] = "geometric",
+    core_radius_mm: Annotated[float | None, Form(gt=0)] = None,
+) -> dict[str, Any]:
+    """Measure an uploaded pair. The work runs in a process pool; beyond YARN_MEASURE_QUEUE requests in
+    flight the answer is 503 with Retry-After, so that ad-hoc measurements never stall the MES polls."""
+    if method not in METHODS:
+        raise Problem(422, "Invalid request", f"method must be one of {', '.join(METHODS)}", field="method",
+                      kind="invalid-request")
+    if spindle_id is not None and spindle_id not in layout.spindles:
+        raise Problem(404, "Not found", f"unknown spindle {spindle_id!r}", field="spindle_id", kind="unknown-spindle")
+    if frame is not None and (left is not None or right is not None):
+        raise Problem(422, "Invalid request", "send either frame or left + right, not both", field="frame",
+                      kind="invalid-request")
+    if frame is None and (left is None or right is None):
+        raise Problem(422, "Invalid request", "send frame, or both left and right", field="left" if left is None
+                      else "right", kind="invalid-request")
+    rois: list[list[int]] = []
+    for text in roi or []:
+        try:
+            rois.append(Roi.parse(text).as_list())
+        except InputError as exc:
+            raise Problem(422, "Invalid request", str(exc), field="roi", kind="invalid-request") from None
+    limit = settings.max_upload_bytes
+    images: dict[str, bytes] = {}
+    sizes = {}
+    for name, upload in (("frame", frame), ("left", left), ("right", right)):
+        if upload is not None:
+            images[name] = await _read_limited(upload, name, limit)
+            sizes[name] = _check_image(images[name], name, settings.max_upload_pixels)
+    if "left" in sizes and sizes["left"] != sizes["right"]:
+        (lw, lh), (rw, rh) = sizes["left"], sizes["right"]
+        raise Problem(422, "Invalid request", f"left is {lw}x{lh} but right is {rw}x{rh}", field="right",
+                      kind="size-mismatch")
+    calib_bytes = await _read_limited(calibration, "calibration", limit) if calibration is not None else None
+
+    state = request.app.state
+    if state.measure_in_flight >= settings.measure_queue:
+        state.metrics.measure_failures.labels("busy").inc()
+        raise Problem(503, "Service unavailable", "too many measurements in progress; retry shortly",
+                      headers={"Retry-After": RETRY_AFTER_S}, kind="busy")
+    state.measure_in_flight += 1
+    try:
+        loop = asyncio.get_running_loop()
+        outcome = await loop.run_in_executor(
+            state.measure_pool, measure_job.run, images,
+            str(settings.calibration) if settings.calibration else None, calib_bytes, rois, method, core_radius_mm,
+            settings.max_upload_pixels)
+    finally:
+        state.measure_in_flight -= 1
+    if "error" in outcome:
+        state.metrics.measure_failures.labels(outcome.get("kind", "error")).inc()
+        raise Problem(422, "Measurement failed", outcome["error"], field=outcome.get("field"),
+                      kind="measurement-failed")
+    result: dict[str, Any] = outcome["result"]
+    result["stored_ids"] = []
+    if spindle_id is not None:
+        if len(result["bobbins"]) != 1:
+            raise Problem(422, "Measurement failed", f"{len(result['bobbins'])} bobbins found; to store a "
+                          "measurement for one spindle, give the ROI of that spindle", field="roi",
+                          kind="ambiguous")
+        b = result["bobbins"][0]
+        item = MeasurementCreate(
+            client_id=f"adhoc-{uuid.uuid4()}", spindle_id=spindle_id, measured_at=datetime.now(UTC),
+            radius_mm=b["radius_mm"], core_radius_mm=b["core_radius_mm"], core_source=b["core_source"],
+            margin_mm=b["margin_mm"], uncertainty_mm=b["uncertainty_mm"], distance_mm=b["distance_mm"],
+            flags=b["flags"], method=result["method"], source="adhoc")
+        stored = await run_in_threadpool(store_measurements, session, [item])
+        state.metrics.measurements_stored.inc(1)
+        result["stored_ids"] = [s.id for s in stored]
+    return result

@@ -1,0 +1,33 @@
+"""Batches of measurements from the capture worker, idempotent by client id."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Request, Response
+
+from app.api.deps import LayoutDep, SessionDep, Writer
+from app.api.errors import Problem
+from app.schemas import BatchResult, MeasurementBatch
+from app.store import UnknownSpindleError, store_measurements
+
+router = APIRouter(tags=["measurements"])
+
+
+@router.post("/measurements", response_model=BatchResult, status_code=201)
+def post_measurements(batch: MeasurementBatch, request: Request, response: Response, layout: LayoutDep,
+                      session: SessionDep, _caller: Writer) -> BatchResult:
+    """Store a batch in one transaction. Every item's client_id makes retries safe: items stored before
+    come back with ``created: false`` and are not stored again. A batch naming an unknown spindle stores
+    nothing (404)."""
+    unknown = [m.spindle_id for m in batch.measurements if m.spindle_id not in layout.spindles]
+    if unknown:
+        raise Problem(404, "Not found", f"unknown spindle(s): {', '.join(sorted(set(unknown)))}",
+                      field="measurements.spindle_id", kind="unknown-spindle")
+    try:
+        items = store_measurements(session, batch.measurements)
+    except UnknownSpindleError as exc:
+        raise Problem(404, "Not found", str(exc), field="measurements.spindle_id", kind="unknown-spindle") from None
+    created = sum(i.created for i in items)
+    request.app.state.metrics.measurements_stored.inc(created)
+    if created == 0:
+        response.status_code = 200
+    return BatchResult(stored=created, duplicates=len(items) - created, items=items)

@@ -1,0 +1,102 @@
+"""Spindles: the MES margin read, listings, history, and operators' bobbin changes."""
+
+from __future__ import annotations
+
+import hashlib
+from datetime import UTC, datetime
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, Header, Query, Response
+from sqlalchemy import func, select
+
+from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, Writer
+from app.api.errors import Problem
+from app.db.models import Measurement, SpindleState
+from app.schemas import (
+    MarginPublic,
+    MeasurementPublic,
+    Page,
+    ReplacementCreate,
+    ReplacementPublic,
+)
+from app.store import UnknownSpindleError, margin_view, record_replacement, states
+
+router = APIRouter(tags=["spindles"])
+
+StatusName = Literal["ok", "low", "critical", "empty", "stale", "unknown"]
+
+
+def _known(layout: LayoutDep, spindle_id: str) -> None:
+    if spindle_id not in layout.spindles:
+        raise Problem(404, "Not found", f"unknown spindle {spindle_id!r}", field="spindle_id", kind="unknown-spindle")
+
+
+@router.get("/spindles/{spindle_id}/margin", response_model=MarginPublic)
+def margin(spindle_id: str, response: Response, layout: LayoutDep, session: SessionDep, settings: SettingsDep,
+           _caller: Reader, if_none_match: Annotated[str | None, Header()] = None) -> MarginPublic | Response:
+    """The MES contract (docs/mes-api.md). A weak ETag names the measurement and status: while neither
+    changes, a conditional poll gets 304 and no body."""
+    _known(layout, spindle_id)
+    state = session.get(SpindleState, spindle_id)
+    view = margin_view(layout, spindle_id, state, datetime.now(UTC), settings.stale_after_s)
+    tag = hashlib.sha256(f"{spindle_id}|{state.measurement_id if state else 0}|{view.status}".encode()).hexdigest()
+    etag = f'W/"{tag[:20]}"'
+    headers = {"ETag": etag, "Cache-Control": "no-cache"}
+    if if_none_match is not None and etag in [t.strip() for t in if_none_match.split(",")]:
+        return Response(status_code=304, headers=headers)
+    response.headers.update(headers)
+    return view
+
+
+@router.get("/spindles", response_model=Page[MarginPublic])
+def list_spindles(layout: LayoutDep, session: SessionDep, settings: SettingsDep, _caller: Reader,
+                  machine: str | None = None, status: StatusName | None = None,
+                  offset: Annotated[int, Query(ge=0)] = 0, limit: Annotated[int, Query(ge=1, le=1000)] = 100
+                  ) -> Page[MarginPublic]:
+    """Every spindle's margin view, in layout order, filtered by machine and status."""
+    ids = [sid for sid, sp in layout.spindles.items() if machine is None or sp.machine_id == machine]
+    now = datetime.now(UTC)
+    found = states(session, ids)
+    views = [margin_view(layout, sid, found.get(sid), now, settings.stale_after_s) for sid in ids]
+    if status is not None:
+        views = [v for v in views if v.status == status]
+    return Page[MarginPublic](items=views[offset:offset + limit], total=len(views), offset=offset, limit=limit)
+
+
+@router.get("/spindles/{spindle_id}/measurements", response_model=Page[MeasurementPublic])
+def history(spindle_id: str, layout: LayoutDep, session: SessionDep, _caller: Reader,
+            since: datetime | None = None, until: datetime | None = None,
+            offset: Annotated[int, Query(ge=0)] = 0, limit: Annotated[int, Query(ge=1, le=1000)] = 100
+            ) -> Page[MeasurementPublic]:
+    """Stored measurements of one spindle, newest first, optionally within [since, until)."""
+    _known(layout, spindle_id)
+    for name, value in (("since", since), ("until", until)):
+        if value is not None and value.tzinfo is None:
+            raise Problem(422, "Invalid request", f"{name} must carry a time zone (e.g. 2026-12-13T08:00:00Z)",
+                          field=name, kind="invalid-request")
+    q = select(Measurement).where(Measurement.spindle_id == spindle_id)
+    if since is not None:
+        q = q.where(Measurement.measured_at >= since)
+    if until is not None:
+        q = q.where(Measurement.measured_at < until)
+    total = session.scalar(select(func.count()).select_from(q.subquery())) or 0
+    rows = session.scalars(q.order_by(Measurement.measured_at.desc(), Measurement.id.desc())
+                           .offset(offset).limit(limit))
+    items = [MeasurementPublic.model_validate(r, from_attributes=True) for r in rows]
+    return Page[MeasurementPublic](items=items, total=total, offset=offset, limit=limit)
+
+
+@router.post("/spindles/{spindle_id}/replacements", response_model=ReplacementPublic, status_code=201)
+def replace(spindle_id: str, body: ReplacementCreate, layout: LayoutDep, session: SessionDep, response: Response,
+            _caller: Writer) -> ReplacementPublic:
+    """An operator records a bobbin change. Retries with the same client_id return the first record (200)."""
+    _known(layout, spindle_id)
+    try:
+        row, created = record_replacement(session, spindle_id, body.replaced_at or datetime.now(UTC), body.operator,
+                                          body.note, body.client_id)
+    except UnknownSpindleError as exc:
+        raise Problem(404, "Not found", str(exc), field="spindle_id", kind="unknown-spindle") from None
+    if not created:
+        response.status_code = 200
+    return ReplacementPublic(id=row.id, spindle_id=row.spindle_id, replaced_at=row.replaced_at,
+                             operator=row.operator, note=row.note, created=created)

@@ -1,0 +1,104 @@
+"""The stored workshop: machines, spindles, every measurement, the latest state per spindle, bobbin
+changes and the capture worker's heartbeat. Times are stored as timezone-aware UTC."""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from sqlalchemy import JSON, DateTime, Float, ForeignKey, Index, Integer, String, UniqueConstraint
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+
+class Base(DeclarativeBase):
+    pass
+
+
+class Machine(Base):
+    __tablename__ = "machines"
+
+    id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    row: Mapped[int] = mapped_column(Integer)
+    column: Mapped[int] = mapped_column(Integer)
+
+
+class Spindle(Base):
+    """A creel position; its bobbin type is copied from the layout at every load."""
+
+    __tablename__ = "spindles"
+
+    id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    machine_id: Mapped[str] = mapped_column(ForeignKey("machines.id", ondelete="CASCADE"), index=True)
+    creel_position: Mapped[int] = mapped_column(Integer)
+    bobbin_type: Mapped[str] = mapped_column(String(64))
+    active: Mapped[bool] = mapped_column(default=True)
+
+
+class Measurement(Base):
+    """Every measurement ever stored. ``client_id`` makes a retried post idempotent."""
+
+    __tablename__ = "measurements"
+    __table_args__ = (Index("ix_measurements_spindle_time", "spindle_id", "measured_at"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    client_id: Mapped[str] = mapped_column(String(128), unique=True)
+    spindle_id: Mapped[str] = mapped_column(ForeignKey("spindles.id", ondelete="CASCADE"))
+    measured_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    received_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    radius_mm: Mapped[float] = mapped_column(Float)
+    core_radius_mm: Mapped[float | None] = mapped_column(Float)
+    core_source: Mapped[str | None] = mapped_column(String(16))
+    margin_mm: Mapped[float | None] = mapped_column(Float)
+    uncertainty_mm: Mapped[float] = mapped_column(Float)
+    distance_mm: Mapped[float | None] = mapped_column(Float)
+    flags: Mapped[list[str]] = mapped_column(JSON, default=list)
+    method: Mapped[str] = mapped_column(String(16))
+    source: Mapped[str] = mapped_column(String(16))  # "patrol" or "adhoc"
+    camera_id: Mapped[str | None] = mapped_column(String(64))
+    station: Mapped[str | None] = mapped_column(String(64))
+
+
+class SpindleState(Base):
+    """The latest measurement of each spindle, so that the polled read never scans history."""
+
+    __tablename__ = "spindle_state"
+
+    spindle_id: Mapped[str] = mapped_column(ForeignKey("spindles.id", ondelete="CASCADE"), primary_key=True)
+    measurement_id: Mapped[int] = mapped_column(ForeignKey("measurements.id", ondelete="CASCADE"))
+    measured_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    radius_mm: Mapped[float] = mapped_column(Float)
+    core_radius_mm: Mapped[float | None] = mapped_column(Float)
+    core_source: Mapped[str | None] = mapped_column(String(16))
+    margin_mm: Mapped[float | None] = mapped_column(Float)
+    uncertainty_mm: Mapped[float] = mapped_column(Float)
+    distance_mm: Mapped[float | None] = mapped_column(Float)
+    flags: Mapped[list[str]] = mapped_column(JSON, default=list)
+    method: Mapped[str] = mapped_column(String(16))
+    source: Mapped[str] = mapped_column(String(16))
+
+
+class Replacement(Base):
+    """An operator's record of a bobbin change."""
+
+    __tablename__ = "replacements"
+    __table_args__ = (UniqueConstraint("client_id", name="uq_replacements_client_id"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    client_id: Mapped[str | None] = mapped_column(String(128))
+    spindle_id: Mapped[str] = mapped_column(ForeignKey("spindles.id", ondelete="CASCADE"), index=True)
+    replaced_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    operator: Mapped[str | None] = mapped_column(String(64))
+    note: Mapped[str | None] = mapped_column(String(500))
+
+
+class WorkerHeartbeat(Base):
+    """The capture worker's last report (the worker issue fills it)."""
+
+    __tablename__ = "worker_heartbeats"
+
+    worker_id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    reported_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    last_frame_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    camera_state: Mapped[str] = mapped_column(String(32))
+    queue_length: Mapped[int] = mapped_column(Integer, default=0)
+    last_station: Mapped[str | None] = mapped_column(String(64))
+    errors: Mapped[list[str]] = mapped_column(JSON, default=list)

@@ -1,0 +1,183 @@
+"""The shop layout: machines, their spindles and the bobbin types they run, from a validated YAML file.
+
+Unknown keys are errors, and every error names its line:
+``layout.yaml line 14: machines[2].spindles[0].position: Input should be less than or equal to 4``.
+See ``examples/layout.yaml`` and ``docs/layout.md``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from app.yarn import BobbinSpec
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class BobbinType(_Strict):
+    core_radius_mm: float = Field(gt=0)
+    full_radius_mm: float = Field(gt=0)
+    package_height_mm: float = Field(gt=0)
+    tex: float = Field(gt=0, description="yarn linear density, grams per 1000 m")
+    density_g_cm3: float = Field(gt=0, le=2.0, description="package density")
+    shape: Literal["cylinder", "cone"] = "cylinder"
+
+    @model_validator(mode="after")
+    def _core_inside(self) -> BobbinType:
+        if self.core_radius_mm >= self.full_radius_mm:
+            raise ValueError("core_radius_mm must be smaller than full_radius_mm")
+        return self
+
+
+class Defaults(_Strict):
+    bobbin_type: str | None = None
+    low_pct: float = Field(default=25.0, gt=0, lt=100)
+    critical_pct: float = Field(default=10.0, gt=0, lt=100)
+    empty_margin_mm: float = Field(default=1.0, ge=0)
+
+
+class SpindleSpec(_Strict):
+    position: int = Field(ge=1, le=4, description="creel position, 1 = top")
+    id: str | None = Field(default=None, min_length=1, max_length=64)
+    bobbin_type: str | None = None
+    low_pct: float | None = Field(default=None, gt=0, lt=100)
+    critical_pct: float | None = Field(default=None, gt=0, lt=100)
+
+
+class MachineSpec(_Strict):
+    id: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")
+    row: int = Field(ge=1, description="aisle row")
+    column: int = Field(ge=1, description="position along the row, in walking order")
+    spindles: list[SpindleSpec] = Field(min_length=1, max_length=4)
+
+
+class LayoutFile(_Strict):
+    defaults: Defaults = Defaults()
+    bobbin_types: dict[str, BobbinType] = Field(min_length=1)
+    machines: list[MachineSpec] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> LayoutFile:
+        machine_ids: set[str] = set()
+        spindle_ids: set[str] = set()
+        for mi, machine in enumerate(self.machines):
+            if machine.id in machine_ids:
+                raise ValueError(f"machines[{mi}]: machine id {machine.id!r} appears twice")
+            machine_ids.add(machine.id)
+            positions: set[int] = set()
+            for si, spindle in enumerate(machine.spindles):
+                where = f"machines[{mi}].spindles[{si}]"
+                if spindle.position in positions:
+                    raise ValueError(f"{where}: position {spindle.position} appears twice on {machine.id}")
+                positions.add(spindle.position)
+                sid = spindle.id or f"{machine.id}-{spindle.position}"
+                if sid in spindle_ids:
+                    raise ValueError(f"{where}: spindle id {sid!r} appears twice")
+                spindle_ids.add(sid)
+                type_name = spindle.bobbin_type or self.defaults.bobbin_type
+                if type_name is None:
+                    raise ValueError(f"{where}: no bobbin_type and no defaults.bobbin_type")
+                if type_name not in self.bobbin_types:
+                    raise ValueError(f"{where}: unknown bobbin_type {type_name!r}")
+        return self
+
+
+class Spindle(_Strict):
+    """A spindle as the service uses it: every default resolved."""
+
+    id: str
+    machine_id: str
+    position: int
+    row: int
+    column: int
+    bobbin_type: str
+    shape: str
+    spec: BobbinSpec
+
+
+class Layout(_Strict):
+    machines: list[MachineSpec]
+    spindles: dict[str, Spindle]
+
+    @classmethod
+    def from_file_model(cls, f: LayoutFile) -> Layout:
+        spindles: dict[str, Spindle] = {}
+        for m in f.machines:
+            for s in m.spindles:
+                type_name = s.bobbin_type or f.defaults.bobbin_type
+                assert type_name is not None
+                bt = f.bobbin_types[type_name]
+                sid = s.id or f"{m.id}-{s.position}"
+                spec = BobbinSpec(
+                    core_radius_mm=bt.core_radius_mm, full_radius_mm=bt.full_radius_mm,
+                    package_height_mm=bt.package_height_mm, tex=bt.tex, density_g_cm3=bt.density_g_cm3,
+                    low_pct=s.low_pct if s.low_pct is not None else f.defaults.low_pct,
+                    critical_pct=s.critical_pct if s.critical_pct is not None else f.defaults.critical_pct,
+                    empty_margin_mm=f.defaults.empty_margin_mm,
+                )
+                spindles[sid] = Spindle(id=sid, machine_id=m.id, position=s.position, row=m.row, column=m.column,
+                                        bobbin_type=type_name, shape=bt.shape, spec=spec)
+        return cls(machines=list(f.machines), spindles=spindles)
+
+
+class LayoutError(Exception):
+    """The layout file is unreadable or invalid; the message names the file and line."""
+
+
+def _line_map(node: yaml.Node, path: tuple[Any, ...], out: dict[tuple[Any, ...], int]) -> None:
+    out[path] = node.start_mark.line + 1
+    if isinstance(node, yaml.MappingNode):
+        for key, value in node.value:
+            k = key.value
+            out[(*path, k)] = key.start_mark.line + 1
+            _line_map(value, (*path, k), out)
+    elif isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            _line_map(item, (*path, i), out)
+
+
+def _where(loc: tuple[Any, ...]) -> str:
+    text = ""
+    for part in loc:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+    return text or "(top level)"
+
+
+def parse_layout(text: str, name: str = "layout") -> Layout:
+    try:
+        root = yaml.compose(text)
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = f" line {mark.line + 1}" if mark is not None else ""
+        raise LayoutError(f"{name}{line}: not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    if root is None or not isinstance(data, dict):
+        raise LayoutError(f"{name}: the layout must be a YAML mapping with bobbin_types and machines")
+    lines: dict[tuple[Any, ...], int] = {}
+    _line_map(root, (), lines)
+    try:
+        model = LayoutFile.model_validate(data)
+    except ValidationError as exc:
+        problems = []
+        for err in exc.errors():
+            loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-")))
+            line_no = next((lines[loc[:n]] for n in range(len(loc), -1, -1) if loc[:n] in lines), None)
+            msg = err["msg"].removeprefix("Value error, ")
+            problems.append(f"{name} line {line_no}: {_where(loc)}: {msg}" if line_no else f"{name}: {msg}")
+        raise LayoutError("; ".join(problems)) from None
+    return Layout.from_file_model(model)
+
+
+def load_layout(path: str | Path) -> Layout:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise LayoutError(f"cannot read layout {path}: {exc.strerror or exc}") from None
+    return parse_layout(text, name=str(path))

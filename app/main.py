@@ -1,0 +1,101 @@
+"""The FastAPI application: ``create_app(settings)`` builds it; ``app`` is the ASGI entry point
+(``uvicorn app.main:app``), which builds it from the environment when the server starts, not at import."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import AsyncIterator, Awaitable, Callable
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import asynccontextmanager
+from multiprocessing import get_context
+from typing import Any
+
+from fastapi import FastAPI, Request, Response
+
+from app import __version__
+from app.api import errors
+from app.api.routes import admin, dashboard, health, machines, measure, measurements, metrics, spindles
+from app.db.engine import make_engine, make_sessionmaker
+from app.db.migrate import check_at_head, upgrade
+from app.layout import load_layout
+from app.settings import Settings, load_settings
+from app.store import sync_layout
+
+log = logging.getLogger("yarn_margin")
+
+
+def _prepare_database(settings: Settings) -> None:
+    engine = make_engine(settings.database_url)
+    try:
+        if settings.auto_upgrade:
+            upgrade(settings.database_url)
+        check_at_head(engine, settings.database_url)
+    finally:
+        engine.dispose()
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """Build the service. Settings are validated, the schema checked (or upgraded with YARN_AUTO_UPGRADE)
+    and the layout loaded here, so that a bad start fails at once with a clear message."""
+    settings = settings or load_settings()
+    _prepare_database(settings)
+    layout = load_layout(settings.layout) if settings.layout else None
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        engine = make_engine(settings.database_url)
+        app.state.engine = engine
+        app.state.sessionmaker = make_sessionmaker(engine)
+        if layout is not None:
+            with app.state.sessionmaker() as session:
+                sync_layout(session, layout)
+                session.commit()
+        # spawn, not fork: the server process holds threads and sockets a forked child must not inherit.
+        app.state.measure_pool = ProcessPoolExecutor(settings.measure_workers, mp_context=get_context("spawn"))
+        log.info("yarn-margin %s ready: database %s, layout %s (%d spindles), public read %s",
+                 __version__, engine.url.render_as_string(hide_password=True), settings.layout,
+                 len(layout.spindles) if layout else 0, settings.public_read)
+        try:
+            yield
+        finally:
+            app.state.measure_pool.shutdown(wait=False, cancel_futures=True)
+            engine.dispose()
+
+    app = FastAPI(title="Yarn Margin", version=__version__, lifespan=lifespan,
+                  description="How much yarn is left on every bobbin, measured with a binocular camera.")
+    app.state.settings = settings
+    app.state.layout = layout
+    app.state.metrics = metrics.Metrics.create()
+    app.state.measure_in_flight = 0
+    errors.install(app)
+    for module in (health, spindles, machines, measurements, measure, dashboard, metrics, admin):
+        app.include_router(module.router)
+
+    @app.middleware("http")
+    async def _count(request: Request, call_next: Callable[[Request], Awaitable[Response]]) -> Response:
+        start = time.perf_counter()
+        response = await call_next(request)
+        route = request.scope.get("route")
+        path = getattr(route, "path", "unmatched")
+        m: metrics.Metrics = request.app.state.metrics
+        m.requests.labels(request.method, path, str(response.status_code)).inc()
+        m.latency.labels(path).observe(time.perf_counter() - start)
+        return response
+
+    return app
+
+
+class _LazyApp:
+    """The ASGI callable uvicorn imports: builds the real app from the environment on first use."""
+
+    def __init__(self) -> None:
+        self._app: FastAPI | None = None
+
+    async def __call__(self, scope: dict[str, Any], receive: Callable[..., Any], send: Callable[..., Any]) -> None:
+        if self._app is None:
+            self._app = create_app()
+        await self._app(scope, receive, send)
+
+
+app = _LazyApp()

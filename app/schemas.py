@@ -1,0 +1,179 @@
+"""The API's pydantic schemas: ``XCreate`` for what clients send, ``XPublic`` for what they get back."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from typing import Generic, Literal, TypeVar
+
+from pydantic import AwareDatetime, BaseModel, ConfigDict, Field, field_serializer
+
+T = TypeVar("T")
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+def iso_utc(value: datetime | None) -> str | None:
+    """ISO-8601 in UTC with a Z, for every time the API returns."""
+    if value is None:
+        return None
+    if value.tzinfo is None:
+        value = value.replace(tzinfo=UTC)
+    return value.astimezone(UTC).isoformat().replace("+00:00", "Z")
+
+
+class MeasurementCreate(_Model):
+    client_id: str = Field(min_length=1, max_length=128, description="unique per measurement; retries reuse it")
+    spindle_id: str = Field(min_length=1, max_length=64)
+    measured_at: AwareDatetime
+    radius_mm: float = Field(gt=0, lt=1000)
+    core_radius_mm: float | None = Field(default=None, gt=0, lt=1000)
+    core_source: Literal["measured", "given"] | None = None
+    margin_mm: float | None = Field(default=None, ge=-1000, lt=1000)
+    uncertainty_mm: float = Field(ge=0, lt=1000)
+    distance_mm: float | None = Field(default=None, gt=0, lt=100000)
+    flags: list[str] = Field(default_factory=list, max_length=32)
+    method: Literal["geometric", "lsq", "monocular", "sgbm"] = "geometric"
+    source: Literal["patrol", "adhoc"] = "patrol"
+    camera_id: str | None = Field(default=None, max_length=64)
+    station: str | None = Field(default=None, max_length=64)
+
+
+class MeasurementBatch(_Model):
+    measurements: list[MeasurementCreate] = Field(min_length=1, max_length=1000)
+
+
+class MeasurementPublic(BaseModel):
+    id: int
+    client_id: str
+    spindle_id: str
+    measured_at: datetime
+    received_at: datetime
+    radius_mm: float
+    core_radius_mm: float | None
+    core_source: str | None
+    margin_mm: float | None
+    uncertainty_mm: float
+    distance_mm: float | None
+    flags: list[str]
+    method: str
+    source: str
+    camera_id: str | None
+    station: str | None
+
+    @field_serializer("measured_at", "received_at")
+    def _times(self, v: datetime) -> str | None:
+        return iso_utc(v)
+
+
+class StoredItem(BaseModel):
+    client_id: str
+    id: int
+    created: bool  # False: this client_id was stored before, nothing was added
+
+
+class BatchResult(BaseModel):
+    stored: int
+    duplicates: int
+    items: list[StoredItem]
+
+
+class MarginPublic(BaseModel):
+    """The MES contract: ``GET /spindles/{id}/margin`` (docs/mes-api.md)."""
+
+    spindle: str
+    machine: str
+    position: int
+    status: Literal["ok", "low", "critical", "empty", "stale", "unknown"]
+    radius_mm: float | None
+    core_radius_mm: float | None
+    margin_mm: float | None
+    margin_pct: float | None
+    remaining_mass_g: float | None
+    remaining_length_m: float | None
+    uncertainty_mm: float | None
+    measured_at: datetime | None
+    age_s: float | None
+    method: str | None
+    source: str | None
+    flags: list[str]
+
+    @field_serializer("measured_at")
+    def _time(self, v: datetime | None) -> str | None:
+        return iso_utc(v)
+
+
+class Page(BaseModel, Generic[T]):
+    items: list[T]
+    total: int
+    offset: int
+    limit: int
+
+
+class MachinePublic(BaseModel):
+    id: str
+    row: int
+    column: int
+    spindles: list[str]
+
+
+class MachineDetail(BaseModel):
+    id: str
+    row: int
+    column: int
+    spindles: list[MarginPublic]
+
+
+class ReplacementCreate(_Model):
+    replaced_at: AwareDatetime | None = Field(default=None, description="default: now")
+    operator: str | None = Field(default=None, max_length=64)
+    note: str | None = Field(default=None, max_length=500)
+    client_id: str | None = Field(default=None, min_length=1, max_length=128)
+
+
+class ReplacementPublic(BaseModel):
+    id: int
+    spindle_id: str
+    replaced_at: datetime
+    operator: str | None
+    note: str | None
+    created: bool
+
+    @field_serializer("replaced_at")
+    def _time(self, v: datetime) -> str | None:
+        return iso_utc(v)
+
+
+class WorkerPublic(BaseModel):
+    worker_id: str
+    reported_at: datetime
+    last_frame_at: datetime | None
+    camera_state: str
+    queue_length: int
+    last_station: str | None
+    errors: list[str]
+
+    @field_serializer("reported_at", "last_frame_at")
+    def _times(self, v: datetime | None) -> str | None:
+        return iso_utc(v)
+
+
+class DashboardMachine(BaseModel):
+    id: str
+    row: int
+    column: int
+    spindles: list[MarginPublic]
+
+
+class DashboardPublic(BaseModel):
+    generated_at: datetime
+    counts: dict[str, int]
+    attention: list[MarginPublic]
+    machines: list[DashboardMachine]
+    last_measurement_at: datetime | None
+    workers: list[WorkerPublic]
+
+    @field_serializer("generated_at", "last_measurement_at")
+    def _times(self, v: datetime | None) -> str | None:
+        return iso_utc(v)

@@ -1,0 +1,106 @@
+"""The service's one settings object: environment variables prefixed ``YARN_``, or an optional settings file.
+
+Every setting is documented in ``docs/settings.md``; a bad value stops the service at start with a
+message that names the setting.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, Field, ValidationError, field_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+ROLES = ("writer", "admin")
+_KEY_ENTRY = re.compile(r"^(writer|admin):([0-9a-f]{64})$")
+
+
+class ApiKey(BaseModel):
+    role: Literal["writer", "admin"]
+    sha256: str
+
+
+def hash_key(key: str) -> str:
+    return hashlib.sha256(key.encode("utf-8")).hexdigest()
+
+
+class Settings(BaseSettings):
+    """All settings of the service. Environment: ``YARN_<NAME>``; file: ``YARN_SETTINGS_FILE`` (.env format)."""
+
+    model_config = SettingsConfigDict(env_prefix="YARN_", extra="forbid", env_file=None)
+
+    database_url: str = Field(
+        default="sqlite:///./data/yarn-margin.db",
+        description="SQLAlchemy URL: sqlite:///path.db (embedded default) or postgresql+psycopg://user@host/db",
+    )
+    layout: Path | None = Field(default=None, description="shop layout YAML (machines, spindles, bobbin types)")
+    calibration: Path | None = Field(default=None, description="camera calibration YAML used by POST /measure")
+    api_keys: Annotated[list[ApiKey], NoDecode] = Field(
+        default_factory=list, description="comma-separated role:sha256-hex entries (yarn-margin keys new)"
+    )
+    public_read: bool = Field(default=False, description="GET endpoints answer without a key")
+    stale_after_s: float = Field(default=4 * 3600.0, gt=0, description="a measurement older than this is stale")
+    auto_upgrade: bool = Field(default=False, description="upgrade the database schema at start instead of refusing")
+    max_upload_bytes: int = Field(default=25 * 1024 * 1024, gt=0, description="upload size limit of POST /measure")
+    max_upload_pixels: int = Field(default=40_000_000, gt=0, description="pixel limit per uploaded image")
+    measure_workers: int = Field(default=1, ge=1, le=16, description="processes that run POST /measure")
+    measure_queue: int = Field(default=2, ge=1, description="POST /measure requests in flight before 503")
+    worker_frame_max_age_s: float = Field(
+        default=60.0, gt=0, description="/health/ready fails when the worker's last frame is older than this"
+    )
+
+    @field_validator("api_keys", mode="before")
+    @classmethod
+    def _parse_keys(cls, value: object) -> object:
+        if isinstance(value, str):
+            entries = [e.strip() for e in value.split(",") if e.strip()]
+            keys = []
+            for entry in entries:
+                m = _KEY_ENTRY.match(entry)
+                if m is None:
+                    raise ValueError(
+                        "each entry must be role:sha256-hex with role writer or admin and 64 hex digits "
+                        "(make one with `yarn-margin keys new --role writer`)"
+                    )
+                keys.append({"role": m.group(1), "sha256": m.group(2)})
+            return keys
+        return value
+
+    @field_validator("layout", "calibration")
+    @classmethod
+    def _file_exists(cls, value: Path | None) -> Path | None:
+        if value is not None and not value.is_file():
+            raise ValueError(f"file not found: {value}")
+        return value
+
+    @field_validator("database_url")
+    @classmethod
+    def _known_database(cls, value: str) -> str:
+        if not value.startswith(("sqlite:", "postgresql")):
+            raise ValueError("must be a sqlite:/// or postgresql+psycopg:// URL")
+        return value
+
+
+class SettingsError(Exception):
+    """Settings that cannot start the service; the message names each bad setting."""
+
+
+def load_settings(**overrides: Any) -> Settings:
+    """Settings from the environment (and ``YARN_SETTINGS_FILE`` if set), with overrides on top."""
+    env_file = os.environ.get("YARN_SETTINGS_FILE")
+    try:
+        if env_file:
+            if not Path(env_file).is_file():
+                raise SettingsError(f"YARN_SETTINGS_FILE: file not found: {env_file}")
+            return Settings(_env_file=env_file, **overrides)  # type: ignore[call-arg]
+        return Settings(**overrides)
+    except ValidationError as exc:
+        problems = []
+        for err in exc.errors():
+            name = "YARN_" + "_".join(str(p) for p in err["loc"][:1]).upper()
+            problems.append(f"{name}: {err['msg']}")
+        raise SettingsError("invalid settings: " + "; ".join(problems)) from None

@@ -1,0 +1,73 @@
+"""Pure rules about yarn: how much is left, and what state a spindle is in. No web or database imports.
+
+Remaining yarn from a measured package radius R on a core of radius r, package height h (millimetres),
+package density rho (g/cm^3) and linear density t (tex = grams per 1000 m):
+
+    mass_g   = rho * pi * (R^2 - r^2) * h / 1000          (mm^3 -> cm^3)
+    length_m = mass_g / t * 1000
+    margin_pct = 100 * (R^2 - r^2) / (R_full^2 - r^2)     (yarn left, by mass, of a full package)
+
+Assumptions: a cylindrical package wound to a uniform density over its whole height, with square ends;
+the core's own volume is not yarn. A cone (issue 6) needs the frustum volume instead.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+
+
+class Status(StrEnum):
+    OK = "ok"
+    LOW = "low"
+    CRITICAL = "critical"
+    EMPTY = "empty"
+    STALE = "stale"
+    UNKNOWN = "unknown"
+
+
+@dataclass(frozen=True)
+class BobbinSpec:
+    core_radius_mm: float
+    full_radius_mm: float
+    package_height_mm: float
+    tex: float
+    density_g_cm3: float
+    low_pct: float
+    critical_pct: float
+    empty_margin_mm: float = 1.0
+
+
+def remaining_mass_g(radius_mm: float, core_radius_mm: float, spec: BobbinSpec) -> float:
+    area_mm2 = math.pi * max(radius_mm**2 - core_radius_mm**2, 0.0)
+    return spec.density_g_cm3 * area_mm2 * spec.package_height_mm / 1000.0
+
+
+def remaining_length_m(mass_g: float, spec: BobbinSpec) -> float:
+    return mass_g / spec.tex * 1000.0
+
+
+def margin_pct(radius_mm: float, core_radius_mm: float, spec: BobbinSpec) -> float:
+    full = spec.full_radius_mm**2 - core_radius_mm**2
+    if full <= 0:
+        return 0.0
+    return max(0.0, min(100.0, 100.0 * (radius_mm**2 - core_radius_mm**2) / full))
+
+
+def status_of(margin_mm: float | None, pct: float | None, age_s: float | None, spec: BobbinSpec,
+              stale_after_s: float) -> Status:
+    """The state the MES sees. Never measured: unknown; too old: stale; else by what is left."""
+    if age_s is None:
+        return Status.UNKNOWN
+    if age_s > stale_after_s:
+        return Status.STALE
+    if margin_mm is None or pct is None:
+        return Status.UNKNOWN
+    if margin_mm <= spec.empty_margin_mm:
+        return Status.EMPTY
+    if pct <= spec.critical_pct:
+        return Status.CRITICAL
+    if pct <= spec.low_pct:
+        return Status.LOW
+    return Status.OK
