@@ -44,3 +44,128 @@ def demo_render(true_calibration):
 
     scene = demo_scene(1)
     return scene, render_stereo(true_calibration, scene)
+
+
+# --------------------------------------------------------------------------------------------------
+# The service: databases and a real uvicorn process on loopback
+# --------------------------------------------------------------------------------------------------
+
+import os  # noqa: E402
+import socket  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+import uuid  # noqa: E402
+from collections.abc import Iterator  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+
+PG_URL = os.environ.get("YARN_TEST_POSTGRES_URL")  # set by .ci/run; the README test command may leave it unset
+
+TEST_LAYOUT = """
+defaults: {bobbin_type: cotton, low_pct: 25, critical_pct: 10}
+bobbin_types:
+  cotton: {core_radius_mm: 19, full_radius_mm: 110, package_height_mm: 150, tex: 20, density_g_cm3: 0.45}
+machines:
+  - {id: M1, row: 1, column: 1, spindles: [{position: 1}, {position: 2}, {position: 3}, {position: 4}]}
+  - {id: M2, row: 1, column: 2, spindles: [{position: 1}, {position: 2, id: special}]}
+  - {id: M3, row: 2, column: 1, spindles: [{position: 1}]}
+"""
+WRITER_KEY, ADMIN_KEY = "writer-secret-key", "admin-secret-key"
+
+
+def _pg_database(base_url: str) -> Iterator[str]:
+    """A fresh PostgreSQL database for one fixture's life, dropped afterwards."""
+    import psycopg
+
+    name = f"yarn_test_{uuid.uuid4().hex[:12]}"
+    admin_dsn = base_url.replace("+psycopg", "")
+    with psycopg.connect(admin_dsn, autocommit=True) as conn:
+        conn.execute(f'CREATE DATABASE "{name}"')
+    try:
+        yield base_url.rsplit("/", 1)[0] + "/" + name
+    finally:
+        with psycopg.connect(admin_dsn, autocommit=True) as conn:
+            conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+
+
+def _database(kind: str, folder: Path) -> Iterator[str]:
+    if kind == "sqlite":
+        yield f"sqlite:///{folder / 'yarn.db'}"
+        return
+    if not PG_URL:
+        pytest.skip("YARN_TEST_POSTGRES_URL is not set (.ci/run sets it; the README command skips PostgreSQL)")
+    yield from _pg_database(PG_URL)
+
+
+@pytest.fixture(params=["sqlite", "postgres"])
+def database_url(request, tmp_path: Path) -> Iterator[str]:
+    yield from _database(request.param, tmp_path)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@dataclass
+class Server:
+    url: str
+    database_url: str
+    process: subprocess.Popen[bytes]
+    folder: Path
+
+
+def start_server(database_url: str, folder: Path, **env: str) -> Server:
+    from app.settings import hash_key
+    from app.vision.camera import save_calibration
+    from app.vision.synth import hbvcam_truth
+
+    layout = folder / "layout.yaml"
+    layout.write_text(TEST_LAYOUT)
+    calib = folder / "calib.yaml"
+    save_calibration(hbvcam_truth(), calib)
+    port = free_port()
+    environ = {k: v for k, v in os.environ.items() if not k.startswith("YARN_")}
+    environ.update({
+        "YARN_DATABASE_URL": database_url, "YARN_LAYOUT": str(layout), "YARN_CALIBRATION": str(calib),
+        "YARN_API_KEYS": f"writer:{hash_key(WRITER_KEY)},admin:{hash_key(ADMIN_KEY)}",
+        "YARN_AUTO_UPGRADE": "true", "YARN_MAX_UPLOAD_BYTES": "8000000", **env,
+    })
+    log = open(folder / "server.log", "wb")  # noqa: SIM115 - closed with the process
+    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "app.main:app", "--host", "127.0.0.1",
+                             "--port", str(port)], env=environ, stdout=log, stderr=subprocess.STDOUT,
+                            cwd=str(ROOT))
+    import httpx
+
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise RuntimeError(f"server exited: {(folder / 'server.log').read_text()[-2000:]}")
+        try:
+            if httpx.get(url + "/health", timeout=1.0).status_code == 200:
+                return Server(url, database_url, proc, folder)
+        except httpx.HTTPError:
+            time.sleep(0.2)
+    proc.kill()
+    raise RuntimeError("server did not start in 60 s")
+
+
+def stop_server(server: Server) -> None:
+    server.process.terminate()
+    try:
+        server.process.wait(timeout=15)
+    except subprocess.TimeoutExpired:
+        server.process.kill()
+
+
+@pytest.fixture(scope="module", params=["sqlite", "postgres"])
+def server(request, tmp_path_factory) -> Iterator[Server]:
+    folder = tmp_path_factory.mktemp(f"server-{request.param}")
+    for url in _database(request.param, folder):
+        srv = start_server(url, folder)
+        try:
+            yield srv
+        finally:
+            stop_server(srv)

@@ -1,0 +1,253 @@
+"""The service over HTTP: a real uvicorn process on loopback, against SQLite and PostgreSQL."""
+
+from __future__ import annotations
+
+import concurrent.futures
+import struct
+import time
+import zlib
+from pathlib import Path
+
+import cv2
+import httpx
+import numpy as np
+import pytest
+
+from tests.conftest import ADMIN_KEY, WRITER_KEY, Server
+
+W = {"X-API-Key": WRITER_KEY}
+A = {"Authorization": f"Bearer {ADMIN_KEY}"}
+
+
+def _m(client_id: str, spindle: str = "M1-1", at: str = "2026-12-13T08:00:00Z", radius: float = 60.0, **kw):
+    body = {"client_id": client_id, "spindle_id": spindle, "measured_at": at, "radius_mm": radius,
+            "core_radius_mm": 19.0, "core_source": "measured", "margin_mm": radius - 19.0, "uncertainty_mm": 0.05,
+            "distance_mm": 600.0, "flags": [], "method": "geometric", "source": "patrol"}
+    body.update(kw)
+    return body
+
+
+def _problem(r: httpx.Response, status: int) -> dict:
+    assert r.status_code == status, r.text
+    assert r.headers["content-type"].startswith("application/problem+json")
+    body = r.json()
+    assert {"type", "title", "status", "detail"} <= set(body) and body["status"] == status
+    return body
+
+
+def _count(server: Server, spindle: str) -> int:
+    return httpx.get(f"{server.url}/spindles/{spindle}/measurements", headers=W).json()["total"]
+
+
+def test_health_and_ready(server: Server) -> None:
+    assert httpx.get(server.url + "/health").json() == {"status": "ok"}
+    r = httpx.get(server.url + "/health/ready")
+    assert r.status_code == 200 and r.json()["checks"]["database"] == "ok" and r.json()["checks"]["schema"] == "ok"
+
+
+def test_reads_need_a_key(server: Server) -> None:
+    body = _problem(httpx.get(server.url + "/spindles/M1-1/margin"), 401)
+    assert "API key is required" in body["detail"]
+    _problem(httpx.get(server.url + "/spindles/M1-1/margin", headers={"X-API-Key": "wrong"}), 401)
+    assert httpx.get(server.url + "/spindles/M1-1/margin", headers=W).status_code == 200
+
+
+def test_margin_contract_etag_and_304(server: Server) -> None:
+    url = server.url + "/spindles/M1-2/margin"
+    first = httpx.get(url, headers=W)
+    assert first.status_code == 200 and first.json()["status"] == "unknown"
+    assert first.headers["cache-control"] == "no-cache"
+    r = httpx.post(server.url + "/measurements", json={"measurements": [
+        _m("etag-1", "M1-2", at=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), radius=80.0)]}, headers=W)
+    assert r.status_code == 201
+    second = httpx.get(url, headers=W)
+    body = second.json()
+    assert body["status"] == "ok" and body["radius_mm"] == 80.0 and body["margin_mm"] == 61.0
+    assert body["machine"] == "M1" and body["position"] == 2 and body["method"] == "geometric"
+    expected_mass = 0.45 * np.pi * (80.0**2 - 19.0**2) * 150.0 / 1000.0
+    assert body["remaining_mass_g"] == pytest.approx(expected_mass, abs=0.1)
+    assert body["remaining_length_m"] == pytest.approx(expected_mass / 20.0 * 1000.0, rel=1e-3)
+    assert body["margin_pct"] == pytest.approx(100 * (80.0**2 - 19.0**2) / (110.0**2 - 19.0**2), abs=0.01)
+    assert body["measured_at"].endswith("Z") and body["age_s"] >= 0
+    assert second.headers["etag"] != first.headers["etag"]
+    again = httpx.get(url, headers={**W, "If-None-Match": second.headers["etag"]})
+    assert again.status_code == 304 and again.content == b""
+
+
+def test_status_rules(server: Server) -> None:
+    now = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    batch = [_m("st-low", "M1-3", at=now, radius=55.0), _m("st-crit", "M1-4", at=now, radius=35.0),
+             _m("st-empty", "M2-1", at=now, radius=19.5), _m("st-stale", "M3-1", at="2020-01-01T00:00:00Z")]
+    assert httpx.post(server.url + "/measurements", json={"measurements": batch}, headers=W).status_code == 201
+    got = {s: httpx.get(f"{server.url}/spindles/{s}/margin", headers=W).json()["status"]
+           for s in ("M1-3", "M1-4", "M2-1", "M3-1")}
+    assert got == {"M1-3": "low", "M1-4": "critical", "M2-1": "empty", "M3-1": "stale"}
+
+
+def test_batch_is_idempotent_and_all_or_nothing(server: Server) -> None:
+    batch = {"measurements": [_m("idem-1", "special"), _m("idem-2", "special", at="2026-12-13T08:05:00Z")]}
+    first = httpx.post(server.url + "/measurements", json=batch, headers=W)
+    assert first.status_code == 201 and first.json()["stored"] == 2
+    retry = httpx.post(server.url + "/measurements", json=batch, headers=W)
+    assert retry.status_code == 200 and retry.json()["stored"] == 0 and retry.json()["duplicates"] == 2
+    assert [i["id"] for i in retry.json()["items"]] == [i["id"] for i in first.json()["items"]]
+    assert _count(server, "special") == 2
+    bad = {"measurements": [_m("idem-3", "special"), _m("idem-4", "no-such-spindle")]}
+    body = _problem(httpx.post(server.url + "/measurements", json=bad, headers=W), 404)
+    assert "no-such-spindle" in body["detail"]
+    assert _count(server, "special") == 2, "a failed batch stores nothing"
+
+
+def test_late_measurement_does_not_replace_the_state(server: Server) -> None:
+    httpx.post(server.url + "/measurements", json={"measurements": [
+        _m("late-new", "M2-1", at="2026-12-13T10:00:00Z", radius=50.0),
+        _m("late-old", "M2-1", at="2026-12-13T09:00:00Z", radius=70.0)]}, headers=W)
+    hist = httpx.get(server.url + "/spindles/M2-1/measurements", headers=W).json()
+    assert hist["items"][0]["client_id"] in ("late-new", "st-empty")
+
+
+def test_validation_errors_name_the_field(server: Server) -> None:
+    r = httpx.post(server.url + "/measurements", content=b"{not json", headers={**W, "content-type": "application/json"})
+    _problem(r, 422)
+    body = _problem(httpx.post(server.url + "/measurements", json={"measurements": [
+        {**_m("v1"), "radius_mm": -3}]}, headers=W), 422)
+    assert body["field"] == "measurements.0.radius_mm"
+    body = _problem(httpx.post(server.url + "/measurements", json={"measurements": [
+        {**_m("v2"), "measured_at": "2026-12-13T08:00:00"}]}, headers=W), 422)
+    assert body["field"] == "measurements.0.measured_at"
+    body = _problem(httpx.post(server.url + "/measurements", json={"measurements": [
+        {**_m("v3"), "colour": "red"}]}, headers=W), 422)
+    assert "colour" in body["field"]
+    body = _problem(httpx.get(server.url + "/spindles?limit=0", headers=W), 422)
+    assert body["field"] == "limit"
+    _problem(httpx.get(server.url + "/spindles/nope/margin", headers=W), 404)
+    _problem(httpx.get(server.url + "/machines/nope", headers=W), 404)
+
+
+def test_listings_and_history(server: Server) -> None:
+    page = httpx.get(server.url + "/spindles?machine=M1&limit=2&offset=1", headers=W).json()
+    assert page["total"] == 4 and [s["spindle"] for s in page["items"]] == ["M1-2", "M1-3"]
+    machines = httpx.get(server.url + "/machines", headers=W).json()
+    assert [m["id"] for m in machines] == ["M1", "M2", "M3"] and machines[1]["spindles"] == ["M2-1", "special"]
+    detail = httpx.get(server.url + "/machines/M1", headers=W).json()
+    assert [s["position"] for s in detail["spindles"]] == [1, 2, 3, 4]
+    for i in range(5):
+        httpx.post(server.url + "/measurements", json={"measurements": [
+            _m(f"h-{i}", "M1-1", at=f"2026-12-12T0{i}:00:00Z", radius=100.0 - i)]}, headers=W)
+    hist = httpx.get(server.url + "/spindles/M1-1/measurements",
+                     params={"since": "2026-12-12T01:00:00Z", "until": "2026-12-12T04:00:00Z", "limit": 2},
+                     headers=W).json()
+    assert hist["total"] == 3 and [m["client_id"] for m in hist["items"]] == ["h-3", "h-2"]
+    _problem(httpx.get(server.url + "/spindles/M1-1/measurements", params={"since": "2026-12-12T01:00:00"},
+                       headers=W), 422)
+
+
+def test_replacements(server: Server) -> None:
+    r = httpx.post(server.url + "/spindles/M1-1/replacements", json={"operator": "anna", "client_id": "rep-1"},
+                   headers=W)
+    assert r.status_code == 201 and r.json()["created"] is True
+    again = httpx.post(server.url + "/spindles/M1-1/replacements", json={"operator": "anna", "client_id": "rep-1"},
+                       headers=W)
+    assert again.status_code == 200 and again.json()["id"] == r.json()["id"]
+    _problem(httpx.post(server.url + "/spindles/nope/replacements", json={}, headers=W), 404)
+    _problem(httpx.post(server.url + "/spindles/M1-1/replacements", json={}), 401)
+
+
+def test_dashboard(server: Server) -> None:
+    body = httpx.get(server.url + "/dashboard", headers=W).json()
+    assert sum(body["counts"].values()) == 7
+    assert [m["id"] for m in body["machines"]] == ["M1", "M2", "M3"]
+    order = {"empty": 0, "critical": 1, "low": 2, "stale": 3}
+    ranks = [order[s["status"]] for s in body["attention"]]
+    assert ranks == sorted(ranks)
+    assert body["workers"] == [] and body["generated_at"].endswith("Z")
+
+
+def test_admin_layout_reload(server: Server) -> None:
+    _problem(httpx.post(server.url + "/admin/layout/reload", headers=W), 403)
+    r = httpx.post(server.url + "/admin/layout/reload", headers=A)
+    assert r.status_code == 200 and r.json() == {"machines": 3, "spindles": 7}
+
+
+def test_metrics(server: Server) -> None:
+    text = httpx.get(server.url + "/metrics").text
+    assert "yarn_http_requests_total" in text and "yarn_measurements_stored_total" in text
+
+
+# --------------------------------------------------------------------------------------------------
+# POST /measure
+# --------------------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def frame_jpeg(demo_render) -> bytes:
+    _, render = demo_render
+    ok, buf = cv2.imencode(".jpg", render.side_by_side(), [cv2.IMWRITE_JPEG_QUALITY, 90])
+    assert ok
+    return buf.tobytes()
+
+
+def test_measure_upload_and_store(server: Server, frame_jpeg: bytes) -> None:
+    before = _count(server, "M1-4")
+    r = httpx.post(server.url + "/measure", headers=W, timeout=60,
+                   files={"frame": ("f.jpg", frame_jpeg, "image/jpeg")},
+                   data={"roi": "760,560,480,480", "spindle_id": "M1-4"})
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert len(body["bobbins"]) == 1 and body["method"] == "geometric" and len(body["stored_ids"]) == 1
+    assert 30 < body["bobbins"][0]["radius_mm"] < 45
+    assert _count(server, "M1-4") == before + 1
+    hist = httpx.get(server.url + "/spindles/M1-4/measurements", headers=W).json()
+    assert hist["items"][0]["source"] == "adhoc"
+
+
+def _png_bomb() -> bytes:
+    ihdr = struct.pack(">IIBBBBB", 100_000, 100_000, 8, 2, 0, 0, 0)
+    return (b"\x89PNG\r\n\x1a\n" + struct.pack(">I", 13) + b"IHDR" + ihdr
+            + struct.pack(">I", zlib.crc32(b"IHDR" + ihdr)))
+
+
+def test_measure_bad_uploads(server: Server, frame_jpeg: bytes) -> None:
+    post = lambda **kw: httpx.post(server.url + "/measure", headers=W, timeout=60, **kw)  # noqa: E731
+    _problem(post(files={"frame": ("f.jpg", b"GIF89a not an image", "image/jpeg")}), 415)
+    _problem(post(files={"frame": ("f.jpg", b"\xff\xd8\xff" + b"\x00" * 9_000_000, "image/jpeg")}), 413)
+    body = _problem(post(files={"frame": ("bomb.png", _png_bomb(), "image/png")}), 413)
+    assert "pixels" in body["detail"]
+    small = cv2.imencode(".jpg", np.zeros((100, 200, 3), np.uint8))[1].tobytes()
+    body = _problem(post(files={"left": ("l.jpg", frame_jpeg, "image/jpeg"), "right": ("r.jpg", small, "image/jpeg")}),
+                    422)
+    assert body["field"] == "right"
+    blank = cv2.imencode(".jpg", np.full((1080, 3840, 3), 110, np.uint8))[1].tobytes()
+    body = _problem(post(files={"frame": ("b.jpg", blank, "image/jpeg")}), 422)
+    assert "no bobbin" in body["detail"]
+    body = _problem(post(files={"frame": ("f.jpg", frame_jpeg, "image/jpeg")}, data={"roi": "1,2,3"}), 422)
+    assert body["field"] == "roi"
+    _problem(post(files={"frame": ("f.jpg", frame_jpeg, "image/jpeg")}, data={"spindle_id": "nope"}), 404)
+    _problem(post(files={"frame": ("f.jpg", frame_jpeg, "image/jpeg")}, data={"method": "magic"}), 422)
+    _problem(post(data={"spindle_id": "M1-1"}), 422)
+    _problem(httpx.post(server.url + "/measure", files={"frame": ("f.jpg", frame_jpeg, "image/jpeg")}), 401)
+
+
+def test_measure_is_bounded_and_does_not_stall_reads(tmp_path: Path, frame_jpeg: bytes) -> None:
+    from tests.conftest import start_server, stop_server
+
+    srv = start_server(f"sqlite:///{tmp_path / 'busy.db'}", tmp_path, YARN_MEASURE_QUEUE="1")
+    try:
+        def measure() -> httpx.Response:
+            return httpx.post(srv.url + "/measure", headers=W, timeout=60,
+                              files={"frame": ("f.jpg", frame_jpeg, "image/jpeg")})
+
+        measure()  # warm the worker process
+        with concurrent.futures.ThreadPoolExecutor(4) as pool:
+            futures = [pool.submit(measure) for _ in range(4)]
+            time.sleep(0.05)
+            t0 = time.perf_counter()
+            poll = httpx.get(srv.url + "/spindles/M1-1/margin", headers=W)
+            poll_s = time.perf_counter() - t0
+            results = [f.result() for f in futures]
+        codes = sorted(r.status_code for r in results)
+        assert 200 in codes and 503 in codes
+        busy = next(r for r in results if r.status_code == 503)
+        assert busy.headers["retry-after"] == "5" and busy.json()["type"].endswith("/busy")
+        assert poll.status_code == 200 and poll_s < 0.5
+    finally:
+        stop_server(srv)

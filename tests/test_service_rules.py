@@ -1,0 +1,80 @@
+"""Pure rules of the service: settings, the layout file, remaining yarn and status."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from app.layout import LayoutError, load_layout, parse_layout
+from app.settings import SettingsError, hash_key, load_settings
+from app.yarn import BobbinSpec, Status, margin_pct, remaining_length_m, remaining_mass_g, status_of
+from tests.conftest import ROOT
+
+SPEC = BobbinSpec(core_radius_mm=20, full_radius_mm=100, package_height_mm=150, tex=20, density_g_cm3=0.5,
+                  low_pct=25, critical_pct=10)
+
+
+def test_remaining_yarn_formula() -> None:
+    mass = remaining_mass_g(60, 20, SPEC)
+    assert mass == pytest.approx(0.5 * math.pi * (3600 - 400) * 150 / 1000)
+    assert remaining_length_m(mass, SPEC) == pytest.approx(mass / 20 * 1000)
+    assert margin_pct(100, 20, SPEC) == 100 and margin_pct(20, 20, SPEC) == 0
+    assert remaining_mass_g(10, 20, SPEC) == 0.0  # never negative
+
+
+@pytest.mark.parametrize(("radius", "age", "expected"), [
+    (100, 10, Status.OK), (50, 10, Status.LOW), (35, 10, Status.CRITICAL), (20.5, 10, Status.EMPTY),
+    (100, 99999, Status.STALE), (None, None, Status.UNKNOWN),
+])
+def test_status(radius, age, expected) -> None:
+    margin = None if radius is None else radius - 20
+    pct = None if radius is None else margin_pct(radius, 20, SPEC)
+    assert status_of(margin, pct, age, SPEC, stale_after_s=3600) == expected
+
+
+def test_example_layout_loads() -> None:
+    layout = load_layout(ROOT / "examples" / "layout.yaml")
+    assert len(layout.machines) == 72 and len(layout.spindles) == 288
+    sp = layout.spindles["L06-12-4"]
+    assert sp.bobbin_type == "polyester-150d" and sp.position == 4 and sp.row == 6
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("machines: [", "not valid YAML"),
+    ("- a\n- b\n", "must be a YAML mapping"),
+    ("bobbin_types: {a: {core_radius_mm: 19, full_radius_mm: 100, package_height_mm: 150, tex: 20, "
+     "density_g_cm3: 0.5}}\nmachines:\n  - id: M1\n    row: 1\n    column: 1\n    spindels: []\n",
+     "line 6: machines[0].spindels: Extra inputs are not permitted"),
+    ("bobbin_types: {a: {core_radius_mm: 19, full_radius_mm: 100, package_height_mm: 150, tex: 20, "
+     "density_g_cm3: 0.5}}\nmachines:\n  - id: M1\n    row: 1\n    column: 1\n    spindles:\n"
+     "      - {position: 5, bobbin_type: a}\n", "line 7: machines[0].spindles[0].position"),
+    ("bobbin_types: {a: {core_radius_mm: 19, full_radius_mm: 100, package_height_mm: 150, tex: 20, "
+     "density_g_cm3: 0.5}}\nmachines:\n  - {id: M1, row: 1, column: 1, spindles: [{position: 1}]}\n",
+     "no bobbin_type and no defaults.bobbin_type"),
+    ("bobbin_types: {a: {core_radius_mm: 19, full_radius_mm: 100, package_height_mm: 150, tex: 20, "
+     "density_g_cm3: 0.5}}\nmachines:\n  - {id: M1, row: 1, column: 1, spindles: [{position: 1, bobbin_type: a}]}\n"
+     "  - {id: M1, row: 1, column: 2, spindles: [{position: 1, bobbin_type: a}]}\n", "appears twice"),
+])
+def test_layout_errors_name_the_line(text: str, message: str) -> None:
+    with pytest.raises(LayoutError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        parse_layout(text, "shop.yaml")
+
+
+def test_settings_messages_name_the_setting(monkeypatch: pytest.MonkeyPatch) -> None:
+    for name in ("YARN_DATABASE_URL", "YARN_API_KEYS", "YARN_LAYOUT", "YARN_SETTINGS_FILE"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("YARN_API_KEYS", "writer:nothex")
+    with pytest.raises(SettingsError, match="YARN_API_KEYS"):
+        load_settings()
+    monkeypatch.setenv("YARN_API_KEYS", f"writer:{hash_key('k')}, admin:{hash_key('a')}")
+    monkeypatch.setenv("YARN_STALE_AFTER_S", "-1")
+    with pytest.raises(SettingsError, match="YARN_STALE_AFTER_S"):
+        load_settings()
+    monkeypatch.delenv("YARN_STALE_AFTER_S")
+    monkeypatch.setenv("YARN_LAYOUT", "/no/such/layout.yaml")
+    with pytest.raises(SettingsError, match="YARN_LAYOUT: .*file not found"):
+        load_settings()
+    monkeypatch.delenv("YARN_LAYOUT")
+    settings = load_settings()
+    assert [k.role for k in settings.api_keys] == ["writer", "admin"]
