@@ -86,6 +86,13 @@ class SgbmDepth:
             raise NoBobbinError("the SGBM method needs the core tube in view")
         if core_radius_mm is None:
             raise NoBobbinError("the SGBM method needs a core radius (measured or given)")
-        span = (min(package.left.y_span[0], package.right.y_span[0]) - 10,
-                max(package.left.y_span[1], package.right.y_span[1]) + 10)
+        # The package's straight sides end before its end faces do (the faces' ellipses and the trimmed
+        # rows), so rows just beyond them may still be the package's face: of each core stub, only the
+        # outer half (furthest from the package) is used.
+        top = min(package.left.y_span[0], package.right.y_span[0])
+        bottom = max(package.left.y_span[1], package.right.y_span[1])
+        core_top, core_bottom = min(core.left.y_span[0], core.right.y_span[0]), max(core.left.y_span[1],
+                                                                                    core.right.y_span[1])
+        span = (0.5 * (core_top + top) if core_top < top else top, 0.5 * (bottom + core_bottom)
+                if core_bottom > bottom else bottom)
         return core_radius_mm + (self._front_depth(core, exclude_rows=span) - self._front_depth(package))
