@@ -107,7 +107,8 @@ def test_late_measurement_does_not_replace_the_state(server: Server) -> None:
 
 
 def test_validation_errors_name_the_field(server: Server) -> None:
-    r = httpx.post(server.url + "/measurements", content=b"{not json", headers={**W, "content-type": "application/json"})
+    r = httpx.post(server.url + "/measurements", content=b"{not json",
+                   headers={**W, "content-type": "application/json"})
     _problem(r, 422)
     body = _problem(httpx.post(server.url + "/measurements", json={"measurements": [
         {**_m("v1"), "radius_mm": -3}]}, headers=W), 422)

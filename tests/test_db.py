@@ -22,7 +22,7 @@ def test_upgrade_downgrade_upgrade(database_url: str) -> None:
     try:
         assert migrate.current_revision(engine) is None
         migrate.upgrade(database_url)
-        assert TABLES <= set(inspect(engine).get_table_names())
+        assert set(inspect(engine).get_table_names()) >= TABLES
         assert migrate.current_revision(engine) == migrate.head_revision(database_url)
         migrate.downgrade(database_url, "base")
         assert not TABLES & set(inspect(engine).get_table_names())

@@ -73,7 +73,7 @@ def test_settings_messages_name_the_setting(monkeypatch: pytest.MonkeyPatch) -> 
         load_settings()
     monkeypatch.delenv("YARN_STALE_AFTER_S")
     monkeypatch.setenv("YARN_LAYOUT", "/no/such/layout.yaml")
-    with pytest.raises(SettingsError, match="YARN_LAYOUT: .*file not found"):
+    with pytest.raises(SettingsError, match=r"YARN_LAYOUT: .*file not found"):
         load_settings()
     monkeypatch.delenv("YARN_LAYOUT")
     settings = load_settings()

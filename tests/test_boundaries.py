@@ -1,0 +1,30 @@
+"""Functional core, imperative shell: the pure modules import no web, database, network or worker code."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import ROOT
+
+PURE = [*sorted((ROOT / "app" / "vision").glob("*.py")), ROOT / "app" / "yarn.py"]
+BANNED = ("fastapi", "starlette", "sqlalchemy", "alembic", "httpx", "uvicorn", "prometheus_client", "worker",
+          "app.api", "app.db", "app.store", "app.main", "app.settings")
+
+
+def _imports(path: Path) -> list[str]:
+    names = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names += [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names.append(node.module)
+    return names
+
+
+@pytest.mark.parametrize("path", PURE, ids=lambda p: str(p.relative_to(ROOT)))
+def test_pure_module_imports(path: Path) -> None:
+    bad = [n for n in _imports(path) if any(n == b or n.startswith(b + ".") for b in BANNED)]
+    assert bad == [], f"{path.relative_to(ROOT)} imports {bad}"
