@@ -1,0 +1,74 @@
+"""Measurement time after decoding, on one core: geometric (full frame and per ROI) against SGBM.
+
+    .venv/bin/python -m bench.speed [--frames 6] [--repeat 5]
+
+Frames are the demo creel (two stacked bobbins and a neighbour) and Table 1 workshop scenes, rendered once;
+each method is timed ``--repeat`` times per frame and the median is reported. OpenCV runs on one thread.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse
+import json
+import platform
+import statistics
+import time
+
+import cv2
+import numpy as np
+
+from app.vision.localise import Roi
+from app.vision.measure import MeasureOptions, measure_stereo
+from app.vision.synth import bench_scene, demo_scene, hbvcam_truth, render_stereo
+
+
+def _timed(fn, repeat: int) -> float:  # type: ignore[no-untyped-def]
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t0) * 1000)
+    return statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--frames", type=int, default=6)
+    parser.add_argument("--repeat", type=int, default=5)
+    args = parser.parse_args()
+    cv2.setNumThreads(1)
+    calib = hbvcam_truth().rectified()
+    renders = [render_stereo(calib, demo_scene(s)) for s in (1, 2)]
+    rng = np.random.default_rng(7)
+    for i in range(max(args.frames - 2, 0)):
+        scene, imaging = bench_scene("workshop", float(rng.uniform(40, 100)), float(rng.uniform(560, 660)), seed=90 + i)
+        renders.append(render_stereo(calib, scene, imaging))
+    rows = []
+    for k, r in enumerate(renders):
+        full = measure_stereo(r.left, r.right, calib)
+        n = len(full.bobbins)
+        rois = [Roi(*(max(v, 0) for v in (b.roi[0] - 40, b.roi[1] - 40, 0, 0)[:2]),
+                    min(b.roi[2] + 80, 1920 - max(b.roi[0] - 40, 0)), min(b.roi[3] + 80, 1080 - max(b.roi[1] - 40, 0)))
+                for b in full.bobbins]
+        t_full = _timed(lambda r=r: measure_stereo(r.left, r.right, calib), args.repeat)
+        t_roi = _timed(lambda r=r, rois=rois: measure_stereo(r.left, r.right, calib, rois=rois), args.repeat)
+        t_sgbm = _timed(lambda r=r: measure_stereo(r.left, r.right, calib, options=MeasureOptions(
+            method="sgbm", core_radius_mm=19.0)), max(1, args.repeat // 2))
+        rows.append({"frame": k, "bobbins": n, "geometric_ms": t_full, "geometric_ms_per_bobbin": t_full / max(n, 1),
+                     "roi_ms_per_bobbin": t_roi / max(n, 1), "sgbm_ms": t_sgbm})
+        print(f"frame {k}: {n} bobbins  geometric {t_full:6.1f} ms ({t_full / max(n, 1):5.1f}/bobbin)  "
+              f"roi {t_roi / max(n, 1):5.1f} ms/bobbin  sgbm {t_sgbm:7.1f} ms", flush=True)
+    med = {key: statistics.median(r[key] for r in rows) for key in rows[0] if key not in ("frame", "bobbins")}
+    summary = {"date": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()}, {os.cpu_count()} cores, "
+               f"Python {platform.python_version()}, OpenCV {cv2.__version__}", "median": med,
+               "sgbm_over_geometric": med["sgbm_ms"] / med["geometric_ms"], "rows": rows}
+    print(json.dumps({k: v for k, v in summary.items() if k != "rows"}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
