@@ -11,7 +11,7 @@ from contextlib import asynccontextmanager
 from multiprocessing import get_context
 from typing import Any
 
-from fastapi import FastAPI, Request, Response
+from fastapi import FastAPI
 
 from app import __version__
 from app.api import errors
@@ -72,18 +72,36 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for module in (health, spindles, machines, measurements, measure, dashboard, metrics, admin):
         app.include_router(module.router)
 
-    @app.middleware("http")
-    async def _count(request: Request, call_next: Callable[[Request], Awaitable[Response]]) -> Response:
-        start = time.perf_counter()
-        response = await call_next(request)
-        route = request.scope.get("route")
-        path = getattr(route, "path", "unmatched")
-        m: metrics.Metrics = request.app.state.metrics
-        m.requests.labels(request.method, path, str(response.status_code)).inc()
-        m.latency.labels(path).observe(time.perf_counter() - start)
-        return response
-
+    app.add_middleware(_RequestMetrics, metrics=app.state.metrics)
     return app
+
+
+class _RequestMetrics:
+    """Counts requests and their latency by route template. A plain ASGI middleware: Starlette's
+    BaseHTTPMiddleware costs a task and two memory streams per request, noticeable on the polled read."""
+
+    def __init__(self, app: Callable[..., Awaitable[None]], metrics: metrics.Metrics) -> None:
+        self.app, self.metrics = app, metrics
+
+    async def __call__(self, scope: dict[str, Any], receive: Callable[..., Any], send: Callable[..., Any]) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        start = time.perf_counter()
+        status = {"code": 500}
+
+        async def send_wrapper(message: dict[str, Any]) -> None:
+            if message["type"] == "http.response.start":
+                status["code"] = message["status"]
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_wrapper)
+        finally:
+            route = scope.get("route")
+            path = getattr(route, "path", "unmatched")
+            self.metrics.requests.labels(scope["method"], path, str(status["code"])).inc()
+            self.metrics.latency.labels(path).observe(time.perf_counter() - start)
 
 
 class _LazyApp:

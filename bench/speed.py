@@ -52,9 +52,10 @@ def main() -> None:
     for k, r in enumerate(renders):
         full = measure_stereo(r.left, r.right, calib)
         n = len(full.bobbins)
-        rois = [Roi(*(max(v, 0) for v in (b.roi[0] - 40, b.roi[1] - 40, 0, 0)[:2]),
-                    min(b.roi[2] + 80, 1920 - max(b.roi[0] - 40, 0)), min(b.roi[3] + 80, 1080 - max(b.roi[1] - 40, 0)))
-                for b in full.bobbins]
+        rois = []
+        for b in full.bobbins:  # each bobbin's box with a 40 px margin, as a patrol plan would give it
+            x0, y0 = max(b.roi[0] - 40, 0), max(b.roi[1] - 40, 0)
+            rois.append(Roi(x0, y0, min(b.roi[2] + 80, 1920 - x0), min(b.roi[3] + 80, 1080 - y0)))
         t_full = _timed(lambda r=r: measure_stereo(r.left, r.right, calib), args.repeat)
         t_roi = _timed(lambda r=r, rois=rois: measure_stereo(r.left, r.right, calib, rois=rois), args.repeat)
         t_sgbm = _timed(lambda r=r: measure_stereo(r.left, r.right, calib, options=MeasureOptions(

@@ -1,9 +1,14 @@
-"""Dependencies of the routes, as ``Annotated`` aliases: the session, the settings, the layout, and auth."""
+"""Dependencies of the routes, as ``Annotated`` aliases: the session, the settings, the layout, and auth.
+
+They are ``async def`` although none of them awaits anything: FastAPI runs every plain ``def`` dependency
+in its thread pool, and for the polled margin read those hops (one per dependency) cost more than the
+query itself. None of them blocks: opening a Session does not touch the database until it is used.
+"""
 
 from __future__ import annotations
 
 import hmac
-from collections.abc import Iterator
+from collections.abc import AsyncIterator
 from dataclasses import dataclass
 from typing import Annotated
 
@@ -15,17 +20,20 @@ from app.layout import Layout
 from app.settings import Settings, hash_key
 
 
-def get_settings(request: Request) -> Settings:
+async def get_settings(request: Request) -> Settings:
     settings: Settings = request.app.state.settings
     return settings
 
 
-def get_session(request: Request) -> Iterator[Session]:
-    with request.app.state.sessionmaker() as session:
+async def get_session(request: Request) -> AsyncIterator[Session]:
+    session = request.app.state.sessionmaker()
+    try:
         yield session
+    finally:
+        session.close()  # returns the connection to the pool; the work happened in the endpoint
 
 
-def get_layout(request: Request) -> Layout:
+async def get_layout(request: Request) -> Layout:
     layout: Layout | None = request.app.state.layout
     if layout is None:
         raise Problem(503, "Service unavailable", "no shop layout is loaded: set YARN_LAYOUT", kind="no-layout")
@@ -70,7 +78,7 @@ def _caller(settings: Settings, x_api_key: str | None, authorization: str | None
     return Caller(role)
 
 
-def require_reader(settings: SettingsDep, x_api_key: Annotated[str | None, Header()] = None,
+async def require_reader(settings: SettingsDep, x_api_key: Annotated[str | None, Header()] = None,
                    authorization: Annotated[str | None, Header()] = None) -> Caller:
     caller = _caller(settings, x_api_key, authorization)
     if caller is not None:
@@ -82,7 +90,7 @@ def require_reader(settings: SettingsDep, x_api_key: Annotated[str | None, Heade
 
 
 def _require(role: str):  # type: ignore[no-untyped-def]
-    def dep(settings: SettingsDep, x_api_key: Annotated[str | None, Header()] = None,
+    async def dep(settings: SettingsDep, x_api_key: Annotated[str | None, Header()] = None,
             authorization: Annotated[str | None, Header()] = None) -> Caller:
         caller = _caller(settings, x_api_key, authorization)
         if caller is None:

@@ -32,10 +32,14 @@ def _known(layout: LayoutDep, spindle_id: str) -> None:
 
 
 @router.get("/spindles/{spindle_id}/margin", response_model=MarginPublic)
-def margin(spindle_id: str, response: Response, layout: LayoutDep, session: SessionDep, settings: SettingsDep,
-           _caller: Reader, if_none_match: Annotated[str | None, Header()] = None) -> MarginPublic | Response:
+async def margin(spindle_id: str, response: Response, layout: LayoutDep, session: SessionDep, settings: SettingsDep,
+                 _caller: Reader, if_none_match: Annotated[str | None, Header()] = None) -> MarginPublic | Response:
     """The MES contract (docs/mes-api.md). A weak ETag names the measurement and status: while neither
-    changes, a conditional poll gets 304 and no body."""
+    changes, a conditional poll gets 304 and no body.
+
+    Deliberately ``async`` with the one primary-key read inline: it takes a fraction of a millisecond, and
+    the thread-pool hops of a plain ``def`` endpoint (call and response validation) cost several times that
+    at the MES's polling rates (bench/api_load.py)."""
     _known(layout, spindle_id)
     state = session.get(SpindleState, spindle_id)
     view = margin_view(layout, spindle_id, state, datetime.now(UTC), settings.stale_after_s)
