@@ -119,6 +119,8 @@ def build_parser() -> _Parser:
     serve.add_argument("--host", default="127.0.0.1")
     serve.add_argument("--port", type=int, default=8000)
     serve.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
+    serve.add_argument("--workers", type=int, default=1,
+                       help="server processes (2 on a 2-core machine doubles the read throughput)")
 
     db = sub.add_parser("db", help="database schema (Alembic migrations) for YARN_DATABASE_URL")
     db.add_argument("action", choices=["upgrade", "downgrade", "current"])
@@ -243,8 +245,13 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from app.main import create_app
 
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    if args.workers < 1:
+        raise CommandError("--workers must be at least 1")
     app = create_app()  # settings, schema and layout are checked here, before the port opens
-    uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)
+    if args.workers == 1:
+        uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)
+    else:  # each worker process builds its own app from the same (already validated) environment
+        uvicorn.run("app.main:app", host=args.host, port=args.port, log_level=args.log_level, workers=args.workers)
     return EXIT_OK
 
 

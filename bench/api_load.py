@@ -108,13 +108,14 @@ def poster(url: str, stop: threading.Event, counts: dict[str, int]) -> None:
     """Posts one measurement every 0.1 s, each from its own thread, so the rate holds whatever the latency."""
     ids = spindle_ids()
     lock = threading.Lock()
+    client = httpx.Client(base_url=url, headers={"X-API-Key": KEY}, timeout=10)  # thread-safe, pooled
 
     def post(k: int) -> None:
         body = {"measurements": [{"client_id": f"live-{time.time_ns()}-{k}", "spindle_id": ids[k % len(ids)],
                                   "measured_at": datetime.now(UTC).isoformat(), "radius_mm": 60.0,
                                   "uncertainty_mm": 0.05}]}
         try:
-            ok = httpx.post(url + "/measurements", json=body, headers={"X-API-Key": KEY}, timeout=10).status_code == 201
+            ok = client.post("/measurements", json=body).status_code == 201
         except httpx.HTTPError:
             ok = False
         with lock:
@@ -132,6 +133,7 @@ def poster(url: str, stop: threading.Event, counts: dict[str, int]) -> None:
         time.sleep(max(0.0, next_t - time.monotonic()))
     for t in threads:
         t.join(10)
+    client.close()
 
 
 LUA = """
