@@ -13,7 +13,7 @@ from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from app.db.models import Machine, Measurement, Replacement, Spindle, SpindleState, WorkerHeartbeat
+from app.db.models import READING_COLUMNS, Machine, Measurement, Replacement, Spindle, SpindleState, WorkerHeartbeat
 from app.layout import Layout
 from app.schemas import MarginPublic, MeasurementCreate, StoredItem
 from app.yarn import margin_pct, remaining_length_m, remaining_mass_g, status_of
@@ -94,10 +94,9 @@ def _update_state(session: Session, row: Measurement) -> None:
     state = session.get(SpindleState, row.spindle_id)
     if state is not None and as_utc(state.measured_at) > as_utc(row.measured_at):
         return  # an older measurement arriving late changes history, not the current state
-    values = dict(measurement_id=row.id, measured_at=row.measured_at, radius_mm=row.radius_mm,
-                  core_radius_mm=row.core_radius_mm, core_source=row.core_source, margin_mm=row.margin_mm,
-                  uncertainty_mm=row.uncertainty_mm, distance_mm=row.distance_mm, flags=list(row.flags),
-                  method=row.method, source=row.source)
+    values = {name: getattr(row, name) for name in READING_COLUMNS}
+    values["flags"] = list(row.flags)
+    values["measurement_id"] = row.id
     if state is None:
         session.add(SpindleState(spindle_id=row.spindle_id, **values))
     else:

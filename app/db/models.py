@@ -33,17 +33,10 @@ class Spindle(Base):
     active: Mapped[bool] = mapped_column(default=True)
 
 
-class Measurement(Base):
-    """Every measurement ever stored. ``client_id`` makes a retried post idempotent."""
+class _Reading:
+    """The columns a measurement and the latest state of a spindle share."""
 
-    __tablename__ = "measurements"
-    __table_args__ = (Index("ix_measurements_spindle_time", "spindle_id", "measured_at"),)
-
-    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
-    client_id: Mapped[str] = mapped_column(String(128), unique=True)
-    spindle_id: Mapped[str] = mapped_column(ForeignKey("spindles.id", ondelete="CASCADE"))
     measured_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
-    received_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
     radius_mm: Mapped[float] = mapped_column(Float)
     core_radius_mm: Mapped[float | None] = mapped_column(Float)
     core_source: Mapped[str | None] = mapped_column(String(16))
@@ -53,27 +46,33 @@ class Measurement(Base):
     flags: Mapped[list[str]] = mapped_column(JSON, default=list)
     method: Mapped[str] = mapped_column(String(16))
     source: Mapped[str] = mapped_column(String(16))  # "patrol" or "adhoc"
+
+
+READING_COLUMNS = ("measured_at", "radius_mm", "core_radius_mm", "core_source", "margin_mm", "uncertainty_mm",
+                   "distance_mm", "flags", "method", "source")
+
+
+class Measurement(_Reading, Base):
+    """Every measurement ever stored. ``client_id`` makes a retried post idempotent."""
+
+    __tablename__ = "measurements"
+    __table_args__ = (Index("ix_measurements_spindle_time", "spindle_id", "measured_at"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    client_id: Mapped[str] = mapped_column(String(128), unique=True)
+    spindle_id: Mapped[str] = mapped_column(ForeignKey("spindles.id", ondelete="CASCADE"))
+    received_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
     camera_id: Mapped[str | None] = mapped_column(String(64))
     station: Mapped[str | None] = mapped_column(String(64))
 
 
-class SpindleState(Base):
+class SpindleState(_Reading, Base):
     """The latest measurement of each spindle, so that the polled read never scans history."""
 
     __tablename__ = "spindle_state"
 
     spindle_id: Mapped[str] = mapped_column(ForeignKey("spindles.id", ondelete="CASCADE"), primary_key=True)
     measurement_id: Mapped[int] = mapped_column(ForeignKey("measurements.id", ondelete="CASCADE"))
-    measured_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
-    radius_mm: Mapped[float] = mapped_column(Float)
-    core_radius_mm: Mapped[float | None] = mapped_column(Float)
-    core_source: Mapped[str | None] = mapped_column(String(16))
-    margin_mm: Mapped[float | None] = mapped_column(Float)
-    uncertainty_mm: Mapped[float] = mapped_column(Float)
-    distance_mm: Mapped[float | None] = mapped_column(Float)
-    flags: Mapped[list[str]] = mapped_column(JSON, default=list)
-    method: Mapped[str] = mapped_column(String(16))
-    source: Mapped[str] = mapped_column(String(16))
 
 
 class Replacement(Base):
