@@ -9,7 +9,8 @@ import pytest
 
 from tests.conftest import ROOT
 
-PURE = [*sorted((ROOT / "app" / "vision").glob("*.py")), ROOT / "app" / "yarn.py"]
+PURE = [*sorted((ROOT / "app" / "vision").glob("*.py")),
+        *(ROOT / "app" / name for name in ("yarn.py", "forecast.py", "simulate.py"))]
 BANNED = ("fastapi", "starlette", "sqlalchemy", "alembic", "httpx", "uvicorn", "prometheus_client", "worker",
           "app.api", "app.db", "app.store", "app.main", "app.settings")
 

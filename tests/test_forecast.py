@@ -1,0 +1,131 @@
+"""The run-out model against generated histories with known truth."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+
+import numpy as np
+import pytest
+
+from app.forecast import Filter, Reading, forecast, observe, replaced
+from app.simulate import Segment, SpindleTruth, readings
+from app.yarn import BobbinSpec
+
+SPEC = BobbinSpec(core_radius_mm=19, full_radius_mm=110, package_height_mm=150, tex=20, density_g_cm3=0.45,
+                  low_pct=25, critical_pct=10)
+FULL = 110**2 - 19**2
+T0 = datetime(2026, 1, 1, tzinfo=UTC)
+
+
+def run(rs: list[Reading]) -> tuple[Filter, list[str]]:
+    f, events = Filter(), []
+    for r in rs:
+        u = observe(f, r, SPEC)
+        f = u.filter
+        events.append(u.event)
+    return f, events
+
+
+def hours(t: datetime) -> float:
+    return (t - T0).total_seconds() / 3600
+
+
+def test_constant_speed_forecast_within_5_percent_after_30_minutes() -> None:
+    truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 8)])  # a full package lasts 8 h
+    rs = readings(truth, np.arange(0, 0.51, 5 / 60), 0.05, np.random.default_rng(1))
+    f, _ = run(rs)
+    fc = forecast(f, SPEC, rs[-1].measured_at)
+    true_empty = truth.empty_after(0.5)
+    assert fc.state == "consuming" and fc.empty_at is not None and true_empty is not None
+    remaining = true_empty - 0.5
+    assert abs(hours(fc.empty_at) - true_empty) / remaining < 0.05
+    lo, hi = fc.empty_interval  # type: ignore[misc]
+    assert hours(lo) <= true_empty <= hours(hi)
+    assert fc.rate_mm2_per_h == pytest.approx(-FULL / 8, rel=0.05)
+    # g/h and m/min follow from the bobbin type
+    assert fc.rate_g_per_h == pytest.approx(FULL / 8 * np.pi * 150 * 0.45 / 1000, rel=0.05)
+    assert fc.rate_m_per_min == pytest.approx(fc.rate_g_per_h / 20 * 1000 / 60)
+    assert fc.low_at is not None and fc.critical_at is not None and fc.low_at < fc.critical_at < fc.empty_at
+
+
+def test_stop_and_restart() -> None:
+    truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 8), Segment(1.0, 0.0), Segment(3.0, -FULL / 8)])
+    rs = readings(truth, np.arange(0, 4.01, 5 / 60), 0.05, np.random.default_rng(2))
+    during = [r for r in rs if hours(r.measured_at) <= 2.9]
+    f, _ = run(during)
+    assert forecast(f, SPEC, during[-1].measured_at).state == "stopped"
+    assert forecast(f, SPEC, during[-1].measured_at).empty_at is None
+    f, events = run(rs)
+    fc = forecast(f, SPEC, rs[-1].measured_at)
+    assert fc.state == "consuming" and "bobbin_change" not in events
+    true_empty = truth.empty_after(4.0)
+    assert true_empty is not None and fc.empty_at is not None
+    assert abs(hours(fc.empty_at) - true_empty) / (true_empty - 4.0) < 0.10
+
+
+def test_speed_change_is_followed() -> None:
+    truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 10), Segment(1.0, -FULL / 5)])
+    rs = readings(truth, np.arange(0, 2.51, 5 / 60), 0.05, np.random.default_rng(3))
+    f, _ = run(rs)
+    assert forecast(f, SPEC, rs[-1].measured_at).rate_mm2_per_h == pytest.approx(-FULL / 5, rel=0.1)
+
+
+def test_bobbin_change_restarts_the_series() -> None:
+    truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 4)], changes_h=[3.5])
+    rs = readings(truth, np.arange(0, 4.51, 5 / 60), 0.05, np.random.default_rng(4))
+    f, events = run(rs)
+    assert events.count("bobbin_change") == 1
+    changed_at = hours(rs[events.index("bobbin_change")].measured_at)
+    assert 3.5 <= changed_at <= 3.5 + 5 / 60 + 1e-9
+    fc = forecast(f, SPEC, rs[-1].measured_at)
+    assert fc.changes == 1 and fc.margin_mm == pytest.approx(truth.radius_at(4.5) - 19, abs=0.5)
+    assert fc.rate_mm2_per_h == pytest.approx(-FULL / 4, rel=0.1)  # the loom's speed carried over
+
+
+def test_outliers_and_flagged_readings_do_not_move_the_forecast() -> None:
+    truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 8)])
+    times = np.arange(0, 2.01, 5 / 60)
+    clean = readings(truth, times, 0.05, np.random.default_rng(5))
+    dirty = list(clean)
+    dirty[10] = Reading(dirty[10].measured_at, dirty[10].radius_mm - 25, 0.05, 19)
+    dirty[15] = Reading(dirty[15].measured_at, dirty[15].radius_mm + 12, 0.05, 19, ("left_right_disagree",))
+    fc_clean = forecast(run(clean)[0], SPEC, clean[-1].measured_at)
+    f, events = run(dirty)
+    fc = forecast(f, SPEC, dirty[-1].measured_at)
+    assert events[10] == "outlier" and events[15] == "flagged" and "bobbin_change" not in events
+    assert fc.empty_at is not None and fc_clean.empty_at is not None
+    assert abs((fc.empty_at - fc_clean.empty_at).total_seconds()) < 300
+    assert fc.outliers == 2
+
+
+def test_sparse_irregular_patrols() -> None:
+    rng = np.random.default_rng(6)
+    truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 12)])
+    times = np.sort(rng.uniform(0, 3.0, 12))
+    f, events = run(readings(truth, times, 0.1, rng))
+    fc = forecast(f, SPEC, T0)
+    true_empty = truth.empty_after(float(times[-1]))
+    assert "bobbin_change" not in events and fc.empty_at is not None and true_empty is not None
+    assert abs(hours(fc.empty_at) - true_empty) / (true_empty - times[-1]) < 0.05
+
+
+def test_operator_replacement_and_no_false_changes() -> None:
+    truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 6)], changes_h=[2.0])
+    rs = readings(truth, np.arange(0, 3.0, 5 / 60), 0.1, np.random.default_rng(7))
+    f = Filter()
+    events = []
+    for r in rs:
+        if hours(r.measured_at) >= 2.0 and f.changes == 0:
+            f = replaced(f, r.measured_at)  # the operator posted the change before the next patrol
+        u = observe(f, r, SPEC)
+        f, events = u.filter, [*events, u.event]
+    assert "bobbin_change" not in events and f.changes == 1
+    assert forecast(f, SPEC, rs[-1].measured_at).rate_mm2_per_h == pytest.approx(-FULL / 6, rel=0.15)
+
+
+def test_never_measured_and_too_little_data() -> None:
+    assert forecast(Filter(), SPEC, T0).state == "insufficient_data"
+    truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 8)])
+    f, _ = run(readings(truth, np.array([0.0, 0.05]), 0.05, np.random.default_rng(8)))
+    fc = forecast(f, SPEC, T0)
+    assert fc.state == "insufficient_data" and fc.empty_at is None and fc.margin_mm is not None
