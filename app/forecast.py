@@ -215,3 +215,38 @@ def forecast(f: Filter, spec: BobbinSpec, now: datetime) -> Forecast:
     crit_at = _crossing(f, full * spec.critical_pct / 100.0, now)[0] if consuming else None
     return Forecast(state, radius - core, rate, g_per_h, m_per_min, empty_at, interval, low_at, crit_at,
                     f.readings, f.changes, f.outliers)
+
+
+def to_json(f: Filter) -> dict[str, object]:
+    """The filter as JSON-able data (for the store)."""
+    return {
+        "t": f.t.isoformat() if f.t else None, "s": f.s, "v": f.v, "p_ss": f.p_ss, "p_sv": f.p_sv, "p_vv": f.p_vv,
+        "readings": f.readings, "series_start": f.series_start.isoformat() if f.series_start else None,
+        "last_rate": f.last_rate, "rejected": [list(r) for r in f.rejected], "changes": f.changes,
+        "outliers": f.outliers,
+    }
+
+
+def from_json(data: dict[str, object] | None) -> Filter:
+    if not data:
+        return Filter()
+
+    def when(key: str) -> datetime | None:
+        value = data.get(key)
+        return datetime.fromisoformat(str(value)) if value else None
+
+    def num(key: str) -> float:
+        value = data[key]
+        assert isinstance(value, int | float)
+        return float(value)
+
+    rejected_raw = data.get("rejected") or []
+    assert isinstance(rejected_raw, list)
+    last_rate = data.get("last_rate")
+    return Filter(
+        t=when("t"), s=num("s"), v=num("v"), p_ss=num("p_ss"), p_sv=num("p_sv"), p_vv=num("p_vv"),
+        readings=int(num("readings")), series_start=when("series_start"),
+        last_rate=float(last_rate) if isinstance(last_rate, int | float) else None,
+        rejected=tuple((str(a), float(b), float(c)) for a, b, c in rejected_raw),
+        changes=int(num("changes")), outliers=int(num("outliers")),
+    )

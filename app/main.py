@@ -15,7 +15,17 @@ from fastapi import FastAPI
 
 from app import __version__
 from app.api import errors
-from app.api.routes import admin, dashboard, health, machines, measure, measurements, metrics, spindles
+from app.api.routes import (
+    admin,
+    dashboard,
+    health,
+    machines,
+    measure,
+    measurements,
+    metrics,
+    predictions,
+    spindles,
+)
 from app.db.engine import make_engine, make_sessionmaker
 from app.db.migrate import check_at_head, upgrade
 from app.layout import load_layout
@@ -69,7 +79,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.metrics = metrics.Metrics.create()
     app.state.measure_in_flight = 0
     errors.install(app)
-    for module in (health, spindles, machines, measurements, measure, dashboard, metrics, admin):
+    for module in (health, spindles, predictions, machines, measurements, measure, dashboard, metrics, admin):
         app.include_router(module.router)
 
     app.add_middleware(_RequestMetrics, metrics=app.state.metrics)

@@ -98,9 +98,75 @@ class MarginPublic(BaseModel):
     method: str | None
     source: str | None
     flags: list[str]
+    prediction_state: Literal["consuming", "stopped", "new_bobbin", "insufficient_data"] = "insufficient_data"
+    predicted_empty_at: datetime | None = None
+    predicted_empty_interval: list[datetime] | None = None  # [earliest, latest], 95 %
 
-    @field_serializer("measured_at")
+    @field_serializer("measured_at", "predicted_empty_at")
     def _time(self, v: datetime | None) -> str | None:
+        return iso_utc(v)
+
+    @field_serializer("predicted_empty_interval")
+    def _interval(self, v: list[datetime] | None) -> list[str | None] | None:
+        return None if v is None else [iso_utc(t) for t in v]
+
+
+class PredictionPublic(BaseModel):
+    spindle: str
+    machine: str
+    position: int
+    state: Literal["consuming", "stopped", "new_bobbin", "insufficient_data"]
+    margin_mm: float | None
+    rate_mm2_per_h: float | None
+    rate_g_per_h: float | None
+    rate_m_per_min: float | None
+    predicted_empty_at: datetime | None
+    predicted_empty_interval: list[datetime] | None
+    low_at: datetime | None
+    critical_at: datetime | None
+    readings: int
+    bobbin_changes: int
+    outliers: int
+
+    @field_serializer("predicted_empty_at", "low_at", "critical_at")
+    def _time(self, v: datetime | None) -> str | None:
+        return iso_utc(v)
+
+    @field_serializer("predicted_empty_interval")
+    def _interval(self, v: list[datetime] | None) -> list[str | None] | None:
+        return None if v is None else [iso_utc(t) for t in v]
+
+
+class JobPublic(BaseModel):
+    spindle: str
+    predicted_empty_at: datetime
+    due_at: datetime
+
+    @field_serializer("predicted_empty_at", "due_at")
+    def _time(self, v: datetime) -> str | None:
+        return iso_utc(v)
+
+
+class VisitPublic(BaseModel):
+    machine: str
+    row: int
+    column: int
+    due_at: datetime
+    machine_stops_at: datetime
+    jobs: list[JobPublic]
+
+    @field_serializer("due_at", "machine_stops_at")
+    def _time(self, v: datetime) -> str | None:
+        return iso_utc(v)
+
+
+class SchedulePublic(BaseModel):
+    generated_at: datetime
+    horizon_s: float
+    visits: list[VisitPublic]
+
+    @field_serializer("generated_at")
+    def _time(self, v: datetime) -> str | None:
         return iso_utc(v)
 
 
@@ -173,6 +239,8 @@ class DashboardPublic(BaseModel):
     machines: list[DashboardMachine]
     last_measurement_at: datetime | None
     workers: list[WorkerPublic]
+    plan: list[VisitPublic] = []  # the replacement visits of the next 4 hours, in walking order
+    at_risk: list[PredictionPublic] = []  # spindles predicted to run out in the next 4 hours, soonest first
 
     @field_serializer("generated_at", "last_measurement_at")
     def _times(self, v: datetime | None) -> str | None:

@@ -13,9 +13,20 @@ from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from app.db.models import READING_COLUMNS, Machine, Measurement, Replacement, Spindle, SpindleState, WorkerHeartbeat
+from app import forecast as fc
+from app import schedule
+from app.db.models import (
+    READING_COLUMNS,
+    Machine,
+    Measurement,
+    Replacement,
+    Spindle,
+    SpindleForecast,
+    SpindleState,
+    WorkerHeartbeat,
+)
 from app.layout import Layout
-from app.schemas import MarginPublic, MeasurementCreate, StoredItem
+from app.schemas import MarginPublic, MeasurementCreate, PredictionPublic, StoredItem
 from app.yarn import margin_pct, remaining_length_m, remaining_mass_g, status_of
 
 
@@ -59,7 +70,39 @@ def sync_layout(session: Session, layout: Layout) -> None:
             row_s.active = False
 
 
-def _insert(session: Session, items: Sequence[MeasurementCreate], now: datetime) -> list[StoredItem]:
+def _update_forecasts(session: Session, layout: Layout, rows: list[Measurement], now: datetime) -> None:
+    """Fold new measurements into each spindle's run-out model, in time order (O(1) per measurement)."""
+    for row in sorted(rows, key=lambda r: (r.spindle_id, as_utc(r.measured_at))):
+        sp = layout.spindles.get(row.spindle_id)
+        if sp is None:
+            continue
+        stored = session.get(SpindleForecast, row.spindle_id)
+        f = fc.from_json(stored.state if stored else None)
+        reading = fc.Reading(as_utc(row.measured_at), row.radius_mm, row.uncertainty_mm,
+                             row.core_radius_mm if row.core_source == "measured" else None, tuple(row.flags))
+        new = fc.observe(f, reading, sp.spec).filter
+        _save_forecast(session, row.spindle_id, new, stored, now)
+
+
+def _save_forecast(session: Session, spindle_id: str, f: fc.Filter, stored: SpindleForecast | None,
+                   now: datetime) -> None:
+    if stored is None:
+        session.add(SpindleForecast(spindle_id=spindle_id, state=fc.to_json(f), updated_at=now))
+        session.flush()
+    else:
+        stored.state, stored.updated_at = fc.to_json(f), now
+
+
+def forecasts(session: Session, spindle_ids: Iterable[str]) -> dict[str, fc.Filter]:
+    ids = list(spindle_ids)
+    if not ids:
+        return {}
+    rows = session.scalars(select(SpindleForecast).where(SpindleForecast.spindle_id.in_(ids)))
+    return {r.spindle_id: fc.from_json(r.state) for r in rows}
+
+
+def _insert(session: Session, items: Sequence[MeasurementCreate], now: datetime,
+            layout: Layout | None = None) -> list[StoredItem]:
     client_ids = [m.client_id for m in items]
     existing = {m.client_id: m.id for m in session.scalars(
         select(Measurement).where(Measurement.client_id.in_(client_ids)))}
@@ -69,6 +112,7 @@ def _insert(session: Session, items: Sequence[MeasurementCreate], now: datetime)
         raise UnknownSpindleError(missing)
     out: list[StoredItem] = []
     seen: dict[str, int] = {}
+    new_rows: list[Measurement] = []
     for m in items:
         if m.client_id in existing:
             out.append(StoredItem(client_id=m.client_id, id=existing[m.client_id], created=False))
@@ -86,7 +130,10 @@ def _insert(session: Session, items: Sequence[MeasurementCreate], now: datetime)
         session.flush()
         seen[m.client_id] = row.id
         _update_state(session, row)
+        new_rows.append(row)
         out.append(StoredItem(client_id=m.client_id, id=row.id, created=True))
+    if layout is not None:
+        _update_forecasts(session, layout, new_rows, now)
     return out
 
 
@@ -104,12 +151,14 @@ def _update_state(session: Session, row: Measurement) -> None:
             setattr(state, key, value)
 
 
-def store_measurements(session: Session, items: Sequence[MeasurementCreate]) -> list[StoredItem]:
-    """Store a batch in one transaction; commits. A concurrent duplicate is resolved by retrying once."""
+def store_measurements(session: Session, items: Sequence[MeasurementCreate], layout: Layout | None = None
+                       ) -> list[StoredItem]:
+    """Store a batch in one transaction (with the run-out models, given the layout); commits. A concurrent
+    duplicate is resolved by retrying once."""
     now = utcnow()
     for attempt in range(2):
         try:
-            out = _insert(session, items, now)
+            out = _insert(session, items, now, layout)
             session.commit()
             return out
         except IntegrityError:
@@ -133,13 +182,45 @@ def record_replacement(session: Session, spindle_id: str, replaced_at: datetime,
     row = Replacement(spindle_id=spindle_id, replaced_at=replaced_at.astimezone(UTC), operator=operator, note=note,
                       client_id=client_id)
     session.add(row)
+    stored = session.get(SpindleForecast, spindle_id)
+    # The next reading starts a new series (no need to detect the change).
+    _save_forecast(session, spindle_id, fc.replaced(fc.from_json(stored.state if stored else None),
+                                                    replaced_at.astimezone(UTC)), stored, utcnow())
     session.commit()
     return row, True
 
 
+def prediction_view(layout: Layout, spindle_id: str, model: fc.Filter | None, now: datetime) -> PredictionPublic:
+    """The run-out forecast of one spindle (pure)."""
+    sp = layout.spindles[spindle_id]
+    f = fc.forecast(model or fc.Filter(), sp.spec, now)
+    return PredictionPublic(
+        spindle=spindle_id, machine=sp.machine_id, position=sp.position, state=f.state,
+        margin_mm=None if f.margin_mm is None else round(f.margin_mm, 3),
+        rate_mm2_per_h=None if f.rate_mm2_per_h is None else round(f.rate_mm2_per_h, 2),
+        rate_g_per_h=None if f.rate_g_per_h is None else round(f.rate_g_per_h, 2),
+        rate_m_per_min=None if f.rate_m_per_min is None else round(f.rate_m_per_min, 3),
+        predicted_empty_at=f.empty_at, predicted_empty_interval=list(f.empty_interval) if f.empty_interval else None,
+        low_at=f.low_at, critical_at=f.critical_at, readings=f.readings, bobbin_changes=f.changes,
+        outliers=f.outliers,
+    )
+
+
 def margin_view(layout: Layout, spindle_id: str, state: SpindleState | None, now: datetime,
-                stale_after_s: float) -> MarginPublic:
-    """The MES view of one spindle from its latest state and the layout's bobbin type (pure)."""
+                stale_after_s: float, model: fc.Filter | None = None) -> MarginPublic:
+    """The MES view of one spindle from its latest state, the layout's bobbin type and its run-out model
+    (pure)."""
+    view = _margin_view(layout, spindle_id, state, now, stale_after_s)
+    if model is not None:
+        f = fc.forecast(model, layout.spindles[spindle_id].spec, now)
+        view.prediction_state = f.state
+        view.predicted_empty_at = f.empty_at
+        view.predicted_empty_interval = list(f.empty_interval) if f.empty_interval else None
+    return view
+
+
+def _margin_view(layout: Layout, spindle_id: str, state: SpindleState | None, now: datetime,
+                 stale_after_s: float) -> MarginPublic:
     sp = layout.spindles[spindle_id]
     if state is None:
         return MarginPublic(spindle=spindle_id, machine=sp.machine_id, position=sp.position, status="unknown",
@@ -161,6 +242,20 @@ def margin_view(layout: Layout, spindle_id: str, state: SpindleState | None, now
         measured_at=measured_at, age_s=round(age, 1), method=state.method, source=state.source,
         flags=list(state.flags or []),
     )
+
+
+def dues(layout: Layout, models: dict[str, fc.Filter], now: datetime) -> list[schedule.Due]:
+    """Every spindle with a predicted run-out, as input to the replacement plan (pure)."""
+    out = []
+    for sid, model in models.items():
+        sp = layout.spindles.get(sid)
+        if sp is None:
+            continue
+        f = fc.forecast(model, sp.spec, now)
+        if f.empty_at is not None:
+            low = f.empty_interval[0] if f.empty_interval else f.empty_at
+            out.append(schedule.Due(sid, sp.machine_id, sp.row, sp.column, f.empty_at, low))
+    return out
 
 
 def states(session: Session, spindle_ids: Iterable[str]) -> dict[str, SpindleState]:

@@ -14,7 +14,8 @@ from app.db import migrate
 from app.db.engine import make_engine
 from app.db.models import Base
 
-TABLES = {"machines", "spindles", "measurements", "spindle_state", "replacements", "worker_heartbeats"}
+TABLES = {"machines", "spindles", "measurements", "spindle_state", "replacements", "worker_heartbeats",
+          "spindle_forecast"}
 
 
 def test_upgrade_downgrade_upgrade(database_url: str) -> None:
@@ -60,4 +61,4 @@ def test_service_refuses_a_schema_that_is_behind(tmp_path: Path) -> None:
     assert "yarn-margin db upgrade" in proc.stderr and "Traceback" not in proc.stderr
     up = subprocess.run([sys.executable, "-m", "app.cli", "db", "upgrade"], env=env, capture_output=True, text=True,
                         timeout=120)
-    assert up.returncode == 0 and "schema revision: 0001" in up.stdout
+    assert up.returncode == 0 and "schema revision: 0002" in up.stdout

@@ -101,3 +101,13 @@ class WorkerHeartbeat(Base):
     queue_length: Mapped[int] = mapped_column(Integer, default=0)
     last_station: Mapped[str | None] = mapped_column(String(64))
     errors: Mapped[list[str]] = mapped_column(JSON, default=list)
+
+
+class SpindleForecast(Base):
+    """The run-out model's incremental state per spindle (app.forecast.Filter as JSON)."""
+
+    __tablename__ = "spindle_forecast"
+
+    spindle_id: Mapped[str] = mapped_column(ForeignKey("spindles.id", ondelete="CASCADE"), primary_key=True)
+    state: Mapped[dict[str, object]] = mapped_column(JSON)
+    updated_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))

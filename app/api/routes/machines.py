@@ -9,7 +9,7 @@ from fastapi import APIRouter
 from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep
 from app.api.errors import Problem
 from app.schemas import MachineDetail, MachinePublic
-from app.store import margin_view, states
+from app.store import forecasts, margin_view, states
 
 router = APIRouter(tags=["machines"])
 
@@ -31,7 +31,7 @@ def get_machine(machine_id: str, layout: LayoutDep, session: SessionDep, setting
     if machine is None:
         raise Problem(404, "Not found", f"unknown machine {machine_id!r}", field="machine_id", kind="unknown-machine")
     ids = _spindle_ids(layout, machine_id)
-    found = states(session, ids)
+    found, models = states(session, ids), forecasts(session, ids)
     now = datetime.now(UTC)
-    views = [margin_view(layout, sid, found.get(sid), now, settings.stale_after_s) for sid in ids]
+    views = [margin_view(layout, sid, found.get(sid), now, settings.stale_after_s, models.get(sid)) for sid in ids]
     return MachineDetail(id=machine.id, row=machine.row, column=machine.column, spindles=views)

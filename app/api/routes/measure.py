@@ -122,7 +122,7 @@ async def measure(
             radius_mm=b["radius_mm"], core_radius_mm=b["core_radius_mm"], core_source=b["core_source"],
             margin_mm=b["margin_mm"], uncertainty_mm=b["uncertainty_mm"], distance_mm=b["distance_mm"],
             flags=b["flags"], method=result["method"], source="adhoc")
-        stored = await run_in_threadpool(store_measurements, session, [item])
+        stored = await run_in_threadpool(store_measurements, session, [item], layout)
         state.metrics.measurements_stored.inc(1)
         result["stored_ids"] = [s.id for s in stored]
     return result

@@ -23,7 +23,7 @@ def post_measurements(batch: MeasurementBatch, request: Request, response: Respo
         raise Problem(404, "Not found", f"unknown spindle(s): {', '.join(sorted(set(unknown)))}",
                       field="measurements.spindle_id", kind="unknown-spindle")
     try:
-        items = store_measurements(session, batch.measurements)
+        items = store_measurements(session, batch.measurements, layout)
     except UnknownSpindleError as exc:
         raise Problem(404, "Not found", str(exc), field="measurements.spindle_id", kind="unknown-spindle") from None
     created = sum(i.created for i in items)

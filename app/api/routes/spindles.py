@@ -9,9 +9,10 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Header, Query, Response
 from sqlalchemy import func, select
 
+from app import forecast as fc
 from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, Writer
 from app.api.errors import Problem
-from app.db.models import Measurement, SpindleState
+from app.db.models import Measurement, SpindleForecast, SpindleState
 from app.schemas import (
     MarginPublic,
     MeasurementPublic,
@@ -19,7 +20,7 @@ from app.schemas import (
     ReplacementCreate,
     ReplacementPublic,
 )
-from app.store import UnknownSpindleError, margin_view, record_replacement, states
+from app.store import UnknownSpindleError, forecasts, margin_view, record_replacement, states
 
 router = APIRouter(tags=["spindles"])
 
@@ -42,8 +43,11 @@ async def margin(spindle_id: str, response: Response, layout: LayoutDep, session
     at the MES's polling rates (bench/api_load.py)."""
     _known(layout, spindle_id)
     state = session.get(SpindleState, spindle_id)
-    view = margin_view(layout, spindle_id, state, datetime.now(UTC), settings.stale_after_s)
-    tag = hashlib.sha256(f"{spindle_id}|{state.measurement_id if state else 0}|{view.status}".encode()).hexdigest()
+    model = session.get(SpindleForecast, spindle_id)
+    view = margin_view(layout, spindle_id, state, datetime.now(UTC), settings.stale_after_s,
+                       fc.from_json(model.state) if model else None)
+    tag = hashlib.sha256(f"{spindle_id}|{state.measurement_id if state else 0}|{view.status}|"
+                         f"{view.prediction_state}".encode()).hexdigest()
     etag = f'W/"{tag[:20]}"'
     headers = {"ETag": etag, "Cache-Control": "no-cache"}
     if if_none_match is not None and etag in [t.strip() for t in if_none_match.split(",")]:
@@ -60,8 +64,8 @@ def list_spindles(layout: LayoutDep, session: SessionDep, settings: SettingsDep,
     """Every spindle's margin view, in layout order, filtered by machine and status."""
     ids = [sid for sid, sp in layout.spindles.items() if machine is None or sp.machine_id == machine]
     now = datetime.now(UTC)
-    found = states(session, ids)
-    views = [margin_view(layout, sid, found.get(sid), now, settings.stale_after_s) for sid in ids]
+    found, models = states(session, ids), forecasts(session, ids)
+    views = [margin_view(layout, sid, found.get(sid), now, settings.stale_after_s, models.get(sid)) for sid in ids]
     if status is not None:
         views = [v for v in views if v.status == status]
     return Page[MarginPublic](items=views[offset:offset + limit], total=len(views), offset=offset, limit=limit)

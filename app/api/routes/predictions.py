@@ -1,0 +1,88 @@
+"""Run-out predictions and the replacement schedule (docs/forecasting.md)."""
+
+from __future__ import annotations
+
+import re
+from datetime import UTC, datetime, timedelta
+from typing import Annotated
+
+from fastapi import APIRouter, Query
+
+from app import schedule
+from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep
+from app.api.errors import Problem
+from app.schemas import JobPublic, PredictionPublic, SchedulePublic, VisitPublic
+from app.settings import Settings
+from app.store import dues, forecasts, prediction_view
+
+router = APIRouter(tags=["predictions"])
+
+_DURATION = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*(s|m|min|h|d)?\s*$")
+_UNIT_S = {None: 3600.0, "s": 1.0, "m": 60.0, "min": 60.0, "h": 3600.0, "d": 86400.0}
+MAX_HORIZON = timedelta(days=7)
+
+
+def parse_duration(text: str, field: str) -> timedelta:
+    m = _DURATION.match(text)
+    if m is None:
+        raise Problem(422, "Invalid request", f"{field} must be a duration such as 4h, 90m or 3600s", field=field,
+                      kind="invalid-request")
+    value = timedelta(seconds=float(m.group(1)) * _UNIT_S[m.group(2)])
+    if value <= timedelta(0) or value > MAX_HORIZON:
+        raise Problem(422, "Invalid request", f"{field} must be between 0 and 7 days", field=field,
+                      kind="invalid-request")
+    return value
+
+
+@router.get("/spindles/{spindle_id}/prediction", response_model=PredictionPublic)
+def prediction(spindle_id: str, layout: LayoutDep, session: SessionDep, _caller: Reader) -> PredictionPublic:
+    if spindle_id not in layout.spindles:
+        raise Problem(404, "Not found", f"unknown spindle {spindle_id!r}", field="spindle_id", kind="unknown-spindle")
+    return prediction_view(layout, spindle_id, forecasts(session, [spindle_id]).get(spindle_id), datetime.now(UTC))
+
+
+@router.get("/predictions", response_model=list[PredictionPublic])
+def predictions(layout: LayoutDep, session: SessionDep, _caller: Reader, before: datetime | None = None,
+                machine: str | None = None, row: Annotated[int | None, Query(ge=1)] = None
+                ) -> list[PredictionPublic]:
+    """Spindles predicted to run out before ``before`` (default: in the next 24 h), soonest first."""
+    now = datetime.now(UTC)
+    if before is not None and before.tzinfo is None:
+        raise Problem(422, "Invalid request", "before must carry a time zone (e.g. 2026-12-13T16:00:00Z)",
+                      field="before", kind="invalid-request")
+    limit = before or now + timedelta(hours=24)
+    ids = [sid for sid, sp in layout.spindles.items()
+           if (machine is None or sp.machine_id == machine) and (row is None or sp.row == row)]
+    views = [prediction_view(layout, sid, model, now) for sid, model in forecasts(session, ids).items()]
+    soon = [v for v in views if v.predicted_empty_at is not None and v.predicted_empty_at < limit]
+    return sorted(soon, key=lambda v: v.predicted_empty_at or limit)
+
+
+def build_plan(layout: LayoutDep, session: SessionDep, settings: Settings, horizon: timedelta
+               ) -> SchedulePublic:
+    now = datetime.now(UTC)
+    visits = schedule.plan(dues(layout, forecasts(session, layout.spindles), now), now, horizon,
+                           timedelta(seconds=settings.safety_lead_s), timedelta(seconds=settings.group_window_s))
+    return SchedulePublic(generated_at=now, horizon_s=horizon.total_seconds(), visits=[_visit(v) for v in visits])
+
+
+def _visit(v: schedule.Visit) -> VisitPublic:
+    return VisitPublic(machine=v.machine_id, row=v.row, column=v.column, due_at=v.due_at,
+                       machine_stops_at=v.machine_stops_at,
+                       jobs=[JobPublic(spindle=j.spindle_id, predicted_empty_at=j.empty_at, due_at=j.due_at)
+                             for j in v.jobs])
+
+
+@router.get("/schedule", response_model=SchedulePublic)
+def get_schedule(layout: LayoutDep, session: SessionDep, settings: SettingsDep, _caller: Reader,
+                 horizon: str = "4h") -> SchedulePublic:
+    """The replacement plan for the coming ``horizon``: visits in walking order (docs/forecasting.md)."""
+    return build_plan(layout, session, settings, parse_duration(horizon, "horizon"))
+
+
+@router.get("/schedule/next", response_model=VisitPublic | None)
+def get_next(layout: LayoutDep, session: SessionDep, settings: SettingsDep, _caller: Reader,
+             horizon: str = "24h") -> VisitPublic | None:
+    """The most urgent visit (earliest due time) within ``horizon``; null when nothing is due."""
+    plan = build_plan(layout, session, settings, parse_duration(horizon, "horizon"))
+    return min(plan.visits, key=lambda v: v.due_at) if plan.visits else None
