@@ -6,6 +6,7 @@ import concurrent.futures
 import struct
 import time
 import zlib
+from datetime import datetime
 from pathlib import Path
 
 import cv2
@@ -252,3 +253,39 @@ def test_measure_is_bounded_and_does_not_stall_reads(tmp_path: Path, frame_jpeg:
         assert poll.status_code == 200 and poll_s < 0.5
     finally:
         stop_server(srv)
+
+
+def test_predictions_and_schedule(server: Server) -> None:
+    now = time.time()
+    # M3-1 empties fast: 5-minute patrol readings over the last hour of a package that lasts 3 hours.
+    full = 110.0**2 - 19.0**2
+    batch = []
+    for k in range(13):
+        t = now - 3600 + 300 * k
+        s = full - full / 3.0 * (t - (now - 3600)) / 3600.0
+        batch.append(_m(f"pred-{k}", "M3-1", at=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(t)),
+                        radius=float(np.sqrt(s + 19.0**2)), uncertainty_mm=0.05))
+    assert httpx.post(server.url + "/measurements", json={"measurements": batch}, headers=W).status_code == 201
+    p = httpx.get(server.url + "/spindles/M3-1/prediction", headers=W).json()
+    assert p["state"] == "consuming" and p["readings"] == 13
+    empty_in_h = (datetime.fromisoformat(p["predicted_empty_at"]).timestamp() - now) / 3600
+    assert 1.7 < empty_in_h < 2.3  # two of the three hours are left
+    assert p["rate_mm2_per_h"] == pytest.approx(-full / 3, rel=0.05)
+    margin = httpx.get(server.url + "/spindles/M3-1/margin", headers=W).json()
+    assert margin["prediction_state"] == "consuming" and margin["predicted_empty_at"] == p["predicted_empty_at"]
+    soon = httpx.get(server.url + "/predictions", params={"row": 2}, headers=W).json()
+    assert [s["spindle"] for s in soon] == ["M3-1"]
+    plan = httpx.get(server.url + "/schedule", params={"horizon": "4h"}, headers=W).json()
+    assert [v["machine"] for v in plan["visits"]] == ["M3"] and plan["horizon_s"] == 14400
+    assert plan["visits"][0]["jobs"][0]["spindle"] == "M3-1"
+    nxt = httpx.get(server.url + "/schedule/next", headers=W).json()
+    assert nxt["machine"] == "M3"
+    assert httpx.get(server.url + "/schedule", params={"horizon": "30m"}, headers=W).json()["visits"] == []
+    _problem(httpx.get(server.url + "/schedule", params={"horizon": "soon"}, headers=W), 422)
+    _problem(httpx.get(server.url + "/spindles/nope/prediction", headers=W), 404)
+    dash = httpx.get(server.url + "/dashboard", headers=W).json()
+    assert [v["machine"] for v in dash["plan"]] == ["M3"] and dash["at_risk"][0]["spindle"] == "M3-1"
+    # An operator's replacement restarts the model: the next reading begins a new series.
+    assert httpx.post(server.url + "/spindles/M3-1/replacements", json={}, headers=W).status_code == 201
+    after = httpx.get(server.url + "/spindles/M3-1/prediction", headers=W).json()
+    assert after["bobbin_changes"] == p["bobbin_changes"] + 1 and after["predicted_empty_at"] is None
