@@ -4,7 +4,7 @@
 
 Each history: a loom that empties a full package in 4-16 h, a 5-minute patrol with jitter, reading noise
 0.03-0.1 mm, 1 % gross outliers and 2 % readings flagged by the measurement core, a stop of 0.5-2 h in
-a third of histories, a speed change in a third, and a bobbin change at run-out. Reports the median and
+a third of histories, a speed change in another third, and a bobbin change at run-out. Reports the median and
 90th percentile of |predicted - true run-out| / true remaining time by history length (time since the
 series began), change-detection misses and false alarms per 1,000 readings, and the cost of one update.
 """
