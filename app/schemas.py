@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from datetime import UTC, datetime
-from typing import Generic, Literal, TypeVar
+from typing import Annotated, Generic, Literal, TypeVar
 
-from pydantic import AwareDatetime, BaseModel, ConfigDict, Field, field_serializer
+from pydantic import AwareDatetime, BaseModel, ConfigDict, Field, PlainSerializer
 
 T = TypeVar("T")
 
@@ -21,6 +21,10 @@ def iso_utc(value: datetime | None) -> str | None:
     if value.tzinfo is None:
         value = value.replace(tzinfo=UTC)
     return value.astimezone(UTC).isoformat().replace("+00:00", "Z")
+
+
+# Every time the API returns: ISO-8601 in UTC with a Z.
+UtcTime = Annotated[datetime, PlainSerializer(iso_utc, return_type=str)]
 
 
 class MeasurementCreate(_Model):
@@ -48,8 +52,8 @@ class MeasurementPublic(BaseModel):
     id: int
     client_id: str
     spindle_id: str
-    measured_at: datetime
-    received_at: datetime
+    measured_at: UtcTime
+    received_at: UtcTime
     radius_mm: float
     core_radius_mm: float | None
     core_source: str | None
@@ -62,9 +66,6 @@ class MeasurementPublic(BaseModel):
     camera_id: str | None
     station: str | None
 
-    @field_serializer("measured_at", "received_at")
-    def _times(self, v: datetime) -> str | None:
-        return iso_utc(v)
 
 
 class StoredItem(BaseModel):
@@ -93,22 +94,16 @@ class MarginPublic(BaseModel):
     remaining_mass_g: float | None
     remaining_length_m: float | None
     uncertainty_mm: float | None
-    measured_at: datetime | None
+    measured_at: UtcTime | None
     age_s: float | None
     method: str | None
     source: str | None
     flags: list[str]
     prediction_state: Literal["consuming", "stopped", "new_bobbin", "insufficient_data"] = "insufficient_data"
-    predicted_empty_at: datetime | None = None
-    predicted_empty_interval: list[datetime] | None = None  # [earliest, latest], 95 %
+    predicted_empty_at: UtcTime | None = None
+    predicted_empty_interval: list[UtcTime] | None = None  # [earliest, latest], 95 %
 
-    @field_serializer("measured_at", "predicted_empty_at")
-    def _time(self, v: datetime | None) -> str | None:
-        return iso_utc(v)
 
-    @field_serializer("predicted_empty_interval")
-    def _interval(self, v: list[datetime] | None) -> list[str | None] | None:
-        return None if v is None else [iso_utc(t) for t in v]
 
 
 class PredictionPublic(BaseModel):
@@ -120,54 +115,39 @@ class PredictionPublic(BaseModel):
     rate_mm2_per_h: float | None
     rate_g_per_h: float | None
     rate_m_per_min: float | None
-    predicted_empty_at: datetime | None
-    predicted_empty_interval: list[datetime] | None
-    low_at: datetime | None
-    critical_at: datetime | None
+    predicted_empty_at: UtcTime | None
+    predicted_empty_interval: list[UtcTime] | None
+    low_at: UtcTime | None
+    critical_at: UtcTime | None
     readings: int
     bobbin_changes: int
     outliers: int
 
-    @field_serializer("predicted_empty_at", "low_at", "critical_at")
-    def _time(self, v: datetime | None) -> str | None:
-        return iso_utc(v)
 
-    @field_serializer("predicted_empty_interval")
-    def _interval(self, v: list[datetime] | None) -> list[str | None] | None:
-        return None if v is None else [iso_utc(t) for t in v]
 
 
 class JobPublic(BaseModel):
     spindle: str
-    predicted_empty_at: datetime
-    due_at: datetime
+    predicted_empty_at: UtcTime
+    due_at: UtcTime
 
-    @field_serializer("predicted_empty_at", "due_at")
-    def _time(self, v: datetime) -> str | None:
-        return iso_utc(v)
 
 
 class VisitPublic(BaseModel):
     machine: str
     row: int
     column: int
-    due_at: datetime
-    machine_stops_at: datetime
+    due_at: UtcTime
+    machine_stops_at: UtcTime
     jobs: list[JobPublic]
 
-    @field_serializer("due_at", "machine_stops_at")
-    def _time(self, v: datetime) -> str | None:
-        return iso_utc(v)
 
 
 class SchedulePublic(BaseModel):
-    generated_at: datetime
+    generated_at: UtcTime
     horizon_s: float
     visits: list[VisitPublic]
 
-    @field_serializer("generated_at")
-    def _time(self, v: datetime) -> str | None:
-        return iso_utc(v)
 
 
 class Page(BaseModel, Generic[T]):
@@ -201,28 +181,22 @@ class ReplacementCreate(_Model):
 class ReplacementPublic(BaseModel):
     id: int
     spindle_id: str
-    replaced_at: datetime
+    replaced_at: UtcTime
     operator: str | None
     note: str | None
     created: bool
 
-    @field_serializer("replaced_at")
-    def _time(self, v: datetime) -> str | None:
-        return iso_utc(v)
 
 
 class WorkerPublic(BaseModel):
     worker_id: str
-    reported_at: datetime
-    last_frame_at: datetime | None
+    reported_at: UtcTime
+    last_frame_at: UtcTime | None
     camera_state: str
     queue_length: int
     last_station: str | None
     errors: list[str]
 
-    @field_serializer("reported_at", "last_frame_at")
-    def _times(self, v: datetime | None) -> str | None:
-        return iso_utc(v)
 
 
 class DashboardMachine(BaseModel):
@@ -233,15 +207,12 @@ class DashboardMachine(BaseModel):
 
 
 class DashboardPublic(BaseModel):
-    generated_at: datetime
+    generated_at: UtcTime
     counts: dict[str, int]
     attention: list[MarginPublic]
     machines: list[DashboardMachine]
-    last_measurement_at: datetime | None
+    last_measurement_at: UtcTime | None
     workers: list[WorkerPublic]
     plan: list[VisitPublic] = []  # the replacement visits of the next 4 hours, in walking order
     at_risk: list[PredictionPublic] = []  # spindles predicted to run out in the next 4 hours, soonest first
 
-    @field_serializer("generated_at", "last_measurement_at")
-    def _times(self, v: datetime | None) -> str | None:
-        return iso_utc(v)
