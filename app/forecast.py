@@ -48,6 +48,7 @@ NEW_BOBBIN_H = 0.5
 STOPPED_SIGMA = 2.0  # |v| under this many sigmas (and under STOPPED_RATE) reads as stopped
 STOPPED_RATE = 50.0  # mm^2/h
 Z95 = 1.96
+MAX_HORIZON_H = 24 * 365.0  # forecasts further out than a year are capped there
 
 
 @dataclass(frozen=True)
@@ -176,14 +177,14 @@ def _crossing(f: Filter, s_level: float, now: datetime) -> tuple[datetime | None
         return None, None
     if f.s <= s_level:
         return f.t, (f.t, f.t)
-    hours = (f.s - s_level) / -f.v
+    hours = min((f.s - s_level) / -f.v, MAX_HORIZON_H)  # a near-zero rate must not overflow the time
     # var(t) = (1/v)^2 var(s) + ((s - level)/v^2)^2 var(v) + 2 (1/-v)((s - level)/v^2) cov(s, v)
     a, b = 1.0 / -f.v, (f.s - s_level) / (f.v * f.v)
     var = a * a * f.p_ss + b * b * f.p_vv + 2 * a * b * f.p_sv
     sd = math.sqrt(max(var, 0.0))
     at = f.t + timedelta(hours=hours)
-    lo = f.t + timedelta(hours=max(hours - Z95 * sd, 0.0))
-    hi = f.t + timedelta(hours=min(hours + Z95 * sd, 24 * 365.0))
+    lo = f.t + timedelta(hours=min(max(hours - Z95 * sd, 0.0), MAX_HORIZON_H))
+    hi = f.t + timedelta(hours=min(hours + Z95 * sd, MAX_HORIZON_H))
     return at, (lo, hi)
 
 

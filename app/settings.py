@@ -49,9 +49,10 @@ class Settings(BaseSettings):
     max_upload_pixels: int = Field(default=40_000_000, gt=0, description="pixel limit per uploaded image")
     measure_workers: int = Field(default=1, ge=1, le=16, description="processes that run POST /measure")
     measure_queue: int = Field(default=2, ge=1, description="POST /measure requests in flight before 503")
-    safety_lead_s: float = Field(default=900.0, ge=0, description="a replacement is due this long before run-out")
+    safety_lead_s: float = Field(default=900.0, ge=0, le=86400,
+                                 description="a replacement is due this long before run-out")
     group_window_s: float = Field(
-        default=1800.0, ge=0, description="bobbins on one machine due within this window are one visit"
+        default=1800.0, ge=0, le=86400, description="bobbins on one machine due within this window are one visit"
     )
     worker_frame_max_age_s: float = Field(
         default=60.0, gt=0, description="/health/ready fails when the worker's last frame is older than this"

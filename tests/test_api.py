@@ -282,6 +282,7 @@ def test_predictions_and_schedule(server: Server) -> None:
     assert nxt["machine"] == "M3"
     assert httpx.get(server.url + "/schedule", params={"horizon": "30m"}, headers=W).json()["visits"] == []
     _problem(httpx.get(server.url + "/schedule", params={"horizon": "soon"}, headers=W), 422)
+    _problem(httpx.get(server.url + "/schedule", params={"horizon": "9" * 30}, headers=W), 422)  # found by schemathesis
     _problem(httpx.get(server.url + "/spindles/nope/prediction", headers=W), 404)
     dash = httpx.get(server.url + "/dashboard", headers=W).json()
     assert [v["machine"] for v in dash["plan"]] == ["M3"] and dash["at_risk"][0]["spindle"] == "M3-1"

@@ -129,3 +129,9 @@ def test_never_measured_and_too_little_data() -> None:
     f, _ = run(readings(truth, np.array([0.0, 0.05]), 0.05, np.random.default_rng(8)))
     fc = forecast(f, SPEC, T0)
     assert fc.state == "insufficient_data" and fc.empty_at is None and fc.margin_mm is not None
+
+
+def test_a_near_zero_rate_caps_the_forecast_instead_of_overflowing() -> None:
+    f = Filter(t=T0, s=5000.0, v=-1e-9, p_ss=1.0, p_sv=0.0, p_vv=1e-12, readings=10, series_start=T0, changes=1)
+    fc = forecast(f, SPEC, T0)  # a new bobbin with a vanishing rate: still consuming by state, capped in time
+    assert fc.empty_at is None or fc.empty_at <= T0.replace(year=T0.year + 2)

@@ -27,11 +27,12 @@ def parse_duration(text: str, field: str) -> timedelta:
     if m is None:
         raise Problem(422, "Invalid request", f"{field} must be a duration such as 4h, 90m or 3600s", field=field,
                       kind="invalid-request")
-    value = timedelta(seconds=float(m.group(1)) * _UNIT_S[m.group(2)])
-    if value <= timedelta(0) or value > MAX_HORIZON:
+    seconds = float(m.group(1)) * _UNIT_S[m.group(2)]
+    # Checked as a number first: a huge value would overflow timedelta before any comparison.
+    if not 0 < seconds <= MAX_HORIZON.total_seconds():
         raise Problem(422, "Invalid request", f"{field} must be between 0 and 7 days", field=field,
                       kind="invalid-request")
-    return value
+    return timedelta(seconds=seconds)
 
 
 @router.get("/spindles/{spindle_id}/prediction", response_model=PredictionPublic)
