@@ -123,3 +123,19 @@ def test_mismatched_and_wrong_resolution_inputs(estimated_calibration, demo_rend
         measure_stereo(small, small, estimated_calibration)
     with pytest.raises(InputError, match="outside"):
         measure_stereo(render.left, render.right, estimated_calibration, rois=[Roi(1800, 900, 300, 300)])
+
+
+def test_a_cone_is_never_reported_as_a_plain_cylinder(true_calibration, estimated_calibration) -> None:
+    """Until cones are measured (issue 6), a conical package gets an error or a result flagged
+    shape_inconsistent, never a bare radius (cylinders are checked flag-free in the tests above)."""
+    flagged = 0
+    for half_angle in (3.0, 6.0, 9.0):
+        cone = Bobbin((20.0, 0.0, 600.0), 60.0, 170.0, 20.0, 230.0, cone_half_angle_deg=half_angle)
+        render = render_stereo(true_calibration, Scene([cone], seed=9), Imaging(jpeg_quality=92))
+        try:
+            result = measure_stereo(render.left, render.right, estimated_calibration)
+        except NoBobbinError:
+            continue  # an error is an acceptable answer; a plain radius is not
+        assert all("shape_inconsistent" in b.flags for b in result.bobbins), half_angle
+        flagged += 1
+    assert flagged >= 1  # the shallow cone is located and flagged (steeper ones are not located yet: issue 6)

@@ -38,6 +38,10 @@ SIDE_WIDTH_FRACTION = 0.9
 # Rows trimmed off each end of the straight sides (the end faces curve into them).
 END_TRIM_PX, END_TRIM_FRACTION = 4, 0.04
 MIN_CORE_ROWS = 16
+# Above this, the four silhouette planes do not share one axis direction: the package is not a cylinder
+# (a cone of 3 degrees gives about 0.04; cylinders on renders stay near 2e-4, tilted or not). Its radius
+# would be a confident wrong number, so it is flagged shape_inconsistent (cones proper: issue 6).
+SHAPE_AXIS_RESIDUAL = 0.01
 MAX_RIGHT_TRIES = 3
 
 
@@ -364,6 +368,8 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
         flags.append("near_image_border")
     if cand.score < options.min_match_score:
         flags.append("low_match_score")
+    if pkg.fit.axis_residual > SHAPE_AXIS_RESIDUAL:
+        flags.append("shape_inconsistent")
     diff = pkg.fit.radius_left_mm - pkg.fit.radius_right_mm
     if abs(diff) > max(4.0 * pkg.sigma_lr_mm, 0.3):
         flags.append("left_right_disagree")

@@ -75,6 +75,9 @@ class CircleFit:
     radius_left_mm: float  # the radius seen by each eye's pair of tangents about the solved centre
     radius_right_mm: float
     residual_mm: float  # RMS of L_i(c) - r over the four lines
+    # Smallest singular value of the four unit plane normals: ~0 when they share one axis direction (a
+    # cylinder); about sin(half-angle) for a cone, whose silhouette planes do not.
+    axis_residual: float = 0.0
 
 
 def camera_centre(P: FloatArray) -> FloatArray:
@@ -94,6 +97,11 @@ def estimate_axis(planes: FloatArray) -> FloatArray:
     _, _, vt = np.linalg.svd(planes[:, :3])
     a = vt[-1]
     return a if a[1] >= 0 else -a
+
+
+def axis_residual(planes: FloatArray) -> float:
+    """Smallest singular value of the (4, 3) unit normals: how far the planes are from sharing an axis."""
+    return float(np.linalg.svd(planes[:, :3], compute_uv=False)[-1])
 
 
 def cross_section_basis(a: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -213,7 +221,7 @@ def _fit(setup: _Setup, edges: list[EdgeLine], solver: str, axis: FloatArray | N
     return CircleFit(
         radius_mm=float(r), axis_point_mm=point, axis_dir=a,
         radius_left_mm=float(np.mean(vals[:2])), radius_right_mm=float(np.mean(vals[2:])),
-        residual_mm=float(np.sqrt(np.mean((vals - r) ** 2))),
+        residual_mm=float(np.sqrt(np.mean((vals - r) ** 2))), axis_residual=axis_residual(planes),
     )
 
 
