@@ -1,0 +1,60 @@
+"""Pure rules of the capture supervisor: when to restart a camera, how long to back off, when to report.
+
+Kept as pure functions of (state, now) so that tests drive them with a fake clock (after Frigate's capture
+watchdog: restart on "no frame for N s", report status only on change plus a heartbeat).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+
+
+class Action(StrEnum):
+    KEEP = "keep"  # frames are arriving, or the camera is still within its start-up grace
+    RESTART = "restart"  # kill the capture process and open the camera again
+    WAIT = "wait"  # backing off before the next attempt to open
+
+
+@dataclass(frozen=True)
+class Policy:
+    frame_timeout_s: float = 10.0  # no frame for this long: the capture is stuck (unplugged, hung read)
+    startup_grace_s: float = 15.0  # a camera just opened may take this long for its first frame
+    backoff_base_s: float = 1.0
+    backoff_max_s: float = 60.0
+    heartbeat_s: float = 30.0
+
+
+@dataclass(frozen=True)
+class CaptureState:
+    running: bool  # a capture process is up
+    opened_at: float | None  # when it was (re)started
+    last_frame_at: float | None
+    failures: int  # consecutive failed starts (reset by a frame)
+    last_attempt_at: float | None
+
+
+def backoff_s(failures: int, policy: Policy) -> float:
+    """Exponential backoff: base, 2 base, 4 base, ... capped at backoff_max_s."""
+    if failures <= 0:
+        return 0.0
+    return min(policy.backoff_base_s * 2 ** (failures - 1), policy.backoff_max_s)
+
+
+def decide(state: CaptureState, now: float, policy: Policy) -> Action:
+    """What the supervisor does now."""
+    if not state.running:
+        since = now - state.last_attempt_at if state.last_attempt_at is not None else float("inf")
+        return Action.RESTART if since >= backoff_s(state.failures, policy) else Action.WAIT
+    if state.last_frame_at is not None and (state.opened_at is None or state.last_frame_at >= state.opened_at):
+        return Action.RESTART if now - state.last_frame_at > policy.frame_timeout_s else Action.KEEP
+    started = state.opened_at if state.opened_at is not None else now
+    return Action.RESTART if now - started > policy.startup_grace_s else Action.KEEP
+
+
+def should_report(previous: str | None, current: str, last_report_at: float | None, now: float,
+                  policy: Policy) -> bool:
+    """Report on a change of status, and otherwise once per heartbeat."""
+    if previous != current or last_report_at is None:
+        return True
+    return now - last_report_at >= policy.heartbeat_s
