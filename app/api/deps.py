@@ -40,6 +40,12 @@ async def get_layout(request: Request) -> Layout:
     return layout
 
 
+def require_spindle(layout: Layout, spindle_id: str) -> None:
+    """404 for a spindle the layout does not know."""
+    if spindle_id not in layout.spindles:
+        raise Problem(404, "Not found", f"unknown spindle {spindle_id!r}", field="spindle_id", kind="unknown-spindle")
+
+
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 SessionDep = Annotated[Session, Depends(get_session)]
 LayoutDep = Annotated[Layout, Depends(get_layout)]

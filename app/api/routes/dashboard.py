@@ -33,7 +33,7 @@ def dashboard(layout: LayoutDep, session: SessionDep, settings: SettingsDep, _ca
     machines = [DashboardMachine(id=m.id, row=m.row, column=m.column,
                                  spindles=[views[s] for s, sp in layout.spindles.items() if sp.machine_id == m.id])
                 for m in sorted(layout.machines, key=lambda m: (m.row, m.column))]
-    plan = build_plan(layout, session, settings, PLAN_HORIZON)
+    plan = build_plan(layout, models, settings, PLAN_HORIZON)
     soon = now + PLAN_HORIZON
     at_risk = sorted((p for p in (prediction_view(layout, sid, m, now) for sid, m in models.items())
                       if p.predicted_empty_at is not None and p.predicted_empty_at < soon),

@@ -11,7 +11,7 @@ from fastapi import APIRouter, File, Form, Request, UploadFile
 from starlette.concurrency import run_in_threadpool
 
 from app import measure_job
-from app.api.deps import LayoutDep, SessionDep, SettingsDep, Writer
+from app.api.deps import LayoutDep, SessionDep, SettingsDep, Writer, require_spindle
 from app.api.errors import Problem
 from app.schemas import MeasurementCreate
 from app.store import store_measurements
@@ -64,8 +64,8 @@ async def measure(
     if method not in METHODS:
         raise Problem(422, "Invalid request", f"method must be one of {', '.join(METHODS)}", field="method",
                       kind="invalid-request")
-    if spindle_id is not None and spindle_id not in layout.spindles:
-        raise Problem(404, "Not found", f"unknown spindle {spindle_id!r}", field="spindle_id", kind="unknown-spindle")
+    if spindle_id is not None:
+        require_spindle(layout, spindle_id)
     if frame is not None and (left is not None or right is not None):
         raise Problem(422, "Invalid request", "send either frame or left + right, not both", field="frame",
                       kind="invalid-request")

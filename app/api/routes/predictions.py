@@ -9,8 +9,9 @@ from typing import Annotated
 from fastapi import APIRouter, Query
 
 from app import schedule
-from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep
+from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, require_spindle
 from app.api.errors import Problem
+from app.forecast import Filter
 from app.schemas import JobPublic, PredictionPublic, SchedulePublic, VisitPublic
 from app.settings import Settings
 from app.store import dues, forecasts, prediction_view
@@ -37,8 +38,7 @@ def parse_duration(text: str, field: str) -> timedelta:
 
 @router.get("/spindles/{spindle_id}/prediction", response_model=PredictionPublic)
 def prediction(spindle_id: str, layout: LayoutDep, session: SessionDep, _caller: Reader) -> PredictionPublic:
-    if spindle_id not in layout.spindles:
-        raise Problem(404, "Not found", f"unknown spindle {spindle_id!r}", field="spindle_id", kind="unknown-spindle")
+    require_spindle(layout, spindle_id)
     return prediction_view(layout, spindle_id, forecasts(session, [spindle_id]).get(spindle_id), datetime.now(UTC))
 
 
@@ -59,10 +59,11 @@ def predictions(layout: LayoutDep, session: SessionDep, _caller: Reader, before:
     return sorted(soon, key=lambda v: v.predicted_empty_at or limit)
 
 
-def build_plan(layout: LayoutDep, session: SessionDep, settings: Settings, horizon: timedelta
+def build_plan(layout: LayoutDep, models: dict[str, Filter], settings: Settings, horizon: timedelta
                ) -> SchedulePublic:
+    """The plan from every spindle's run-out model (``store.forecasts``)."""
     now = datetime.now(UTC)
-    visits = schedule.plan(dues(layout, forecasts(session, layout.spindles), now), now, horizon,
+    visits = schedule.plan(dues(layout, models, now), now, horizon,
                            timedelta(seconds=settings.safety_lead_s), timedelta(seconds=settings.group_window_s))
     return SchedulePublic(generated_at=now, horizon_s=horizon.total_seconds(), visits=[_visit(v) for v in visits])
 
@@ -78,12 +79,12 @@ def _visit(v: schedule.Visit) -> VisitPublic:
 def get_schedule(layout: LayoutDep, session: SessionDep, settings: SettingsDep, _caller: Reader,
                  horizon: str = "4h") -> SchedulePublic:
     """The replacement plan for the coming ``horizon``: visits in walking order (docs/forecasting.md)."""
-    return build_plan(layout, session, settings, parse_duration(horizon, "horizon"))
+    return build_plan(layout, forecasts(session, layout.spindles), settings, parse_duration(horizon, "horizon"))
 
 
 @router.get("/schedule/next", response_model=VisitPublic | None)
 def get_next(layout: LayoutDep, session: SessionDep, settings: SettingsDep, _caller: Reader,
              horizon: str = "24h") -> VisitPublic | None:
     """The most urgent visit (earliest due time) within ``horizon``; null when nothing is due."""
-    plan = build_plan(layout, session, settings, parse_duration(horizon, "horizon"))
+    plan = build_plan(layout, forecasts(session, layout.spindles), settings, parse_duration(horizon, "horizon"))
     return min(plan.visits, key=lambda v: v.due_at) if plan.visits else None

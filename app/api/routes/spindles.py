@@ -10,7 +10,7 @@ from fastapi import APIRouter, Header, Query, Response
 from sqlalchemy import func, select
 
 from app import forecast as fc
-from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, Writer
+from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, Writer, require_spindle
 from app.api.errors import Problem
 from app.db.models import Measurement, SpindleForecast, SpindleState
 from app.schemas import (
@@ -27,11 +27,6 @@ router = APIRouter(tags=["spindles"])
 StatusName = Literal["ok", "low", "critical", "empty", "stale", "unknown"]
 
 
-def _known(layout: LayoutDep, spindle_id: str) -> None:
-    if spindle_id not in layout.spindles:
-        raise Problem(404, "Not found", f"unknown spindle {spindle_id!r}", field="spindle_id", kind="unknown-spindle")
-
-
 @router.get("/spindles/{spindle_id}/margin", response_model=MarginPublic)
 async def margin(spindle_id: str, response: Response, layout: LayoutDep, session: SessionDep, settings: SettingsDep,
                  _caller: Reader, if_none_match: Annotated[str | None, Header()] = None) -> MarginPublic | Response:
@@ -41,7 +36,7 @@ async def margin(spindle_id: str, response: Response, layout: LayoutDep, session
     Deliberately ``async`` with the one primary-key read inline: it takes a fraction of a millisecond, and
     the thread-pool hops of a plain ``def`` endpoint (call and response validation) cost several times that
     at the MES's polling rates (bench/api_load.py)."""
-    _known(layout, spindle_id)
+    require_spindle(layout, spindle_id)
     state = session.get(SpindleState, spindle_id)
     model = session.get(SpindleForecast, spindle_id)
     view = margin_view(layout, spindle_id, state, datetime.now(UTC), settings.stale_after_s,
@@ -77,7 +72,7 @@ def history(spindle_id: str, layout: LayoutDep, session: SessionDep, _caller: Re
             offset: Annotated[int, Query(ge=0)] = 0, limit: Annotated[int, Query(ge=1, le=1000)] = 100
             ) -> Page[MeasurementPublic]:
     """Stored measurements of one spindle, newest first, optionally within [since, until)."""
-    _known(layout, spindle_id)
+    require_spindle(layout, spindle_id)
     for name, value in (("since", since), ("until", until)):
         if value is not None and value.tzinfo is None:
             raise Problem(422, "Invalid request", f"{name} must carry a time zone (e.g. 2026-12-13T08:00:00Z)",
@@ -98,7 +93,7 @@ def history(spindle_id: str, layout: LayoutDep, session: SessionDep, _caller: Re
 def replace(spindle_id: str, body: ReplacementCreate, layout: LayoutDep, session: SessionDep, response: Response,
             _caller: Writer) -> ReplacementPublic:
     """An operator records a bobbin change. Retries with the same client_id return the first record (200)."""
-    _known(layout, spindle_id)
+    require_spindle(layout, spindle_id)
     try:
         row, created = record_replacement(session, spindle_id, body.replaced_at or datetime.now(UTC), body.operator,
                                           body.note, body.client_id)
