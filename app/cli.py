@@ -20,6 +20,7 @@ from app.vision.errors import VisionError
 from app.vision.imageio import read_image
 from app.vision.localise import Roi, load_template, save_template, template_from_image
 from app.vision.measure import METHODS, MeasureOptions, measure_stereo
+from worker.plan import PatrolPlan, load_plan
 
 EXIT_OK, EXIT_INPUT, EXIT_USAGE = 0, 1, 2
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
@@ -121,6 +122,19 @@ def build_parser() -> _Parser:
     serve.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
     serve.add_argument("--workers", type=int, default=1,
                        help="server processes (2 on a 2-core machine doubles the read throughput)")
+    serve.add_argument("--demo", action="store_true",
+                       help="the example shop with the simulated camera: layout, patrol plan, SQLite under ./data, "
+                            "open reads, a fresh writer key")
+
+    wrk = sub.add_parser("worker", help="run the capture worker alone against an API (settings from YARN_*)")
+    wrk.add_argument("--plan", type=Path, default=None, help="patrol plan YAML (default YARN_PATROL)")
+    wrk.add_argument("--api", default=None, help="API base URL (default YARN_API_URL)")
+    wrk.add_argument("--worker-id", default=None, help="name in heartbeats (default YARN_WORKER_ID or host name)")
+    wrk.add_argument("--queue", type=Path, default=None, help="durable queue file (default YARN_QUEUE_PATH)")
+    wrk.add_argument("--patrols", type=int, default=None,
+                     help="stop after this many patrols of a timer plan and deliver the queue (0: only deliver)")
+    wrk.add_argument("--flush-s", type=_positive, default=10.0, help="seconds to deliver the queue when stopping")
+    wrk.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
 
     db = sub.add_parser("db", help="database schema (Alembic migrations) for YARN_DATABASE_URL")
     db.add_argument("action", choices=["upgrade", "downgrade", "current"])
@@ -237,22 +251,132 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _examples() -> Path:
+    folder = Path(__file__).resolve().parent.parent / "examples"
+    if not (folder / "layout.yaml").is_file() or not (folder / "patrol.yaml").is_file():
+        raise CommandError(f"--demo needs the example files in {folder} (run it from a source checkout)")
+    return folder
+
+
+def _demo_environment() -> str:
+    """Settings of the demo, unless the environment sets them; returns the writer key it made."""
+    import os
+    import secrets
+
+    from app.settings import hash_key
+
+    examples = _examples()
+    key = secrets.token_urlsafe(24)
+    defaults = {"YARN_LAYOUT": str(examples / "layout.yaml"), "YARN_PATROL": str(examples / "patrol.yaml"),
+                "YARN_PUBLIC_READ": "true", "YARN_AUTO_UPGRADE": "true", "YARN_WORKER_ID": "demo-robot"}
+    for name, value in defaults.items():
+        os.environ.setdefault(name, value)
+    os.environ["YARN_WORKER_KEY"] = key
+    entries = [e for e in os.environ.get("YARN_API_KEYS", "").split(",") if e.strip()]
+    os.environ["YARN_API_KEYS"] = ",".join([*entries, f"writer:{hash_key(key)}"])
+    return key
+
+
+def _worker_key_for_serve() -> str:
+    """The key the worker started by `serve` uses: YARN_WORKER_KEY, or a fresh writer key added to the API."""
+    import os
+    import secrets
+
+    from app.settings import hash_key
+
+    key = os.environ.get("YARN_WORKER_KEY")
+    if not key:
+        key = secrets.token_urlsafe(24)
+        os.environ["YARN_WORKER_KEY"] = key
+        entries = [e for e in os.environ.get("YARN_API_KEYS", "").split(",") if e.strip()]
+        os.environ["YARN_API_KEYS"] = ",".join([*entries, f"writer:{hash_key(key)}"])
+    return key
+
+
 def cmd_serve(args: argparse.Namespace) -> int:
     import logging
+    import subprocess
 
     import uvicorn
 
     from app.main import create_app
+    from app.settings import load_settings
 
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     if args.workers < 1:
         raise CommandError("--workers must be at least 1")
-    app = create_app()  # settings, schema and layout are checked here, before the port opens
-    if args.workers == 1:
-        uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)
-    else:  # each worker process builds its own app from the same (already validated) environment
-        uvicorn.run("app.main:app", host=args.host, port=args.port, log_level=args.log_level, workers=args.workers)
+    demo_key = _demo_environment() if args.demo else None
+    settings = load_settings()
+    worker: subprocess.Popen[bytes] | None = None
+    plan: PatrolPlan | None = None
+    if settings.patrol is not None:
+        _worker_key_for_serve()
+        settings = load_settings()
+        plan = _checked_plan(settings.patrol or Path(), settings.layout)
+    app = create_app(settings)  # settings, schema and layout are checked here, before the port opens
+    if plan is not None and settings.patrol is not None:
+        host = "127.0.0.1" if args.host in ("0.0.0.0", "::", "localhost") else args.host
+        cmd = [sys.executable, "-m", "app.cli", "worker", "--plan", str(settings.patrol),
+               "--api", f"http://{host}:{args.port}", "--log-level", args.log_level]
+        worker = subprocess.Popen(cmd)  # the environment (YARN_WORKER_KEY, ...) is inherited
+        print(f"worker started (pid {worker.pid}): {len(plan.stations)} stations, camera {plan.camera.source}",
+              flush=True)
+    if demo_key is not None:
+        print(f"Yarn Margin demo: dashboard http://{args.host}:{args.port}/dashboard (reads need no key)\n"
+              f"writer key for POST requests (X-API-Key): {demo_key}", flush=True)
+    try:
+        if args.workers == 1:
+            uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)
+        else:  # each worker process builds its own app from the same (already validated) environment
+            uvicorn.run("app.main:app", host=args.host, port=args.port, log_level=args.log_level,
+                        workers=args.workers)
+    finally:
+        if worker is not None and worker.poll() is None:
+            worker.terminate()  # SIGTERM: the worker flushes its queue and exits
+            try:
+                worker.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                worker.kill()
     return EXIT_OK
+
+
+def _checked_plan(plan_path: Path, layout_path: Path | None) -> PatrolPlan:
+    """The patrol plan, its calibrations read, and (when a layout is known) every spindle in the layout."""
+    from app.layout import load_layout
+
+    plan = load_plan(plan_path)
+    plan.calibrations()
+    if layout_path is not None:
+        known = load_layout(layout_path).spindles
+        unknown = sorted({s for s in plan.spindle_ids() if s not in known})
+        if unknown:
+            raise CommandError(f"{plan_path}: spindle(s) not in the layout {layout_path}: {', '.join(unknown[:10])}")
+    return plan
+
+
+def cmd_worker(args: argparse.Namespace) -> int:
+    import logging
+    import socket
+
+    from app.settings import load_settings
+    from worker.runner import Worker
+
+    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    logging.getLogger("httpx").setLevel(logging.WARNING)  # one line per request is noise; the sender logs changes
+    settings = load_settings()
+    plan_path = args.plan or settings.patrol
+    if plan_path is None:
+        raise CommandError("no patrol plan: give --plan FILE or set YARN_PATROL")
+    if args.patrols is not None and args.patrols < 0:
+        raise CommandError("--patrols must be 0 or more")
+    plan = _checked_plan(plan_path, settings.layout)
+    worker_id = args.worker_id or settings.worker_id or socket.gethostname().split(".")[0] or "worker"
+    if settings.worker_key is None:
+        logging.getLogger("yarn_margin.worker").warning(
+            "YARN_WORKER_KEY is not set: the API will refuse the measurements unless it accepts them without a key")
+    worker = Worker(plan, args.api or settings.api_url, settings.worker_key, worker_id,
+                    args.queue or settings.queue_path, patrols=args.patrols, flush_s=args.flush_s)
+    return worker.run()
 
 
 def cmd_db(args: argparse.Namespace) -> int:
@@ -288,7 +412,7 @@ def cmd_keys(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {"calibrate": cmd_calibrate, "measure": cmd_measure, "template": cmd_template, "demo": cmd_demo,
-            "serve": cmd_serve, "db": cmd_db, "keys": cmd_keys}
+            "serve": cmd_serve, "worker": cmd_worker, "db": cmd_db, "keys": cmd_keys}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -300,10 +424,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     from app.db.migrate import SchemaError
     from app.layout import LayoutError
     from app.settings import SettingsError
+    from worker.plan import PlanError
 
     try:
         return COMMANDS[args.command](args)
-    except (VisionError, CommandError, SettingsError, SchemaError, LayoutError) as exc:
+    except (VisionError, CommandError, SettingsError, SchemaError, LayoutError, PlanError) as exc:
         if want_json:
             print(json.dumps({"error": str(exc)}))
         else:

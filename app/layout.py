@@ -8,11 +8,11 @@ See ``examples/layout.yaml`` and ``docs/layout.md``.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from app.yamlfile import parse_yaml_model
 from app.yarn import BobbinSpec
 
 
@@ -130,47 +130,8 @@ class LayoutError(Exception):
     """The layout file is unreadable or invalid; the message names the file and line."""
 
 
-def _line_map(node: yaml.Node, path: tuple[Any, ...], out: dict[tuple[Any, ...], int]) -> None:
-    out[path] = node.start_mark.line + 1
-    if isinstance(node, yaml.MappingNode):
-        for key, value in node.value:
-            k = key.value
-            out[(*path, k)] = key.start_mark.line + 1
-            _line_map(value, (*path, k), out)
-    elif isinstance(node, yaml.SequenceNode):
-        for i, item in enumerate(node.value):
-            _line_map(item, (*path, i), out)
-
-
-def _where(loc: tuple[Any, ...]) -> str:
-    text = ""
-    for part in loc:
-        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
-    return text or "(top level)"
-
-
 def parse_layout(text: str, name: str = "layout") -> Layout:
-    try:
-        root = yaml.compose(text)
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f" line {mark.line + 1}" if mark is not None else ""
-        raise LayoutError(f"{name}{line}: not valid YAML: {getattr(exc, 'problem', exc)}") from None
-    if root is None or not isinstance(data, dict):
-        raise LayoutError(f"{name}: the layout must be a YAML mapping with bobbin_types and machines")
-    lines: dict[tuple[Any, ...], int] = {}
-    _line_map(root, (), lines)
-    try:
-        model = LayoutFile.model_validate(data)
-    except ValidationError as exc:
-        problems = []
-        for err in exc.errors():
-            loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-")))
-            line_no = next((lines[loc[:n]] for n in range(len(loc), -1, -1) if loc[:n] in lines), None)
-            msg = err["msg"].removeprefix("Value error, ")
-            problems.append(f"{name} line {line_no}: {_where(loc)}: {msg}" if line_no else f"{name}: {msg}")
-        raise LayoutError("; ".join(problems)) from None
+    model = parse_yaml_model(text, LayoutFile, name, LayoutError, "with bobbin_types and machines")
     return Layout.from_file_model(model)
 
 

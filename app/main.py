@@ -25,6 +25,7 @@ from app.api.routes import (
     metrics,
     predictions,
     spindles,
+    workers,
 )
 from app.db.engine import make_engine, make_sessionmaker
 from app.db.migrate import check_at_head, upgrade
@@ -79,7 +80,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.metrics = metrics.Metrics.create()
     app.state.measure_in_flight = 0
     errors.install(app)
-    for module in (health, spindles, predictions, machines, measurements, measure, dashboard, metrics, admin):
+    for module in (health, spindles, predictions, machines, measurements, measure, dashboard, metrics, admin,
+                   workers):
         app.include_router(module.router)
 
     app.add_middleware(_RequestMetrics, metrics=app.state.metrics)

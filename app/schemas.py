@@ -188,6 +188,17 @@ class ReplacementPublic(BaseModel):
 
 
 
+class WorkerHeartbeatCreate(_Model):
+    """What the capture worker reports, on every change of camera state and otherwise every heartbeat."""
+
+    last_frame_at: AwareDatetime | None = None
+    camera_state: Literal["starting", "running", "stalled", "failed", "ended", "stopped"]
+    queue_length: int = Field(ge=0, le=100_000_000, description="measurements waiting in the worker's queue")
+    last_station: str | None = Field(default=None, max_length=64)
+    errors: list[Annotated[str, Field(max_length=500)]] = Field(default_factory=list, max_length=20,
+                                                                description="recent problems, newest last")
+
+
 class WorkerPublic(BaseModel):
     worker_id: str
     reported_at: UtcTime

@@ -58,6 +58,15 @@ class Settings(BaseSettings):
         default=60.0, gt=0, description="/health/ready fails when the worker's last frame is older than this"
     )
 
+    patrol: Path | None = Field(default=None, description="patrol plan YAML; `serve` then runs the worker too")
+    api_url: str = Field(default="http://127.0.0.1:8000", pattern=r"^https?://",
+                         description="where `yarn-margin worker` posts measurements and heartbeats")
+    worker_key: str | None = Field(default=None, min_length=16, description="the worker's writer API key")
+    worker_id: str | None = Field(default=None, max_length=64, pattern=r"^[A-Za-z0-9_.:-]+$",
+                                  description="the worker's name in heartbeats and client ids (default: host name)")
+    queue_path: Path = Field(default=Path("data/worker-queue.db"),
+                             description="the worker's durable outbound queue (SQLite file)")
+
     @field_validator("api_keys", mode="before")
     @classmethod
     def _parse_keys(cls, value: object) -> object:
@@ -75,7 +84,7 @@ class Settings(BaseSettings):
             return keys
         return value
 
-    @field_validator("layout", "calibration")
+    @field_validator("layout", "calibration", "patrol")
     @classmethod
     def _file_exists(cls, value: Path | None) -> Path | None:
         if value is not None and not value.is_file():

@@ -26,7 +26,7 @@ from app.db.models import (
     WorkerHeartbeat,
 )
 from app.layout import Layout
-from app.schemas import MarginPublic, MeasurementCreate, PredictionPublic, StoredItem
+from app.schemas import MarginPublic, MeasurementCreate, PredictionPublic, StoredItem, WorkerHeartbeatCreate
 from app.yarn import margin_pct, remaining_length_m, remaining_mass_g, status_of
 
 
@@ -272,3 +272,19 @@ def last_measurement_at(session: Session) -> datetime | None:
 
 def workers(session: Session) -> list[WorkerHeartbeat]:
     return list(session.scalars(select(WorkerHeartbeat).order_by(WorkerHeartbeat.worker_id)))
+
+
+def record_heartbeat(session: Session, worker_id: str, beat: WorkerHeartbeatCreate, now: datetime) -> WorkerHeartbeat:
+    """Upsert the worker's last report; commits."""
+    row = session.get(WorkerHeartbeat, worker_id)
+    if row is None:
+        row = WorkerHeartbeat(worker_id=worker_id)
+        session.add(row)
+    row.reported_at = now
+    row.last_frame_at = beat.last_frame_at
+    row.camera_state = beat.camera_state
+    row.queue_length = beat.queue_length
+    row.last_station = beat.last_station
+    row.errors = list(beat.errors)
+    session.commit()
+    return row

@@ -34,6 +34,7 @@ from app.vision.measure import METHODS, MeasureOptions, MeasureResult, measure_s
 from app.vision.synth import (
     Bobbin,
     bench_scene,
+    bobbin_roi,
     chessboard_poses,
     hbvcam_truth,
     render_chessboard_pair,
@@ -59,18 +60,6 @@ def _match(result: MeasureResult, truth: Bobbin) -> float | None:
         if d < best_d:
             best, best_d = b.radius_mm, d
     return best
-
-
-def _roi_of(truth: Bobbin, calib: StereoCalibration, size: tuple[int, int]) -> Roi:
-    """A spindle region around the bobbin as a patrol plan would give it: its projected box plus margin."""
-    o = np.array(truth.centre_mm)
-    r, h = truth.package_radius_mm, truth.core_length_mm / 2
-    pts = np.array([[*o, sx * r, sy * h, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
-    img, _ = cv2.projectPoints(pts.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), calib.M1, calib.D1)
-    img = img.reshape(-1, 2)
-    x0, y0 = np.maximum(img.min(axis=0) - 40, 0).astype(int)
-    x1, y1 = np.minimum(img.max(axis=0) + 40, [size[0] - 1, size[1] - 1]).astype(int)
-    return Roi(int(x0), int(y0), int(x1 - x0), int(y1 - y0))
 
 
 @dataclass
@@ -127,7 +116,7 @@ def run(count: int, seed: int, boards: int) -> dict[str, object]:
                 print(f"  {method}: {exc}")
         roi_ms = None
         try:
-            roi = _roi_of(main, truth_cal, (render.left.shape[1], render.left.shape[0]))
+            roi = Roi(*bobbin_roi(main, truth_cal))
             res = measure_stereo(render.left, render.right, calib, rois=[roi])
             roi_ms = res.elapsed_ms
         except VisionError as exc:

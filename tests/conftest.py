@@ -116,7 +116,7 @@ class Server:
     folder: Path
 
 
-def start_server(database_url: str, folder: Path, **env: str) -> Server:
+def start_server(database_url: str, folder: Path, port: int | None = None, **env: str) -> Server:
     from app.settings import hash_key
     from app.vision.camera import save_calibration
     from app.vision.synth import hbvcam_truth
@@ -125,14 +125,14 @@ def start_server(database_url: str, folder: Path, **env: str) -> Server:
     layout.write_text(TEST_LAYOUT)
     calib = folder / "calib.yaml"
     save_calibration(hbvcam_truth(), calib)
-    port = free_port()
+    port = port or free_port()
     environ = {k: v for k, v in os.environ.items() if not k.startswith("YARN_")}
     environ.update({
         "YARN_DATABASE_URL": database_url, "YARN_LAYOUT": str(layout), "YARN_CALIBRATION": str(calib),
         "YARN_API_KEYS": f"writer:{hash_key(WRITER_KEY)},admin:{hash_key(ADMIN_KEY)}",
         "YARN_AUTO_UPGRADE": "true", "YARN_MAX_UPLOAD_BYTES": "8000000", **env,
     })
-    log = open(folder / "server.log", "wb")  # noqa: SIM115 - closed with the process
+    log = open(folder / "server.log", "ab")  # noqa: SIM115 - closed with the process
     proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "app.main:app", "--host", "127.0.0.1",
                              "--port", str(port)], env=environ, stdout=log, stderr=subprocess.STDOUT,
                             cwd=str(ROOT))

@@ -290,3 +290,31 @@ def test_predictions_and_schedule(server: Server) -> None:
     assert httpx.post(server.url + "/spindles/M3-1/replacements", json={}, headers=W).status_code == 201
     after = httpx.get(server.url + "/spindles/M3-1/prediction", headers=W).json()
     assert after["bobbin_changes"] == p["bobbin_changes"] + 1 and after["predicted_empty_at"] is None
+
+
+def test_worker_heartbeat(server: Server) -> None:
+    """The worker's report: writers post it, readers and the dashboard see it, /health/ready judges its
+    frame age; a bad report is a 422 naming the field and stores nothing."""
+    from datetime import UTC, datetime, timedelta
+
+    url = f"{server.url}/workers/robot-7/heartbeat"
+    now = datetime.now(UTC)
+    beat = {"last_frame_at": now.isoformat(), "camera_state": "running", "queue_length": 3,
+            "last_station": "M1-A", "errors": ["skipped a frame: frozen"]}
+    assert httpx.post(url, json=beat).status_code == 401
+    r = httpx.post(url, json=beat, headers=W)
+    assert r.status_code == 200, r.text
+    assert r.json()["queue_length"] == 3 and r.json()["reported_at"].endswith("Z")
+    bad = _problem(httpx.post(url, json={**beat, "camera_state": "dancing"}, headers=W), 422)
+    assert "camera_state" in str(bad)
+    _problem(httpx.post(f"{server.url}/workers/bad%20id/heartbeat", json=beat, headers=W), 422)
+    listed = httpx.get(f"{server.url}/workers", headers=W).json()
+    assert [(w["worker_id"], w["camera_state"], w["queue_length"]) for w in listed] == [("robot-7", "running", 3)]
+    dash = httpx.get(server.url + "/dashboard", headers=W).json()
+    assert dash["workers"][0]["errors"] == ["skipped a frame: frozen"]
+    assert httpx.get(server.url + "/health/ready").status_code == 200
+    old = (now - timedelta(hours=1)).isoformat()
+    assert httpx.post(url, json={**beat, "last_frame_at": old, "camera_state": "stalled"}, headers=W).status_code == 200
+    ready = _problem(httpx.get(server.url + "/health/ready"), 503)
+    assert "robot-7" in ready["detail"]
+    httpx.post(url, json=beat, headers=W)  # leave the shared server ready

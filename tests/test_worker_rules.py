@@ -31,3 +31,68 @@ def test_report_on_change_and_heartbeat() -> None:
     assert not should_report("streaming", "streaming", 0.0, 29.0, P)
     assert should_report("streaming", "streaming", 0.0, 30.0, P)
     assert should_report("streaming", "reconnecting", 0.0, 1.0, P)
+
+
+# -- fusion of a station's frames ---------------------------------------------------------------------
+
+def _reading(radius: float, sigma: float = 0.05, flags: tuple[str, ...] = (), core: float | None = 19.0):
+    from app.vision.measure import BobbinMeasurement
+
+    return BobbinMeasurement(radius_mm=radius, core_radius_mm=core, core_source="measured" if core else None,
+                             margin_mm=None if core is None else radius - core, distance_mm=620.0,
+                             center_mm=(0.0, 0.0, 620.0), uncertainty_mm=sigma, roi=(0, 0, 10, 10),
+                             match_score=0.95, flags=list(flags))
+
+
+def test_fusion_is_the_median_of_agreeing_frames() -> None:
+    from worker.fuse import fuse
+
+    f = fuse([_reading(50.00), _reading(50.04), _reading(49.98), _reading(50.02), _reading(53.0)], 5, 2, 0.5)
+    assert f is not None
+    assert abs(f.radius_mm - 50.01) < 1e-9 and f.frames_used == 4 and f.frames_total == 5  # the 53 mm frame is rejected
+    assert f.flags == [] and abs(f.spread_mm - 0.06) < 1e-9
+    assert f.uncertainty_mm == 0.05  # the single-frame value: frames share calibration and edge bias
+    assert f.margin_mm is not None and abs(f.margin_mm - 31.01) < 1e-9
+
+
+def test_fusion_flags_disagreement_and_majority_flags() -> None:
+    from worker.fuse import fuse
+
+    spread = fuse([_reading(50.0, flags=("near_image_border",)), _reading(50.9, flags=("near_image_border",)),
+                   _reading(51.8)], 3, 2, 0.5)
+    assert spread is not None and "frames_disagree" in spread.flags and "near_image_border" in spread.flags
+    assert spread.uncertainty_mm > 0.5  # the observed spread, not the optimistic single-frame sigma
+    minority = fuse([_reading(50.0, flags=("low_match_score",)), _reading(50.0), _reading(50.01)], 3, 2, 0.5)
+    assert minority is not None and minority.flags == []
+
+
+def test_fusion_needs_enough_frames() -> None:
+    from worker.fuse import fuse
+
+    assert fuse([_reading(50.0)], 5, 2, 0.5) is None
+    assert fuse([], 5, 1, 0.5) is None
+    one = fuse([_reading(50.0, core=None)], 5, 1, 0.5)
+    assert one is not None and one.core_radius_mm is None and one.margin_mm is None
+
+
+# -- frame checks ----------------------------------------------------------------------------------------
+
+def test_frame_problems() -> None:
+    import numpy as np
+
+    from worker.frames import frame_problem
+
+    rng = np.random.default_rng(0)
+    good = rng.integers(0, 255, (48, 64, 3), dtype=np.uint8)
+    problem, d = frame_problem(good, 64, 48)
+    assert problem is None and d is not None
+    assert frame_problem(good.copy(), 64, 48, d)[0].startswith("frozen")  # type: ignore[union-attr]
+    changed = good.copy()
+    changed[0, 0, 0] ^= 1
+    assert frame_problem(changed, 64, 48, d)[0] is None  # one pixel of sensor noise is a new frame
+    assert frame_problem(None, 64, 48)[0].startswith("empty")  # type: ignore[union-attr]
+    assert "wrong size" in frame_problem(good, 128, 48)[0]  # type: ignore[operator]
+    assert frame_problem(np.full_like(good, 128), 64, 48)[0].startswith("flat")  # type: ignore[union-attr]
+    tail = good.copy()
+    tail[-16:] = 128
+    assert frame_problem(tail, 64, 48)[0].startswith("truncated")  # type: ignore[union-attr]

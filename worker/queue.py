@@ -26,6 +26,10 @@ class DurableQueue:
             "CREATE TABLE IF NOT EXISTS outbox (seq INTEGER PRIMARY KEY AUTOINCREMENT, client_id TEXT UNIQUE NOT NULL,"
             " payload TEXT NOT NULL, enqueued_at REAL NOT NULL)"
         )
+        self._db.execute(
+            "CREATE TABLE IF NOT EXISTS rejected (seq INTEGER PRIMARY KEY, client_id TEXT NOT NULL,"
+            " payload TEXT NOT NULL, enqueued_at REAL NOT NULL, rejected_at REAL NOT NULL, reason TEXT NOT NULL)"
+        )
 
     def put(self, client_id: str, payload: dict[str, Any]) -> bool:
         """Enqueue; False when this client_id is already queued (nothing added)."""
@@ -42,6 +46,19 @@ class DurableQueue:
         """Remove delivered items (after the API confirmed them)."""
         if seqs:
             self._db.executemany("DELETE FROM outbox WHERE seq = ?", [(s,) for s in seqs])
+
+    def reject(self, seq: int, reason: str) -> None:
+        """Move an item the API refuses for good (e.g. an unknown spindle) aside, with the reason, so the
+        items behind it are delivered; an operator can inspect the ``rejected`` table."""
+        with self._db:
+            self._db.execute("BEGIN")
+            self._db.execute("INSERT INTO rejected SELECT seq, client_id, payload, enqueued_at, ?, ? FROM outbox"
+                             " WHERE seq = ?", (time.time(), reason, seq))
+            self._db.execute("DELETE FROM outbox WHERE seq = ?", (seq,))
+
+    def rejected(self) -> list[tuple[str, str]]:
+        """(client_id, reason) of the refused items, oldest first."""
+        return [(str(c), str(r)) for c, r in self._db.execute("SELECT client_id, reason FROM rejected ORDER BY seq")]
 
     def __len__(self) -> int:
         return int(self._db.execute("SELECT COUNT(*) FROM outbox").fetchone()[0])

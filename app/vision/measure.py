@@ -442,55 +442,91 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
     and reported in the order given; otherwise every bobbin found is reported, top to bottom. Raises a
     ``VisionError`` subclass when the input cannot give a single measurement.
     """
-    options = options or MeasureOptions()
     t0 = time.perf_counter()
+    options = options or MeasureOptions()
+    if rois:
+        outcomes = measure_rois(left, right, calib, rois, options)
+        for outcome in outcomes:
+            if isinstance(outcome, VisionError):
+                raise outcome
+        results = [o for o in outcomes if isinstance(o, BobbinMeasurement)]
+        return MeasureResult(results, options.method, (time.perf_counter() - t0) * 1000.0)
+    prep = _prepare(left, right, calib, options)
+    right_cands = locate_bobbins(right, prep.template, min_score=0.5 * options.min_match_score)
+    cands = locate_bobbins(left, prep.template, min_score=options.min_match_score)
+    reasons: list[str] = []
+    results = []
+    for cand in cands:
+        try:
+            m = _measure_one(cand, right_cands, prep.gray_l, prep.gray_r, prep.calib, options, None, prep.sgbm)
+        except VisionError as exc:
+            reasons.append(str(exc))
+            continue
+        if _plausible(m, options):
+            results.append(m)
+        else:
+            reasons.append(f"outline at {m.distance_mm:.0f} mm with radius {m.radius_mm:.1f} mm is not a bobbin")
+    if not results:
+        detail = f"; {len(cands)} candidate outline(s): {reasons[0]}" if reasons else ""
+        raise NoBobbinError(f"no bobbin found in the image{detail}")
+    results = _dedupe(results)
+    results.sort(key=lambda m: (m.roi[1], m.roi[0]))
+    return MeasureResult(results, options.method, (time.perf_counter() - t0) * 1000.0)
+
+
+def measure_rois(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCalibration, rois: list[Roi],
+                 options: MeasureOptions | None = None) -> list[BobbinMeasurement | VisionError]:
+    """One outcome per ROI, in order: the measurement, or the ``VisionError`` saying why that spindle could
+    not be measured. An empty creel position does not cost the other spindles of the frame their readings.
+    A bad pair (sizes, calibration) or an ROI outside the image still raises for the whole frame."""
+    options = options or MeasureOptions()
+    prep = _prepare(left, right, calib, options)
+    for roi in rois:
+        roi.check_inside(left.shape[1], left.shape[0])
+    outcomes: list[BobbinMeasurement | VisionError] = []
+    for roi in rois:
+        try:
+            outcomes.append(_measure_roi(roi, left, right, prep, options))
+        except VisionError as exc:
+            outcomes.append(exc)
+    return outcomes
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    calib: StereoCalibration
+    template: FloatArray
+    gray_l: Planes
+    gray_r: Planes
+    sgbm: baselines.SgbmDepth | None
+
+
+def _prepare(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCalibration,
+             options: MeasureOptions) -> _Prepared:
     check_pair(left, right, calib)
     if calib.image_size is None:
         calib = calib.with_image_size((left.shape[1], left.shape[0]))
     calib = calib.rectified()
-    for roi in rois or []:
-        roi.check_inside(left.shape[1], left.shape[0])
     template = options.template if options.template is not None else load_template()
-    gray_l, gray_r = Planes(left), Planes(right)
     sgbm = baselines.SgbmDepth.compute(left, right, calib) if options.method == "sgbm" else None
-    results: list[BobbinMeasurement] = []
-    if rois:
-        for roi in rois:
-            # The same bobbin in the right eye lies along the same rows, shifted left by its disparity.
-            right_cands = locate_bobbins(right, template, roi=_epipolar_band(roi, calib, options),
-                                         min_score=0.5 * options.min_match_score)
-            cands = locate_bobbins(left, template, roi=roi)
-            if not cands:
-                raise NoBobbinError(f"no bobbin outline found inside ROI {','.join(map(str, roi.as_list()))}")
-            errors = []
-            for cand in cands[:3]:  # best score first; fall back when the best cannot be measured
-                try:
-                    results.append(_measure_one(cand, right_cands, gray_l, gray_r, calib, options, roi, sgbm))
-                    break
-                except VisionError as exc:
-                    errors.append(str(exc))
-            else:
-                raise NoBobbinError(f"bobbin in ROI {','.join(map(str, roi.as_list()))} not measurable: {errors[0]}")
-    else:
-        right_cands = locate_bobbins(right, template, min_score=0.5 * options.min_match_score)
-        cands = locate_bobbins(left, template, min_score=options.min_match_score)
-        reasons: list[str] = []
-        for cand in cands:
-            try:
-                m = _measure_one(cand, right_cands, gray_l, gray_r, calib, options, None, sgbm)
-            except VisionError as exc:
-                reasons.append(str(exc))
-                continue
-            if _plausible(m, options):
-                results.append(m)
-            else:
-                reasons.append(f"outline at {m.distance_mm:.0f} mm with radius {m.radius_mm:.1f} mm is not a bobbin")
-        if not results:
-            detail = f"; {len(cands)} candidate outline(s): {reasons[0]}" if reasons else ""
-            raise NoBobbinError(f"no bobbin found in the image{detail}")
-        results = _dedupe(results)
-        results.sort(key=lambda m: (m.roi[1], m.roi[0]))
-    return MeasureResult(results, options.method, (time.perf_counter() - t0) * 1000.0)
+    return _Prepared(calib, template, Planes(left), Planes(right), sgbm)
+
+
+def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], prep: _Prepared,
+                 options: MeasureOptions) -> BobbinMeasurement:
+    # The same bobbin in the right eye lies along the same rows, shifted left by its disparity.
+    right_cands = locate_bobbins(right, prep.template, roi=_epipolar_band(roi, prep.calib, options),
+                                 min_score=0.5 * options.min_match_score)
+    cands = locate_bobbins(left, prep.template, roi=roi)
+    if not cands:
+        raise NoBobbinError(f"no bobbin outline found inside ROI {','.join(map(str, roi.as_list()))}")
+    errors = []
+    for cand in cands[:3]:  # best score first; fall back when the best cannot be measured
+        try:
+            return _measure_one(cand, right_cands, prep.gray_l, prep.gray_r, prep.calib, options, roi, prep.sgbm)
+        except VisionError as exc:
+            errors.append(str(exc))
+    raise NoBobbinError(f"bobbin in ROI {','.join(map(str, roi.as_list()))} not measurable: {errors[0]}")
 
 
 def _dedupe(results: list[BobbinMeasurement]) -> list[BobbinMeasurement]:

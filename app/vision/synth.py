@@ -155,6 +155,22 @@ class Bobbin:
         return float(np.linalg.norm(w - (w @ a) * a))
 
 
+def bobbin_roi(bobbin: Bobbin, cal: StereoCalibration, margin_px: int = 40,
+               radius_mm: float | None = None) -> tuple[int, int, int, int]:
+    """(x, y, w, h) box in the raw left image around the whole bobbin (package of ``radius_mm``, default its
+    own, and the core tube), plus ``margin_px``, clipped to the image: the region a patrol plan gives."""
+    o, Rl = bobbin.frame()
+    r = bobbin.package_radius_mm if radius_mm is None else radius_mm
+    half = max(bobbin.core_length_mm, bobbin.package_height_mm) / 2
+    local = np.array([[sx * r, sy * half, sz * r] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    left, _ = _eyes(cal)
+    img = _project(left, o + local @ Rl.T)
+    width, height = cal.image_size or (1920, 1080)
+    x0, y0 = np.maximum(np.floor(img.min(axis=0)) - margin_px, 0).astype(int)
+    x1, y1 = np.minimum(np.ceil(img.max(axis=0)) + margin_px, [width - 1, height - 1]).astype(int)
+    return int(x0), int(y0), int(x1 - x0), int(y1 - y0)
+
+
 @dataclass(frozen=True)
 class Scene:
     bobbins: list[Bobbin]

@@ -1,0 +1,21 @@
+# Yarn Margin: API and capture worker in one slim image (opencv-python-headless: no X11/GL libraries).
+FROM python:3.11-slim
+
+ENV PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1 PIP_NO_CACHE_DIR=1 \
+    YARN_DATABASE_URL=sqlite:////data/yarn-margin.db YARN_QUEUE_PATH=/data/worker-queue.db
+
+WORKDIR /opt/yarn-margin
+COPY pyproject.toml README.md alembic.ini ./
+COPY app ./app
+COPY worker ./worker
+COPY migrations ./migrations
+COPY examples ./examples
+RUN pip install . \
+    && useradd --system --uid 10001 --home-dir /data --shell /usr/sbin/nologin yarn \
+    && mkdir -p /data && chown yarn /data
+
+# The camera: the worker's user must be able to open /dev/video*; compose adds the video group.
+USER yarn
+VOLUME ["/data"]
+EXPOSE 8000
+CMD ["yarn-margin", "serve", "--host", "0.0.0.0", "--port", "8000"]

@@ -1,0 +1,35 @@
+"""Capture workers report here: camera state, last frame, queue length, last station, recent errors."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from typing import Annotated
+
+from fastapi import APIRouter, Path
+from sqlalchemy.exc import IntegrityError
+
+from app.api.deps import Reader, SessionDep, Writer
+from app.schemas import WorkerHeartbeatCreate, WorkerPublic
+from app.store import record_heartbeat, workers
+
+router = APIRouter(tags=["workers"])
+
+WorkerId = Annotated[str, Path(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.:-]+$")]
+
+
+@router.post("/workers/{worker_id}/heartbeat", response_model=WorkerPublic)
+def post_heartbeat(worker_id: WorkerId, beat: WorkerHeartbeatCreate, session: SessionDep,
+                   _caller: Writer) -> WorkerPublic:
+    """Replace the worker's last report; the dashboard and ``/health/ready`` read it."""
+    now = datetime.now(UTC)
+    try:
+        row = record_heartbeat(session, worker_id, beat, now)
+    except IntegrityError:  # its first report raced another one: the row exists now
+        session.rollback()
+        row = record_heartbeat(session, worker_id, beat, now)
+    return WorkerPublic.model_validate(row, from_attributes=True)
+
+
+@router.get("/workers", response_model=list[WorkerPublic])
+def list_workers(session: SessionDep, _caller: Reader) -> list[WorkerPublic]:
+    return [WorkerPublic.model_validate(w, from_attributes=True) for w in workers(session)]

@@ -1,0 +1,365 @@
+"""The capture worker as real processes: a real uvicorn API on loopback, the worker replaying a real MJPG
+recording through OpenCV, a capture child process, a durable SQLite queue. Each test says what it breaks."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import cv2
+import httpx
+import numpy as np
+import pytest
+import yaml
+
+from tests.conftest import ROOT, WRITER_KEY, Server, free_port, start_server, stop_server
+from tests.worker_scenes import STATIONS, TRUTH, Recording, make_recording, write_plan
+from worker.capture import Capture
+from worker.plan import load_plan
+from worker.queue import DurableQueue
+from worker.watchdog import Policy
+
+SPINDLES = len(TRUTH)
+
+
+@pytest.fixture(scope="module")
+def recording() -> Recording:
+    return make_recording()
+
+
+@pytest.fixture(scope="module")
+def avi(recording: Recording, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("recording") / "patrol.avi"
+    recording.write_avi(path)
+    return path
+
+
+def _worker(plan: Path, api: str, folder: Path, *extra: str, name: str = "worker") -> subprocess.Popen[bytes]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("YARN_")}
+    env["YARN_WORKER_KEY"] = WRITER_KEY
+    log = open(folder / f"{name}.log", "ab")  # noqa: SIM115 - closed with the process
+    return subprocess.Popen([sys.executable, "-m", "app.cli", "worker", "--plan", str(plan), "--api", api,
+                             "--queue", str(folder / "queue.db"), "--worker-id", "robot-1", *extra],
+                            env=env, cwd=str(ROOT), stdout=log, stderr=subprocess.STDOUT)
+
+
+def _history(server: Server, spindle: str) -> list[dict]:
+    r = httpx.get(f"{server.url}/spindles/{spindle}/measurements", params={"limit": 100},
+                  headers={"X-API-Key": WRITER_KEY}, timeout=10)
+    assert r.status_code == 200, r.text
+    body = r.json()
+    return body["items"] if isinstance(body, dict) else body
+
+
+def _all_measurements(server: Server) -> list[dict]:
+    return [m for sid in TRUTH for m in _history(server, sid)]
+
+
+def _wait(predicate, timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.3)
+    raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}")
+
+
+@pytest.fixture
+def api(tmp_path: Path) -> Iterator[Server]:
+    srv = start_server(f"sqlite:///{tmp_path / 'yarn.db'}", tmp_path)
+    try:
+        yield srv
+    finally:
+        stop_server(srv)
+
+
+def test_replayed_patrol_is_measured_fused_and_stored(api: Server, avi: Path, tmp_path: Path) -> None:
+    """Two patrols of a recorded MJPG AVI (with one frozen frame) against a real API: every spindle twice,
+    each within 0.3 mm of the rendered truth, with its station and camera; the heartbeat reaches the API."""
+    plan = write_plan(tmp_path, avi)
+    proc = _worker(plan, api.url, tmp_path, "--patrols", "2")
+    assert proc.wait(timeout=180) == 0, (tmp_path / "worker.log").read_text()[-3000:]
+    log = (tmp_path / "worker.log").read_text()
+    assert "skipped a frame: frozen" in log
+    found = _all_measurements(api)
+    assert len(found) == 2 * SPINDLES
+    assert len({m["client_id"] for m in found}) == len(found)
+    for m in found:
+        assert abs(m["radius_mm"] - TRUTH[m["spindle_id"]]) < 0.3, m
+        assert m["station"] in STATIONS and m["camera_id"] == "test-cam" and m["source"] == "patrol"
+        assert m["spindle_id"] in STATIONS[m["station"]]
+    workers = httpx.get(f"{api.url}/workers", headers={"X-API-Key": WRITER_KEY}).json()
+    assert [w["worker_id"] for w in workers] == ["robot-1"]
+    assert workers[0]["last_frame_at"] is not None and workers[0]["queue_length"] == 0
+    assert workers[0]["camera_state"] == "stopped" and workers[0]["last_station"] == "M1-B"
+    assert len(DurableQueue(tmp_path / "queue.db")) == 0
+
+
+def test_api_killed_mid_patrol_every_measurement_arrives_exactly_once(avi: Path, tmp_path: Path) -> None:
+    """The API is killed (SIGKILL) after the first delivery and restarted on the same port and database
+    seconds later; the worker keeps measuring into its queue and delivers the rest: exactly 3 patrols'
+    worth, no duplicates."""
+    port, db = free_port(), f"sqlite:///{tmp_path / 'yarn.db'}"
+    server = start_server(db, tmp_path, port=port)
+    plan = write_plan(tmp_path, avi, trigger={"mode": "timer", "interval_s": 1.5})
+    proc = _worker(plan, server.url, tmp_path, "--patrols", "3", "--flush-s", "30")
+    try:
+        _wait(lambda: len(_all_measurements(server)) >= 1, 120, "the first delivery")
+        server.process.kill()
+        server.process.wait()
+        time.sleep(4)
+        assert proc.poll() is None, "the worker must survive its API going away"
+        server = start_server(db, tmp_path, port=port)
+        assert proc.wait(timeout=180) == 0, (tmp_path / "worker.log").read_text()[-3000:]
+        found = _all_measurements(server)
+        assert len(found) == 3 * SPINDLES
+        assert len({m["client_id"] for m in found}) == 3 * SPINDLES
+        assert "API unreachable" in (tmp_path / "worker.log").read_text()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        stop_server(server)
+
+
+def test_worker_killed_mid_queue_loses_nothing(avi: Path, tmp_path: Path) -> None:
+    """With no API, readings pile up in the queue; kill -9 the worker; the queue file keeps them, and a
+    later `worker --patrols 0` delivers each exactly once."""
+    port = free_port()
+    plan = write_plan(tmp_path, avi)
+    proc = _worker(plan, f"http://127.0.0.1:{port}", tmp_path)  # runs forever; nothing listens on the port
+    queue_file = tmp_path / "queue.db"
+
+    def queued() -> int:
+        if not queue_file.exists():
+            return 0
+        q = DurableQueue(queue_file)
+        try:
+            return len(q)
+        finally:
+            q.close()
+
+    try:
+        _wait(lambda: queued() >= SPINDLES, 120, "a patrol's readings in the queue")
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    waiting = queued()
+    assert waiting >= SPINDLES
+    server = start_server(f"sqlite:///{tmp_path / 'yarn.db'}", tmp_path, port=port)
+    try:
+        drain = _worker(plan, server.url, tmp_path, "--patrols", "0", name="drain")
+        assert drain.wait(timeout=60) == 0, (tmp_path / "drain.log").read_text()[-2000:]
+        found = _all_measurements(server)
+        assert len(found) == waiting and len({m["client_id"] for m in found}) == waiting
+        assert queued() == 0
+    finally:
+        stop_server(server)
+
+
+def test_sigterm_stops_cleanly_and_flushes(api: Server, avi: Path, tmp_path: Path) -> None:
+    plan = write_plan(tmp_path, avi, trigger={"mode": "timer", "interval_s": 0.5})
+    proc = _worker(plan, api.url, tmp_path)
+    try:
+        _wait(lambda: len(_all_measurements(api)) >= SPINDLES, 120, "a patrol delivered")
+    finally:
+        proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 0
+    assert len(DurableQueue(tmp_path / "queue.db")) == 0
+    assert "stopped:" in (tmp_path / "worker.log").read_text()
+
+
+def test_http_arrival_trigger(api: Server, avi: Path, tmp_path: Path) -> None:
+    """The robot controller announces arrivals; unknown stations and paths get a JSON 404."""
+    port = free_port()
+    plan = write_plan(tmp_path, avi, trigger={"mode": "http", "control_port": port})
+    proc = _worker(plan, api.url, tmp_path)
+    control = f"http://127.0.0.1:{port}"
+    try:
+        _wait(lambda: _reachable(control + "/status"), 60, "the control port")
+        r = httpx.post(f"{control}/stations/M1-A/arrive")
+        assert r.status_code == 202 and r.json()["station"] == "M1-A"
+        bad = httpx.post(f"{control}/stations/NOPE/arrive")
+        assert bad.status_code == 404 and "unknown station 'NOPE'" in bad.json()["detail"]
+        assert httpx.post(f"{control}/elsewhere").status_code == 404
+        _wait(lambda: len(_all_measurements(api)) == 2, 120, "station M1-A's two spindles")
+        assert {m["spindle_id"] for m in _all_measurements(api)} == set(STATIONS["M1-A"])
+        status = httpx.get(control + "/status").json()
+        assert status["last_station"] == "M1-A" and status["worker_id"] == "robot-1"
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=60)
+
+
+def _reachable(url: str) -> bool:
+    try:
+        return httpx.get(url, timeout=1).status_code == 200
+    except httpx.HTTPError:
+        return False
+
+
+# -- the capture process on its own ------------------------------------------------------------------
+
+def _take_all(capture: Capture, station: str, n: int, timeout_s: float) -> list:
+    return list(capture.take(station, n, timeout_s, threading.Event()))
+
+
+def test_source_that_fails_then_recovers_and_bad_frames_are_skipped(recording: Recording, tmp_path: Path) -> None:
+    """A replay folder that is empty at start (a camera that is not there): the capture fails and backs
+    off, the worker keeps running; once frames appear it opens them. A truncated JPEG, a flat grey frame
+    and a repeated frame are skipped, never measured."""
+    empty, folder, link = tmp_path / "empty", tmp_path / "frames", tmp_path / "camera"
+    empty.mkdir()
+    folder.mkdir()
+    link.symlink_to(empty)  # the "device": swapped atomically to the full folder below
+    plan_path = write_plan(tmp_path, link, camera={"settle_frames": 0, "replay_loop": False})
+    capture = Capture(load_plan(plan_path), Policy(frame_timeout_s=5, startup_grace_s=5, backoff_base_s=0.5,
+                                                   backoff_max_s=2))
+    capture.start()
+    try:
+        _wait(lambda: capture.camera_state == "failed", 30, "the capture to report the missing frames")
+        assert "holds no JPEG or PNG frames" in (capture.last_problem or "")
+        good = recording.frames["M1-A"][1:4]
+        _ok, jpeg = cv2.imencode(".jpg", good[0])
+        (folder / "f0.jpg").write_bytes(jpeg.tobytes()[: len(jpeg) // 2])  # truncated
+        cv2.imwrite(str(folder / "f1.jpg"), np.full_like(good[0], 128))  # flat grey
+        cv2.imwrite(str(folder / "f2.png"), good[0])
+        shutil.copy(folder / "f2.png", folder / "f3.png")  # frozen: the same frame again
+        cv2.imwrite(str(folder / "f4.png"), good[1])
+        (tmp_path / "camera.new").symlink_to(folder)
+        os.replace(tmp_path / "camera.new", link)  # the camera is plugged in
+        frames = _take_all(capture, "M1-A", 2, 30)
+        assert len(frames) == 2
+        assert np.array_equal(frames[0].frame, good[0]) and np.array_equal(frames[1].frame, good[1])
+        # The child reports each skip before it sends the next good frame; the supervisor reads reports
+        # every 0.25 s, so give it a moment.
+        _wait(lambda: set(capture.skipped) == {"truncated", "flat", "frozen"}, 5, f"skips, got {capture.skipped}")
+        assert _take_all(capture, "M1-A", 1, 10) == []  # past the end of a recording that does not loop
+        assert capture.camera_state == "ended"
+    finally:
+        capture.stop()
+
+
+def test_hung_camera_is_killed_and_restarted(tmp_path: Path) -> None:
+    """Opening a FIFO that nobody writes blocks inside OpenCV, like a driver after an unplug: the watchdog
+    kills the capture process after the start-up grace and starts another; the parent never blocks."""
+    fifo = tmp_path / "stuck.avi"
+    os.mkfifo(fifo)
+    plan_path = write_plan(tmp_path, fifo)
+    capture = Capture(load_plan(plan_path), Policy(frame_timeout_s=1.5, startup_grace_s=1.5, backoff_base_s=0.2))
+    capture.start()
+    try:
+        t0 = time.monotonic()
+        assert _take_all(capture, "M1-A", 1, 2.0) == []
+        assert time.monotonic() - t0 < 5
+        _wait(lambda: capture.restarts >= 2, 30, "two watchdog restarts")
+        assert "no frame for" in (capture.last_problem or "")
+    finally:
+        capture.stop()
+
+
+# -- plans, commands and packaging ---------------------------------------------------------------------
+
+def test_example_patrol_plan_is_valid_and_current() -> None:
+    from app.layout import load_layout
+    from app.vision.synth import hbvcam_truth
+    from worker.simulated import example_plan
+
+    plan = load_plan(ROOT / "examples" / "patrol.yaml")
+    layout = load_layout(ROOT / "examples" / "layout.yaml")
+    assert set(plan.spindle_ids()) == set(layout.spindles)
+    assert (ROOT / "examples" / "patrol.yaml").read_text() == example_plan(layout, hbvcam_truth(), "layout.yaml")
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda d: d["stations"][0].update(speed=3), "Extra inputs are not permitted"),
+    (lambda d: d["stations"][1]["spindles"][0].update(roi=[1800, 0, 300, 100]), "lies outside the 1920x1080"),
+    (lambda d: d["stations"].append(dict(d["stations"][0])), "appears twice"),
+    (lambda d: d.pop("calibration"), "no calibration"),
+    (lambda d: d["camera"].update(source="replay", replay_path=None), "needs replay_path"),
+    (lambda d: d["trigger"].update(mode="radio"), "trigger.mode"),
+])
+def test_bad_patrol_plan_names_the_line(tmp_path: Path, edit, message: str) -> None:
+    plan = write_plan(tmp_path, tmp_path)
+    doc = yaml.safe_load(plan.read_text())
+    edit(doc)
+    text = yaml.safe_dump(doc, sort_keys=False)
+    plan.write_text(text)
+    result = subprocess.run([sys.executable, "-m", "app.cli", "worker", "--plan", str(plan)], cwd=str(ROOT),
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    assert "Traceback" not in result.stderr
+    assert str(plan) in result.stderr and message in result.stderr, result.stderr
+    if "Extra" in message:  # the unknown key's own line, counted in the file as written
+        line = next(i for i, t in enumerate(text.splitlines(), start=1) if "speed:" in t)
+        assert f"line {line}: stations[0].speed: Extra inputs are not permitted" in result.stderr
+
+
+def test_worker_without_plan_and_with_missing_calibration(tmp_path: Path) -> None:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("YARN_")}
+    r = subprocess.run([sys.executable, "-m", "app.cli", "worker"], cwd=str(ROOT), env=env, capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 1 and "no patrol plan" in r.stderr
+    plan = write_plan(tmp_path, tmp_path)
+    (tmp_path / "calib.yaml").unlink()
+    r = subprocess.run([sys.executable, "-m", "app.cli", "worker", "--plan", str(plan)], cwd=str(ROOT), env=env,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and "station M1-A: calibration" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_serve_demo_fills_the_dashboard(tmp_path: Path) -> None:
+    """The README's first command: API and worker with the simulated camera; within a minute the dashboard
+    shows measured spindles and the worker's heartbeat; SIGTERM stops both."""
+    port = free_port()
+    env = {k: v for k, v in os.environ.items() if not k.startswith("YARN_")}
+    log = open(tmp_path / "demo.log", "wb")  # noqa: SIM115
+    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--demo", "--port", str(port)], cwd=tmp_path,
+                            env=env, stdout=log, stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        def filled() -> bool:
+            try:
+                d = httpx.get(url + "/dashboard", timeout=5).json()
+            except (httpx.HTTPError, ValueError):
+                return False
+            measured = sum(n for k, n in d["counts"].items() if k != "unknown")
+            return measured >= 2 and bool(d["workers"]) and d["workers"][0]["camera_state"] == "running"
+
+        _wait(filled, 60, "measurements and a heartbeat on the dashboard")
+        assert (tmp_path / "data" / "yarn-margin.db").is_file()
+        out = (tmp_path / "demo.log").read_text()
+        key = out.split("writer key for POST requests (X-API-Key): ", 1)[1].split()[0]
+        assert httpx.post(url + "/measurements", json={}, headers={"X-API-Key": key}).status_code == 422
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=60)
+
+
+def test_docker_files_name_real_entry_points() -> None:
+    """No Docker engine runs here: parse the files and check what they name exists."""
+    from app.cli import build_parser
+
+    compose = yaml.safe_load((ROOT / "docker-compose.yml").read_text())
+    services = compose["services"]
+    assert set(services) == {"api", "worker"}
+    commands = build_parser()._subparsers._group_actions[0].choices  # type: ignore[union-attr]
+    for name, svc in services.items():
+        cmd = svc["command"]
+        assert cmd[0] == "yarn-margin" and cmd[1] in commands, (name, cmd)
+        commands[cmd[1]].parse_args(cmd[2:])  # the options it passes exist
+        assert svc["restart"] == "unless-stopped" and "healthcheck" in svc
+        assert any(v.startswith("yarn-data:") for v in svc["volumes"])
+    assert "/dev/video0:/dev/video0" in services["worker"]["devices"]
+    assert "yarn-data" in compose["volumes"]
+    docker = [line for line in (ROOT / "Dockerfile").read_text().splitlines() if line and not line.startswith("#")]
+    assert docker[0].startswith("FROM python:3.11-slim")
+    users = [line.split()[1] for line in docker if line.startswith("USER ")]
+    assert users and users[-1] not in ("root", "0")
+    assert any("pip install" in line for line in docker)
+    assert (ROOT / ".dockerignore").is_file()

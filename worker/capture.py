@@ -1,0 +1,307 @@
+"""The camera in a supervised child process (after Frigate's capture): it can hang or die without taking
+the worker with it.
+
+The child (``capture_main``) opens the source, keeps a live camera's buffer fresh between stations,
+and on a request for a station sends that many good frames (after ``settle_frames``), skipping empty,
+truncated, flat and frozen ones, through a small queue. It stamps a shared clock at every frame it
+reads. The parent (``Capture``) runs a supervisor thread that applies the pure rules of
+``worker.watchdog`` to that clock: a camera that gives no frame for ``frame_timeout_s`` is killed and
+opened again, with exponential backoff after failed starts. The worker never exits because of its camera.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import multiprocessing as mp
+import queue
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from multiprocessing.context import SpawnProcess
+from multiprocessing.sharedctypes import Synchronized
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from worker.frames import frame_problem
+from worker.plan import PatrolPlan
+from worker.watchdog import Action, CaptureState, Policy, backoff_s, decide
+
+log = logging.getLogger("yarn_margin.capture")
+
+MAX_READ_FAILURES = 30  # consecutive failed reads: the device is gone, start again
+FRAME_QUEUE = 2  # frames in flight from the child: small, so a frame is never old when measured
+
+
+@dataclass(frozen=True)
+class CapturedFrame:
+    request: int
+    station: str
+    captured_at: float  # unix time
+    frame: NDArray[np.uint8]
+
+
+def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock: Any) -> None:
+    """Entry point of the capture process. ``clock`` (shared double) gets the time of every good frame."""
+    from worker.sources import EndOfRecording, SourceError, make_source
+
+    cam = plan.camera
+    try:
+        source = make_source(plan)
+        source.open()
+    except SourceError as exc:
+        status.put(("failed", str(exc)))
+        return
+    except Exception as exc:  # a source that cannot even be built is a failed start, not a dead worker
+        status.put(("failed", f"{type(exc).__name__}: {exc}"))
+        return
+    status.put(("open", source.description))
+    settle = cam.settle_frames
+    station: str | None = None
+    request, wanted = 0, 0
+    previous: bytes | None = None
+    failures = 0
+    try:
+        while True:
+            try:
+                cmd = control.get(timeout=0.2 if (wanted == 0 and source.on_demand and settle == 0) else 0)
+            except queue.Empty:
+                cmd = None
+            if cmd is not None:
+                if cmd[0] == "stop":
+                    return
+                _, request, new_station, wanted = cmd
+                if new_station != station:
+                    station = new_station
+                    source.set_station(station)
+                    settle = cam.settle_frames
+            if wanted == 0 or settle > 0:
+                if source.on_demand and settle == 0:
+                    clock.value = time.time()  # idle and healthy: nothing is asked of a replay or simulation
+                    continue
+                if source.skip():
+                    clock.value = time.time()
+                    settle, failures = max(settle - 1, 0), 0
+                else:
+                    failures += 1
+                    if failures >= MAX_READ_FAILURES:
+                        status.put(("failed", f"{failures} reads in a row failed (unplugged?)"))
+                        return
+                continue
+            frame = source.read()
+            problem, previous_new = frame_problem(frame, cam.width, cam.height, previous)
+            if frame is None:
+                failures += 1
+                if failures >= MAX_READ_FAILURES:
+                    status.put(("failed", f"{failures} reads in a row failed (unplugged?)"))
+                    return
+            if problem is not None:
+                status.put(("skipped", problem))
+                previous = previous_new or previous
+                continue
+            assert frame is not None
+            previous, failures = previous_new, 0
+            now = time.time()
+            clock.value = now
+            _put_fresh(frames, CapturedFrame(request, station or "", now, frame), clock)
+            wanted -= 1
+    except EndOfRecording as exc:
+        status.put(("ended", str(exc)))
+    except SourceError as exc:
+        status.put(("failed", str(exc)))
+    finally:
+        source.close()
+
+
+def _put_fresh(frames: Any, item: CapturedFrame, clock: Any) -> None:
+    """Hand a frame over; while the worker is busy measuring, keep the clock going (we are not stuck)."""
+    while True:
+        try:
+            frames.put(item, timeout=0.5)
+            return
+        except queue.Full:
+            clock.value = time.time()
+
+
+class Capture:
+    """The parent side: start, supervise, restart and stop the capture process; take frames from it."""
+
+    def __init__(self, plan: PatrolPlan, policy: Policy | None = None) -> None:
+        self.plan = plan
+        self.policy = policy or Policy()
+        self._ctx = mp.get_context("spawn")  # no fork of a process with threads and OpenCV state
+        self._lock = threading.Lock()
+        self._proc: SpawnProcess | None = None
+        self._control: Any = None
+        self._frames: Any = None
+        self._status: Any = None
+        self._clock: Synchronized[float] = self._ctx.Value("d", 0.0)
+        self._generation = 0
+        self._state = CaptureState(running=False, opened_at=None, last_frame_at=None, failures=0,
+                                   last_attempt_at=None)
+        self._got_frame_since_start = False
+        self.camera_state = "starting"
+        self.last_problem: str | None = None
+        self.skipped: dict[str, int] = {}
+        self.restarts = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._supervise, name="capture-supervisor", daemon=True)
+        self._request = 0
+
+    # -- lifecycle --------------------------------------------------------------------------------
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5)
+        with self._lock:
+            self._kill()
+        self._set_state("stopped")
+
+    def last_frame_at(self) -> float | None:
+        return self._state.last_frame_at
+
+    def _spawn(self, now: float) -> None:
+        self._control = self._ctx.Queue()
+        self._frames = self._ctx.Queue(maxsize=FRAME_QUEUE)
+        self._status = self._ctx.Queue()
+        self._clock.value = 0.0
+        proc = self._ctx.Process(target=capture_main, name="capture",
+                                 args=(self.plan, self._control, self._frames, self._status, self._clock),
+                                 daemon=True)
+        proc.start()
+        self._proc = proc
+        self._generation += 1
+        self._got_frame_since_start = False
+        self._state = CaptureState(running=True, opened_at=now, last_frame_at=self._state.last_frame_at,
+                                   failures=self._state.failures, last_attempt_at=now)
+
+    def _kill(self) -> None:
+        proc = self._proc
+        if proc is None:
+            return
+        if proc.is_alive():
+            with contextlib.suppress(OSError, ValueError):
+                self._control.put(("stop",))
+            proc.join(timeout=1.0)
+        if proc.is_alive():
+            proc.terminate()
+            proc.join(timeout=2.0)
+        if proc.is_alive():  # a read stuck in the driver ignores SIGTERM
+            proc.kill()
+            proc.join(timeout=2.0)
+        for q in (self._control, self._frames, self._status):
+            q.cancel_join_thread()
+            q.close()
+        self._proc = None
+
+    def _set_state(self, state: str, problem: str | None = None) -> None:
+        if state != self.camera_state:
+            level = logging.INFO if state in ("running", "starting", "stopped") else logging.WARNING
+            log.log(level, "camera %s: %s%s", self.plan.camera.id, state, f" ({problem})" if problem else "")
+        self.camera_state = state
+        if problem:
+            self.last_problem = problem
+
+    # -- supervision ------------------------------------------------------------------------------
+    def _supervise(self) -> None:
+        while not self._stop.is_set():
+            with self._lock:
+                self._tick(time.time())
+            self._stop.wait(0.25)
+
+    def _tick(self, now: float) -> None:
+        ended = self._drain_status()
+        if ended:
+            return
+        clock = float(self._clock.value)
+        if self._proc is not None and clock > 0:
+            self._state = CaptureState(True, self._state.opened_at, clock, 0, self._state.last_attempt_at)
+            if not self._got_frame_since_start:
+                self._got_frame_since_start = True
+            if self.camera_state != "running":
+                self._set_state("running")
+        if self._proc is not None and not self._proc.is_alive():
+            self._mark_failed(now, self.last_problem or f"capture process exited ({self._proc.exitcode})")
+        action = decide(self._state, now, self.policy)
+        if action is Action.RESTART:
+            if self._proc is not None:  # stuck: no frame for too long
+                age = now - (self._state.last_frame_at or self._state.opened_at or now)
+                self._kill()
+                self.restarts += 1
+                self._state = CaptureState(False, None, self._state.last_frame_at, self._state.failures + 1,
+                                           now - 1e9)  # restart at once after a hang; backoff is for failed opens
+                self._set_state("stalled", f"no frame for {age:.0f} s, restarting the capture")
+            self._spawn(now)
+            if self.camera_state not in ("running",):
+                self._set_state("starting")
+        elif action is Action.WAIT:
+            wait = backoff_s(self._state.failures, self.policy) - (now - (self._state.last_attempt_at or now))
+            self._set_state("failed", f"{self.last_problem or 'camera failed'}; next attempt in {wait:.0f} s")
+
+    def _mark_failed(self, now: float, problem: str) -> None:
+        self._kill()
+        failures = 0 if self._got_frame_since_start else self._state.failures + 1
+        self._state = CaptureState(False, None, self._state.last_frame_at, max(failures, 1), now)
+        self.last_problem = problem
+        self._set_state("failed", problem)
+
+    def _drain_status(self) -> bool:
+        """Read the child's messages; True when the recording ended (nothing more to supervise)."""
+        if self._status is None:
+            return self.camera_state == "ended"
+        while True:
+            try:
+                kind, *rest = self._status.get_nowait()
+            except (queue.Empty, OSError, ValueError, EOFError):
+                return self.camera_state == "ended"
+            text = rest[0] if rest else ""
+            if kind == "open":
+                log.info("camera %s opened: %s", self.plan.camera.id, text)
+            elif kind == "skipped":
+                reason = text.split(":", 1)[0]
+                self.skipped[reason] = self.skipped.get(reason, 0) + 1
+                self.last_problem = f"skipped a frame: {text}"
+                log.warning("camera %s: skipped a frame: %s", self.plan.camera.id, text)
+            elif kind == "failed":
+                self.last_problem = text
+            elif kind == "ended":
+                self._kill()
+                self._state = CaptureState(False, None, self._state.last_frame_at, 0, None)
+                self._set_state("ended", text)
+                return True
+
+    # -- frames -----------------------------------------------------------------------------------
+    def take(self, station: str, count: int, timeout_s: float, stop: threading.Event) -> Iterator[CapturedFrame]:
+        """Up to ``count`` good frames of ``station`` (newer than this call), as they arrive; fewer when the
+        camera gives nothing within ``timeout_s`` of the last frame or ``stop`` is set. A capture restarted
+        meanwhile is asked again for what is still missing."""
+        self._request += 1
+        request, remaining = self._request, count
+        asked_generation = -1
+        deadline = time.time() + timeout_s
+        while remaining > 0 and not stop.is_set() and time.time() < deadline:
+            with self._lock:
+                if self.camera_state == "ended":
+                    return
+                generation, frames, control = self._generation, self._frames, self._control
+                if self._proc is not None and generation != asked_generation:
+                    control.put(("want", request, station, remaining))
+                    asked_generation = generation
+            if frames is None:
+                stop.wait(0.2)
+                continue
+            try:
+                item: CapturedFrame = frames.get(timeout=0.2)
+            except (queue.Empty, OSError, ValueError, EOFError):
+                continue
+            if item.request != request:
+                continue  # a frame asked for by an earlier station
+            remaining -= 1
+            deadline = time.time() + timeout_s
+            yield item

@@ -1,0 +1,71 @@
+"""Pure fusion of one spindle's per-frame measurements at a station into the one reading sent.
+
+The frames of a stop see the same bobbin; they differ by sensor noise, MJPEG and the odd bad frame (a
+passing hand, a glitch). The fused radius is the median of the frames that agree with it (within
+3 x 1.4826 MAD, at least ``max_spread_mm / 2``). Its uncertainty stays at the single-frame value (or
+the observed spread, if larger) rather than shrinking by sqrt(n): most of the single-frame budget
+is calibration and edge bias, which all frames of one stop share.
+"""
+
+from __future__ import annotations
+
+import statistics
+from dataclasses import dataclass, field
+
+from app.vision.measure import BobbinMeasurement
+
+
+@dataclass(frozen=True)
+class Fused:
+    radius_mm: float
+    uncertainty_mm: float
+    core_radius_mm: float | None
+    core_source: str | None
+    distance_mm: float
+    frames_used: int
+    frames_total: int
+    spread_mm: float  # max - min of the frames kept
+    flags: list[str] = field(default_factory=list)
+
+    @property
+    def margin_mm(self) -> float | None:
+        return None if self.core_radius_mm is None else self.radius_mm - self.core_radius_mm
+
+
+def fuse(readings: list[BobbinMeasurement], frames_total: int, min_frames: int,
+         max_spread_mm: float) -> Fused | None:
+    """The fused reading, or None when fewer than ``min_frames`` frames measured the spindle.
+
+    Flags: every flag raised in at least half the frames kept; ``frames_disagree`` when the kept frames
+    spread wider than ``max_spread_mm`` or more than a third were rejected as outliers.
+    """
+    if len(readings) < min_frames:
+        return None
+    radii = [r.radius_mm for r in readings]
+    centre = statistics.median(radii)
+    mad = statistics.median(abs(x - centre) for x in radii)
+    window = max(3 * 1.4826 * mad, max_spread_mm / 2)
+    kept = [r for r in readings if abs(r.radius_mm - centre) <= window]
+    radius = statistics.median(r.radius_mm for r in kept)
+    spread = max(r.radius_mm for r in kept) - min(r.radius_mm for r in kept)
+    single = statistics.median(r.uncertainty_mm for r in kept)
+    robust_sd = 1.4826 * statistics.median(abs(r.radius_mm - radius) for r in kept)
+    counts: dict[str, int] = {}
+    for r in kept:
+        for f in set(r.flags):
+            counts[f] = counts.get(f, 0) + 1
+    flags = sorted(f for f, n in counts.items() if 2 * n >= len(kept))
+    if spread > max_spread_mm or 3 * (len(readings) - len(kept)) > len(readings):
+        flags.append("frames_disagree")
+    if len(kept) < min_frames and "frames_disagree" not in flags:
+        flags.append("frames_disagree")
+    cores = [r.core_radius_mm for r in kept if r.core_radius_mm is not None]
+    sources = [r.core_source for r in kept if r.core_source is not None]
+    return Fused(
+        radius_mm=radius,
+        uncertainty_mm=max(single, robust_sd),
+        core_radius_mm=statistics.median(cores) if cores else None,
+        core_source=statistics.mode(sources) if sources else None,
+        distance_mm=statistics.median(r.distance_mm for r in kept),
+        frames_used=len(kept), frames_total=frames_total, spread_mm=spread, flags=flags,
+    )

@@ -1,0 +1,242 @@
+"""The worker: at each station take frames, measure every spindle in view, fuse, queue, deliver.
+
+Threads: the main thread runs stations (on a timer, or on arrivals announced over HTTP); the capture
+supervisor (``worker.capture``) keeps the camera process alive; the sender (``worker.sender``) drains
+the durable queue to the API and reports the heartbeat. SIGTERM or SIGINT ends the current station,
+flushes what the API will take within ``flush_s`` and exits 0; what is left stays queued for next time.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import logging
+import queue
+import signal
+import threading
+import time
+import uuid
+from datetime import UTC, datetime
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+from typing import Any
+
+from app.vision.camera import StereoCalibration, split_side_by_side
+from app.vision.errors import VisionError
+from app.vision.measure import BobbinMeasurement, MeasureOptions, measure_rois
+from worker.capture import Capture
+from worker.fuse import fuse
+from worker.plan import PatrolPlan, Station
+from worker.queue import DurableQueue
+from worker.sender import Sender
+from worker.watchdog import Policy
+
+log = logging.getLogger("yarn_margin.worker")
+
+RECENT_ERRORS = 10
+
+
+def _iso(t: float | None) -> str | None:
+    return None if t is None else datetime.fromtimestamp(t, UTC).isoformat().replace("+00:00", "Z")
+
+
+class Worker:
+    def __init__(self, plan: PatrolPlan, api_url: str, api_key: str | None, worker_id: str, queue_path: Path,
+                 patrols: int | None = None, flush_s: float = 10.0, policy: Policy | None = None) -> None:
+        self.plan = plan
+        self.worker_id = worker_id
+        self.patrols = patrols
+        self.flush_s = flush_s
+        self.policy = policy or Policy()
+        self.calibrations: dict[str, StereoCalibration] = plan.calibrations()  # bad files fail at start
+        self.queue_path = queue_path
+        self.queue = DurableQueue(queue_path)
+        self.capture = Capture(plan, self.policy)
+        self.sender = Sender(api_url, api_key, worker_id, queue_path, self.heartbeat, self.policy)
+        self.stop_event = threading.Event()
+        self.arrivals: queue.Queue[str] = queue.Queue()
+        self.last_station: str | None = None
+        self.errors: collections.deque[str] = collections.deque(maxlen=RECENT_ERRORS)
+        self.stations_done = 0
+        self.measurements_queued = 0
+        self._control: ThreadingHTTPServer | None = None
+        self.options = MeasureOptions()
+
+    # -- reporting --------------------------------------------------------------------------------
+    def heartbeat(self) -> dict[str, Any]:
+        state = self.capture.camera_state
+        errors = list(self.errors)
+        for problem in (self.capture.last_problem if state != "running" else None, self.sender.api_problem):
+            if problem and problem not in errors:
+                errors.append(problem)
+        return {"last_frame_at": _iso(self.capture.last_frame_at()), "camera_state": state,
+                "queue_length": self.sender.queue_length, "last_station": self.last_station,
+                "errors": [e[:500] for e in errors[-20:]]}
+
+    def _error(self, text: str) -> None:
+        log.warning("%s", text)
+        self.errors.append(f"{_iso(time.time())} {text}")
+
+    # -- running ----------------------------------------------------------------------------------
+    def request_stop(self, *_: object) -> None:
+        if not self.stop_event.is_set():
+            log.info("stopping: finishing the current station and flushing the queue")
+        self.stop_event.set()
+
+    def run(self) -> int:
+        """Run until stopped (or ``patrols`` patrols are done); returns the exit code."""
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, self.request_stop)
+            signal.signal(signal.SIGINT, self.request_stop)
+        trigger = self.plan.file.trigger
+        log.info("worker %s: %d stations, camera %s (%s), trigger %s, queue %s (%d waiting)", self.worker_id,
+                 len(self.plan.stations), self.plan.camera.id, self.plan.camera.source, trigger.mode,
+                 self.queue_path, len(self.queue))
+        self.sender.start()
+        if self.patrols != 0:
+            self.capture.start()
+        try:
+            if self.patrols == 0:
+                pass  # deliver what is queued, nothing else
+            elif trigger.mode == "http":
+                self._start_control()
+                self._run_arrivals()
+            else:
+                self._run_timer(trigger.interval_s)
+        finally:
+            if self._control is not None:
+                self._control.shutdown()
+                self._control.server_close()
+            self.capture.stop()
+            left = self.sender.stop(self.flush_s)
+            self.queue.close()
+        if left:
+            log.warning("%d measurement(s) still queued in %s; they are delivered on the next start", left,
+                        self.queue_path)
+        log.info("worker %s stopped: %d stations, %d measurements queued this run, %d delivered, %d rejected",
+                 self.worker_id, self.stations_done, self.measurements_queued, self.sender.delivered,
+                 self.sender.rejected)
+        return 3 if left and self.patrols is not None else 0  # forever-mode: what is left waits for next time
+
+    def _run_timer(self, interval_s: float) -> None:
+        patrol = 0
+        while not self.stop_event.is_set() and (self.patrols is None or patrol < self.patrols):
+            patrol += 1
+            for station in self.plan.stations:
+                if self.stop_event.is_set():
+                    return
+                started = time.time()
+                self.run_station(station)
+                if self.capture.camera_state == "ended":
+                    self._error("the recording ended; no more stations")
+                    return
+                self.stop_event.wait(max(0.0, started + interval_s - time.time()))
+
+    def _run_arrivals(self) -> None:
+        while not self.stop_event.is_set():
+            try:
+                station_id = self.arrivals.get(timeout=0.5)
+            except queue.Empty:
+                continue
+            station = self.plan.station(station_id)
+            if station is not None:
+                self.run_station(station)
+
+    # -- one station ------------------------------------------------------------------------------
+    def run_station(self, station: Station) -> int:
+        """Measure the station's spindles over ``fusion.frames`` frames and queue one reading per spindle
+        measured in enough frames. Returns the number queued."""
+        fusion = self.plan.file.fusion
+        self.last_station = station.id
+        calib = self.calibrations[station.id]
+        rois = self.plan.rois(station)
+        readings: dict[str, list[BobbinMeasurement]] = {v.spindle: [] for v in station.spindles}
+        reasons: dict[str, str] = {}
+        times: list[float] = []
+        frames = 0
+        timeout = self.policy.frame_timeout_s + self.policy.startup_grace_s
+        for item in self.capture.take(station.id, fusion.frames, timeout, self.stop_event):
+            frames += 1
+            times.append(item.captured_at)
+            try:
+                left, right = split_side_by_side(item.frame, swap=self.plan.camera.swap_halves)
+                outcomes = measure_rois(left, right, calib, rois, self.options)
+            except VisionError as exc:
+                self._error(f"station {station.id}: frame not measurable: {exc}")
+                continue
+            for view, outcome in zip(station.spindles, outcomes, strict=True):
+                if isinstance(outcome, VisionError):
+                    reasons[view.spindle] = str(outcome)
+                else:
+                    readings[view.spindle].append(outcome)
+        if frames == 0:
+            if not self.stop_event.is_set():
+                self._error(f"station {station.id}: no frame from the camera ({self.capture.camera_state})")
+            return 0
+        measured_at = _iso(sorted(times)[len(times) // 2])
+        queued = 0
+        for view in station.spindles:
+            fused = fuse(readings[view.spindle], frames, fusion.min_frames, fusion.max_spread_mm)
+            if fused is None:
+                got = len(readings[view.spindle])
+                self._error(f"station {station.id}: spindle {view.spindle} measured in {got} of {frames} frames "
+                            f"(need {fusion.min_frames}): {reasons.get(view.spindle, 'no reading')}")
+                continue
+            client_id = f"{self.worker_id}:{uuid.uuid4().hex}"
+            payload = {
+                "client_id": client_id, "spindle_id": view.spindle, "measured_at": measured_at,
+                "radius_mm": round(fused.radius_mm, 4), "uncertainty_mm": round(fused.uncertainty_mm, 4),
+                "core_radius_mm": None if fused.core_radius_mm is None else round(fused.core_radius_mm, 4),
+                "core_source": fused.core_source,
+                "margin_mm": None if fused.margin_mm is None else round(fused.margin_mm, 4),
+                "distance_mm": round(fused.distance_mm, 2), "flags": fused.flags, "method": "geometric",
+                "source": "patrol", "camera_id": self.plan.camera.id, "station": station.id,
+            }
+            if self.queue.put(client_id, payload):
+                queued += 1
+        self.measurements_queued += queued
+        self.stations_done += 1
+        self.sender.wake()
+        log.info("station %s: %d frames, %d of %d spindles queued (%d waiting)", station.id, frames, queued,
+                 len(station.spindles), len(self.queue))
+        return queued
+
+    # -- HTTP trigger -----------------------------------------------------------------------------
+    def _start_control(self) -> None:
+        trigger = self.plan.file.trigger
+        worker = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def _json(self, status: int, body: dict[str, Any]) -> None:
+                data = json.dumps(body).encode()
+                self.send_response(status)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(data)))
+                self.end_headers()
+                self.wfile.write(data)
+
+            def do_POST(self) -> None:
+                parts = self.path.strip("/").split("/")
+                if len(parts) != 3 or parts[0] != "stations" or parts[2] != "arrive":
+                    self._json(404, {"detail": f"no such endpoint: POST {self.path}; "
+                                               "use POST /stations/{station_id}/arrive"})
+                    return
+                if worker.plan.station(parts[1]) is None:
+                    self._json(404, {"detail": f"unknown station {parts[1]!r} (not in the patrol plan)"})
+                    return
+                worker.arrivals.put(parts[1])
+                self._json(202, {"station": parts[1], "waiting": worker.arrivals.qsize()})
+
+            def do_GET(self) -> None:
+                if self.path.rstrip("/") != "/status":
+                    self._json(404, {"detail": f"no such endpoint: GET {self.path}; use GET /status"})
+                    return
+                self._json(200, {"worker_id": worker.worker_id, **worker.heartbeat()})
+
+            def log_message(self, format: str, *args: Any) -> None:
+                log.debug("control: " + format, *args)
+
+        self._control = ThreadingHTTPServer((trigger.control_host, trigger.control_port), Handler)
+        threading.Thread(target=self._control.serve_forever, name="control", daemon=True).start()
+        log.info("waiting for arrivals on http://%s:%d/stations/{id}/arrive", trigger.control_host,
+                 self._control.server_address[1])
