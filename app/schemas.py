@@ -27,6 +27,15 @@ def iso_utc(value: datetime | None) -> str | None:
 UtcTime = Annotated[datetime, PlainSerializer(iso_utc, return_type=str)]
 
 
+class RadiusProfile(_Model):
+    """A cone's radius along the visible package (mm): top, middle, bottom of the image, and its large end."""
+
+    top: float = Field(gt=0, lt=1000)
+    middle: float = Field(gt=0, lt=1000)
+    bottom: float = Field(gt=0, lt=1000)
+    large_end: float = Field(gt=0, lt=1000)
+
+
 class MeasurementCreate(_Model):
     client_id: str = Field(min_length=1, max_length=128, description="unique per measurement; retries reuse it")
     spindle_id: str = Field(min_length=1, max_length=64)
@@ -42,6 +51,11 @@ class MeasurementCreate(_Model):
     source: Literal["patrol", "adhoc"] = "patrol"
     camera_id: str | None = Field(default=None, max_length=64)
     station: str | None = Field(default=None, max_length=64)
+    shape: Literal["cylinder", "cone", "unknown"] | None = Field(
+        default=None, description="package shape seen (issue 6); cone: radius_mm is the mid-height radius")
+    half_angle_deg: float | None = Field(default=None, gt=-45, lt=45, description="cone half-angle")
+    radius_profile_mm: RadiusProfile | None = None
+    yarn_volume_cm3: float | None = Field(default=None, ge=0, lt=1e6)
 
 
 class MeasurementBatch(_Model):
@@ -65,7 +79,10 @@ class MeasurementPublic(BaseModel):
     source: str
     camera_id: str | None
     station: str | None
-
+    shape: str | None = None
+    half_angle_deg: float | None = None
+    radius_profile_mm: dict[str, float] | None = None
+    yarn_volume_cm3: float | None = None
 
 
 class StoredItem(BaseModel):
@@ -99,6 +116,8 @@ class MarginPublic(BaseModel):
     method: str | None
     source: str | None
     flags: list[str]
+    shape: str | None = None  # cylinder | cone | unknown, as last measured; radius_mm is mid-height for a cone
+    half_angle_deg: float | None = None
     prediction_state: Literal["consuming", "stopped", "new_bobbin", "insufficient_data"] = "insufficient_data"
     predicted_empty_at: UtcTime | None = None
     predicted_empty_interval: list[UtcTime] | None = None  # [earliest, latest], 95 %

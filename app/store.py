@@ -27,7 +27,7 @@ from app.db.models import (
 )
 from app.layout import Layout
 from app.schemas import MarginPublic, MeasurementCreate, PredictionPublic, StoredItem, WorkerHeartbeatCreate
-from app.yarn import margin_pct, remaining_length_m, remaining_mass_g, status_of
+from app.yarn import margin_pct, remaining_length_m, remaining_mass_g, shape_flags, status_of
 
 
 class UnknownSpindleError(Exception):
@@ -120,11 +120,17 @@ def _insert(session: Session, items: Sequence[MeasurementCreate], now: datetime,
         if m.client_id in seen:  # the same id twice in one batch: one measurement
             out.append(StoredItem(client_id=m.client_id, id=seen[m.client_id], created=False))
             continue
+        flags = list(m.flags)
+        if layout is not None and m.spindle_id in layout.spindles:
+            flags += [f for f in shape_flags(m.shape, layout.spindles[m.spindle_id].shape) if f not in flags]
         row = Measurement(
             client_id=m.client_id, spindle_id=m.spindle_id, measured_at=m.measured_at.astimezone(UTC),
             received_at=now, radius_mm=m.radius_mm, core_radius_mm=m.core_radius_mm, core_source=m.core_source,
             margin_mm=m.margin_mm, uncertainty_mm=m.uncertainty_mm, distance_mm=m.distance_mm,
-            flags=list(m.flags), method=m.method, source=m.source, camera_id=m.camera_id, station=m.station,
+            flags=flags, method=m.method, source=m.source, camera_id=m.camera_id, station=m.station,
+            shape=m.shape, half_angle_deg=m.half_angle_deg,
+            radius_profile_mm=None if m.radius_profile_mm is None else m.radius_profile_mm.model_dump(),
+            yarn_volume_cm3=m.yarn_volume_cm3,
         )
         session.add(row)
         session.flush()
@@ -240,7 +246,8 @@ def _margin_view(layout: Layout, spindle_id: str, state: SpindleState | None, no
         margin_pct=round(pct, 2), remaining_mass_g=round(mass, 1),
         remaining_length_m=round(remaining_length_m(mass, sp.spec), 1), uncertainty_mm=round(state.uncertainty_mm, 4),
         measured_at=measured_at, age_s=round(age, 1), method=state.method, source=state.source,
-        flags=list(state.flags or []),
+        flags=list(state.flags or []), shape=state.shape,
+        half_angle_deg=None if state.half_angle_deg is None else round(state.half_angle_deg, 3),
     )
 
 

@@ -71,3 +71,12 @@ def status_of(margin_mm: float | None, pct: float | None, age_s: float | None, s
     if pct <= spec.low_pct:
         return Status.LOW
     return Status.OK
+
+
+def shape_flags(measured_shape: str | None, expected_shape: str) -> list[str]:
+    """``shape_mismatch`` when the camera sees a sound cylinder where the layout's bobbin type declares a
+    cone, or the other way round: the layout or the creel is wrong, and someone should look. An
+    ``unknown`` shape carries ``shape_inconsistent`` from the measurement core already."""
+    if measured_shape in ("cylinder", "cone") and measured_shape != expected_shape:
+        return ["shape_mismatch"]
+    return []

@@ -38,3 +38,33 @@ def exact_edges(P: np.ndarray, centre: np.ndarray, axis: np.ndarray, radius: flo
         edges.append(EdgeLine(slope, x_ref, y_ref, np.diag([1e-10, 1e-4]), (y_ref - 200, y_ref + 200), 400, 0.0))
     edges.sort(key=lambda e: e.x_ref)
     return edges
+
+
+def cone_edges(P: np.ndarray, apex: np.ndarray, axis: np.ndarray, half_angle_rad: float, y_ref: float = 540.0,
+               noise_px: float = 0.0, rng: np.random.Generator | None = None) -> list[EdgeLine]:
+    """The two silhouette lines of the cone (apex, axis: the radius grows along +axis) seen by camera P.
+
+    Each is a plane through the camera centre and the apex whose unit normal n has n . axis = -sin(alpha)
+    (pointing out of the cone): two solutions of a rotation about the centre-apex line."""
+    M = P[:, :3]
+    C = -np.linalg.solve(M, P[:, 3])
+    a = axis / np.linalg.norm(axis)
+    w = (C - apex) / np.linalg.norm(C - apex)
+    e1 = np.cross(w, [1.0, 0.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(w, e1)
+    p, q = e1 @ a, e2 @ a
+    phi, t0 = np.arctan2(q, p), np.arccos(-np.sin(half_angle_rad) / np.hypot(p, q))
+    edges = []
+    for t in (phi + t0, phi - t0):
+        n = np.cos(t) * e1 + np.sin(t) * e2
+        line = np.linalg.solve(M.T, n)
+        slope = -line[1] / line[0]
+        x_ref = -(line[1] * y_ref + line[2]) / line[0]
+        cov = np.diag([(noise_px * np.sqrt(12) / 400) ** 2 + 1e-14, noise_px**2 + 1e-12])
+        if rng is not None and noise_px > 0:
+            x_ref += rng.normal(0, noise_px)
+            slope += rng.normal(0, noise_px * np.sqrt(12) / 400)
+        edges.append(EdgeLine(slope, x_ref, y_ref, cov, (y_ref - 200, y_ref + 200), 400, 0.0))
+    edges.sort(key=lambda e: e.x_ref)
+    return edges

@@ -62,7 +62,8 @@ def test_measure_side_by_side_json(files) -> None:
     assert set(body) == {"bobbins", "method", "elapsed_ms"}
     assert body["method"] == "geometric" and len(body["bobbins"]) >= 2
     keys = {"radius_mm", "core_radius_mm", "core_source", "margin_mm", "distance_mm", "center_mm",
-            "uncertainty_mm", "roi", "match_score", "flags"}
+            "uncertainty_mm", "roi", "match_score", "flags", "shape", "shape_residual", "shape_reason",
+            "half_angle_deg", "radius_profile_mm", "package_height_mm", "yarn_volume_cm3"}
     for b in body["bobbins"]:
         assert set(b) == keys
         assert len(b["center_mm"]) == 3 and len(b["roi"]) == 4

@@ -61,4 +61,5 @@ def test_service_refuses_a_schema_that_is_behind(tmp_path: Path) -> None:
     assert "yarn-margin db upgrade" in proc.stderr and "Traceback" not in proc.stderr
     up = subprocess.run([sys.executable, "-m", "app.cli", "db", "upgrade"], env=env, capture_output=True, text=True,
                         timeout=120)
-    assert up.returncode == 0 and "schema revision: 0002" in up.stdout
+    head = migrate.head_revision(env["YARN_DATABASE_URL"])
+    assert up.returncode == 0 and f"schema revision: {head} (head {head})" in up.stdout

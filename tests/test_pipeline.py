@@ -10,6 +10,7 @@ from app.vision.errors import InputError, NoBobbinError
 from app.vision.localise import Roi
 from app.vision.measure import MeasureOptions, measure_stereo
 from app.vision.synth import Bobbin, Imaging, Scene, bench_scene, render_stereo
+from tests import tolerances as tol
 from tests.tolerances import (
     CORE_MM,
     DISTANCE_MM,
@@ -125,17 +126,20 @@ def test_mismatched_and_wrong_resolution_inputs(estimated_calibration, demo_rend
         measure_stereo(render.left, render.right, estimated_calibration, rois=[Roi(1800, 900, 300, 300)])
 
 
-def test_a_cone_is_never_reported_as_a_plain_cylinder(true_calibration, estimated_calibration) -> None:
-    """Until cones are measured (issue 6), a conical package gets an error or a result flagged
-    shape_inconsistent, never a bare radius (cylinders are checked flag-free in the tests above)."""
-    flagged = 0
+def test_full_frame_cones_are_cones_or_not_found(true_calibration, estimated_calibration) -> None:
+    """Without ROIs (full-frame localisation), a conical package is measured as a cone or not found at all
+    (the template score of a steeper cone's trapezoid falls below the full-frame threshold, 0.8); never
+    a cylinder. With ROIs every cone is measured: tests/test_shape.py."""
+    measured = 0
     for half_angle in (3.0, 6.0, 9.0):
         cone = Bobbin((20.0, 0.0, 600.0), 60.0, 170.0, 20.0, 230.0, cone_half_angle_deg=half_angle)
         render = render_stereo(true_calibration, Scene([cone], seed=9), Imaging(jpeg_quality=92))
         try:
             result = measure_stereo(render.left, render.right, estimated_calibration)
         except NoBobbinError:
-            continue  # an error is an acceptable answer; a plain radius is not
-        assert all("shape_inconsistent" in b.flags for b in result.bobbins), half_angle
-        flagged += 1
-    assert flagged >= 1  # the shallow cone is located and flagged (steeper ones are not located yet: issue 6)
+            continue  # an error is an acceptable answer; a cylinder's radius is not
+        for b in result.bobbins:
+            assert b.shape == "cone", (half_angle, b.shape, b.shape_reason)
+            assert b.half_angle_deg is not None and abs(b.half_angle_deg - half_angle) < tol.CONE_HALF_ANGLE_DEG
+        measured += 1
+    assert measured >= 1  # the 3 degree cone is found in full frame

@@ -15,3 +15,14 @@ PIPELINE_TILT_MM = 0.35
 CORE_MM = 0.5
 # Distance from the left camera to the axis.
 DISTANCE_MM = 6.0
+# Cones (issue 6), rendered and measured with the chessboard-estimated calibration: the issue's targets.
+CONE_MID_RADIUS_MM = 0.5
+CONE_HALF_ANGLE_DEG = 0.2
+# A cone's radius at the top and bottom of the visible package: the mid-height radius plus the ends'
+# axial position, which comes from the coarse outline (about 2 mm along the axis).
+CONE_PROFILE_MM = 1.0
+# Yarn volume of a rendered package against the analytic frustum: the visible height is the weak term.
+VOLUME_REL = 0.04
+# Analytic cone planes with 0.05 px edge noise: half-angle and radius scatter (one sigma) stay below.
+CONE_ANALYTIC_SD_DEG = 0.06
+CONE_ANALYTIC_SD_MM = 0.05

@@ -5,6 +5,9 @@ passing hand, a glitch). The fused radius is the median of the frames that agree
 3 x 1.4826 MAD, at least ``max_spread_mm / 2``). Its uncertainty stays at the single-frame value (or
 the observed spread, if larger) rather than shrinking by sqrt(n): most of the single-frame budget
 is calibration and edge bias, which all frames of one stop share.
+
+The shape is the one most kept frames saw (``unknown`` and ``shape_inconsistent`` when none has a
+majority); half-angle, radius profile and volume are medians over the frames of that shape.
 """
 
 from __future__ import annotations
@@ -26,6 +29,10 @@ class Fused:
     frames_total: int
     spread_mm: float  # max - min of the frames kept
     flags: list[str] = field(default_factory=list)
+    shape: str = "cylinder"  # the shape most frames saw; "unknown" when no shape has a majority
+    half_angle_deg: float | None = None
+    radius_profile_mm: dict[str, float] | None = None
+    yarn_volume_cm3: float | None = None
 
     @property
     def margin_mm(self) -> float | None:
@@ -59,6 +66,16 @@ def fuse(readings: list[BobbinMeasurement], frames_total: int, min_frames: int,
         flags.append("frames_disagree")
     if len(kept) < min_frames and "frames_disagree" not in flags:
         flags.append("frames_disagree")
+    shapes = [r.shape for r in kept]
+    shape = max(set(shapes), key=shapes.count)
+    if 2 * shapes.count(shape) <= len(shapes):
+        shape = "unknown"
+    if shape == "unknown" and "shape_inconsistent" not in flags:
+        flags = sorted([*flags, "shape_inconsistent"])
+    same = [r for r in kept if r.shape == shape]
+    angles = [r.half_angle_deg for r in same if r.half_angle_deg is not None]
+    profiles = [r.radius_profile_mm for r in same if r.radius_profile_mm is not None]
+    volumes = [r.yarn_volume_cm3 for r in same if r.yarn_volume_cm3 is not None]
     cores = [r.core_radius_mm for r in kept if r.core_radius_mm is not None]
     sources = [r.core_source for r in kept if r.core_source is not None]
     return Fused(
@@ -67,5 +84,8 @@ def fuse(readings: list[BobbinMeasurement], frames_total: int, min_frames: int,
         core_radius_mm=statistics.median(cores) if cores else None,
         core_source=statistics.mode(sources) if sources else None,
         distance_mm=statistics.median(r.distance_mm for r in kept),
-        frames_used=len(kept), frames_total=frames_total, spread_mm=spread, flags=flags,
+        frames_used=len(kept), frames_total=frames_total, spread_mm=spread, flags=flags, shape=shape,
+        half_angle_deg=statistics.median(angles) if angles else None,
+        radius_profile_mm={k: statistics.median(p[k] for p in profiles) for k in profiles[0]} if profiles else None,
+        yarn_volume_cm3=statistics.median(volumes) if volumes else None,
     )

@@ -191,6 +191,11 @@ class Worker:
                 "margin_mm": None if fused.margin_mm is None else round(fused.margin_mm, 4),
                 "distance_mm": round(fused.distance_mm, 2), "flags": fused.flags, "method": "geometric",
                 "source": "patrol", "camera_id": self.plan.camera.id, "station": station.id,
+                "shape": fused.shape,
+                "half_angle_deg": None if fused.half_angle_deg is None else round(fused.half_angle_deg, 4),
+                "radius_profile_mm": None if fused.radius_profile_mm is None
+                else {k: round(v, 4) for k, v in fused.radius_profile_mm.items()},
+                "yarn_volume_cm3": None if fused.yarn_volume_cm3 is None else round(fused.yarn_volume_cm3, 2),
             }
             if self.queue.put(client_id, payload):
                 queued += 1

@@ -46,10 +46,15 @@ class _Reading:
     flags: Mapped[list[str]] = mapped_column(JSON, default=list)
     method: Mapped[str] = mapped_column(String(16))
     source: Mapped[str] = mapped_column(String(16))  # "patrol" or "adhoc"
+    shape: Mapped[str | None] = mapped_column(String(16))  # cylinder | cone | unknown (issue 6)
+    half_angle_deg: Mapped[float | None] = mapped_column(Float)
+    radius_profile_mm: Mapped[dict[str, float] | None] = mapped_column(JSON)
+    yarn_volume_cm3: Mapped[float | None] = mapped_column(Float)
 
 
 READING_COLUMNS = ("measured_at", "radius_mm", "core_radius_mm", "core_source", "margin_mm", "uncertainty_mm",
-                   "distance_mm", "flags", "method", "source")
+                   "distance_mm", "flags", "method", "source", "shape", "half_angle_deg", "radius_profile_mm",
+                   "yarn_volume_cm3")
 
 
 class Measurement(_Reading, Base):

@@ -180,13 +180,14 @@ def _coherent_steps(grad: FloatArray, rows: NDArray[np.int64], origin: FloatArra
 
 
 def find_edge_points(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_x: FloatArray, side: str,
-                     scan_out_px: int | None = None) -> RawEdge:
+                     scan_out_px: int | None = None, refine_px: int = 0) -> RawEdge:
     """Sub-pixel silhouette positions on each row, searched from ``guess_x``.
 
     ``side``: "left" (background at smaller x) or "right".
     With ``scan_out_px`` (first pass) each row is searched from ``SCAN_IN_PX`` inside the guess to
     ``scan_out_px`` outside it, and the step on the line through most rows wins (``_coherent_steps``).
-    Without it (second pass, aimed by the first) the strongest step within ``REFINE_PX`` wins.
+    Without it (second pass, aimed by the first) the clear step nearest the guess within ``REFINE_PX``
+    (or ``refine_px``, when given) wins.
     """
     outward = -1 if side == "left" else 1
     guess = np.round(guess_x).astype(np.int64)
@@ -194,7 +195,7 @@ def find_edge_points(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_x
     if scan_out_px is not None:
         near, far = SCAN_IN_PX, scan_out_px
     else:
-        near, far = REFINE_PX, REFINE_PX
+        near = far = refine_px or REFINE_PX
     # Window in scan order: index 0 is `near` px inside the guess, increasing outwards.
     length = near + far + 1 + 2 * pad
     start = guess - near - pad if outward > 0 else guess - far - pad
@@ -395,3 +396,18 @@ def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np
         lines.append(replace(line, cov=cov))
         xs.extend([float(second.x.min()), float(second.x.max())])
     return Silhouette(lines[0], lines[1], (min(xs), max(xs)))
+
+
+def bend_px(x: FloatArray, y: FloatArray, line: EdgeLine, parts: int = 4) -> float:
+    """How far a side departs from its straight line, robustly (px): the range of the median residual
+    over ``parts`` consecutive stretches of its rows. Straight sides give a few hundredths of a pixel;
+    a side made of two straight pieces (a step: two packages merged, a sloughed layer), a curved one (a
+    bulge) or one partly hidden shows its shape, while a few rows hijacked by clutter do not move a
+    median.
+    """
+    if len(y) < 4 * parts:
+        return 0.0
+    order = np.argsort(y)
+    resid = (x - (line.slope * (y - line.y_ref) + line.x_ref))[order]
+    medians = [float(np.median(chunk)) for chunk in np.array_split(resid, parts)]
+    return max(medians) - min(medians)

@@ -12,9 +12,10 @@ rectified rows must overlap and the disparity must fall in the search range.
 
 from __future__ import annotations
 
+import math
 import time
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any, overload
 
 import cv2
@@ -23,10 +24,11 @@ from numpy.typing import NDArray
 
 from app.vision import baselines
 from app.vision.camera import StereoCalibration, check_pair
-from app.vision.edges import Silhouette, first_steps, measure_silhouette, rectify_points
+from app.vision.edges import Silhouette, bend_px, find_edge_points, first_steps, measure_silhouette, rectify_points
 from app.vision.errors import InputError, NoBobbinError, VisionError
 from app.vision.localise import Candidate, Region, Roi, load_template, locate_bobbins
-from app.vision.solver import CircleFit, fit_circle_with_covariance
+from app.vision.shape import ConeFit, ShapeVerdict, classify, fit_cone_with_covariance, yarn_volume_mm3
+from app.vision.solver import CircleFit, EdgeLine, cross_section_basis, fit_circle_with_covariance
 
 FloatArray = NDArray[np.float64]
 
@@ -38,10 +40,6 @@ SIDE_WIDTH_FRACTION = 0.9
 # Rows trimmed off each end of the straight sides (the end faces curve into them).
 END_TRIM_PX, END_TRIM_FRACTION = 4, 0.04
 MIN_CORE_ROWS = 16
-# Above this, the four silhouette planes do not share one axis direction: the package is not a cylinder
-# (a cone of 3 degrees gives about 0.04; cylinders on renders stay near 2e-4, tilted or not). Its radius
-# would be a confident wrong number, so it is flagged shape_inconsistent (cones proper: issue 6).
-SHAPE_AXIS_RESIDUAL = 0.01
 MAX_RIGHT_TRIES = 3
 
 
@@ -81,6 +79,15 @@ class BobbinMeasurement:
     roi: tuple[int, int, int, int]
     match_score: float
     flags: list[str] = field(default_factory=list)
+    # Shape (issue 6): cylinder, cone or unknown, and the fit residual that decided it. For a cone,
+    # radius_mm is the radius at the visible package's mid-height and center_mm the axis point there.
+    shape: str = "cylinder"
+    shape_residual: float = 0.0
+    shape_reason: str = ""
+    half_angle_deg: float | None = None  # cones: > 0 when the package widens downwards in the image
+    radius_profile_mm: dict[str, float] | None = None  # top, middle, bottom, large_end (visible package)
+    package_height_mm: float | None = None  # visible package length along the axis
+    yarn_volume_cm3: float | None = None  # between package surface and core, over package_height_mm
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -94,6 +101,14 @@ class BobbinMeasurement:
             "roi": list(self.roi),
             "match_score": round(self.match_score, 4),
             "flags": list(self.flags),
+            "shape": self.shape,
+            "shape_residual": round(self.shape_residual, 6),
+            "shape_reason": self.shape_reason,
+            "half_angle_deg": None if self.half_angle_deg is None else round(self.half_angle_deg, 4),
+            "radius_profile_mm": None if self.radius_profile_mm is None
+            else {k: round(v, 4) for k, v in self.radius_profile_mm.items()},
+            "package_height_mm": None if self.package_height_mm is None else round(self.package_height_mm, 2),
+            "yarn_volume_cm3": None if self.yarn_volume_cm3 is None else round(self.yarn_volume_cm3, 2),
         }
 
 
@@ -329,14 +344,18 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
         raise NoBobbinError("too few rows of clean silhouette edge to fit the package sides")
     _, other, sil_r, pkg = min(tried, key=lambda item: item[0])
     flags: list[str] = []
+    shape = _shape(calib, sil_l, sil_r, pkg, cand.package, gray_l, other.package, gray_r)
+    # A cone's silhouette planes do not share the cylinder fit's axis; the core tube shares the cone's.
+    axis_fit = pkg.fit if shape.verdict.shape == "cylinder" else replace(
+        pkg.fit, axis_point_mm=shape.cone.axis_point_mm, axis_dir=shape.cone.axis_dir)
 
     # The core tube shares the package's axis; both stubs together give the longest lines.
     core_radius, core_source = None, None
-    c_l = _core_silhouette(gray_l, cand.package, pkg.fit, calib, "left")
-    c_r = _core_silhouette(gray_r, other.package, pkg.fit, calib, "right")
+    c_l = _core_silhouette(gray_l, cand.package, axis_fit, calib, "left")
+    c_r = _core_silhouette(gray_r, other.package, axis_fit, calib, "right")
     if c_l is not None and c_r is not None:
         try:
-            core = _solve(calib, c_l, c_r, "bisector", axis=pkg.fit.axis_dir)
+            core = _solve(calib, c_l, c_r, "bisector", axis=axis_fit.axis_dir)
             if 0 < core.fit.radius_mm < pkg.fit.radius_mm:
                 core_radius, core_source = core.fit.radius_mm, "measured"
         except VisionError:
@@ -347,6 +366,8 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
             core_radius, core_source = options.core_radius_mm, "given"
 
     radius, sigma = pkg.fit.radius_mm, pkg.sigma_mm
+    if shape.verdict.shape != "cylinder":
+        radius, sigma = shape.cone.radius_mm, shape.sigma_radius_mm
     if options.method == "monocular":
         radius = baselines.monocular_radius_mm(sil_l, rect.focal_px, options.reference_distance_mm)
     elif options.method == "sgbm":
@@ -354,7 +375,9 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
         radius = sgbm.radius_mm(sil_l, c_l if core_source == "measured" else None, core_radius)
 
     # Geometry of the axis, in the left camera frame (rectified frame rotated back by R1^T).
-    a_rect, p_rect = pkg.fit.axis_dir, pkg.fit.axis_point_mm
+    a_rect, p_rect = axis_fit.axis_dir, axis_fit.axis_point_mm
+    if shape.verdict.shape != "cylinder":
+        p_rect = shape.cone.axis_point_mm  # mid-height of the visible package
     centre = rect.R1.T @ p_rect
     distance = float(np.linalg.norm(p_rect - (p_rect @ a_rect) * a_rect))
 
@@ -368,9 +391,11 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
         flags.append("near_image_border")
     if cand.score < options.min_match_score:
         flags.append("low_match_score")
-    if pkg.fit.axis_residual > SHAPE_AXIS_RESIDUAL:
+    if shape.verdict.shape == "unknown":
         flags.append("shape_inconsistent")
     diff = pkg.fit.radius_left_mm - pkg.fit.radius_right_mm
+    if shape.verdict.shape != "cylinder":
+        diff = shape.cone.radius_left_mm - shape.cone.radius_right_mm
     if abs(diff) > max(4.0 * pkg.sigma_lr_mm, 0.3):
         flags.append("left_right_disagree")
     margin = None if core_radius is None else radius - core_radius
@@ -379,7 +404,146 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
         radius_mm=float(radius), core_radius_mm=core_radius, core_source=core_source, margin_mm=margin,
         distance_mm=distance, center_mm=(float(centre[0]), float(centre[1]), float(centre[2])),
         uncertainty_mm=sigma, roi=(x, y, w, h), match_score=cand.score, flags=sorted(flags),
+        **shape.fields(radius, core_radius),
     )
+
+
+@dataclass(frozen=True)
+class _ShapeResult:
+    verdict: ShapeVerdict
+    cone: ConeFit  # moved to the visible package's mid-height
+    sigma_radius_mm: float
+    s_top_mm: float  # axial ends of the visible package, relative to mid-height (top < 0 < bottom)
+    s_bottom_mm: float
+
+    def fields(self, radius_mm: float, core_radius_mm: float | None) -> dict[str, Any]:
+        """The BobbinMeasurement fields of the shape."""
+        height = self.s_bottom_mm - self.s_top_mm
+        if self.verdict.shape == "cylinder":
+            r_top = r_bottom = radius_mm
+            profile = None
+        else:
+            r_top, r_bottom = float(self.cone.radius_at(self.s_top_mm)), float(self.cone.radius_at(self.s_bottom_mm))
+            profile = {"top": r_top, "middle": self.cone.radius_mm, "bottom": r_bottom,
+                       "large_end": max(r_top, r_bottom)}
+        volume = None
+        if core_radius_mm is not None and self.verdict.shape != "unknown":
+            volume = yarn_volume_mm3(r_top, r_bottom, height, core_radius_mm) / 1000.0
+        return {"shape": self.verdict.shape, "shape_residual": self.verdict.residual,
+                "shape_reason": self.verdict.reason,
+                "half_angle_deg": self.cone.half_angle_deg if self.verdict.shape == "cone" else None,
+                "radius_profile_mm": profile, "package_height_mm": height, "yarn_volume_cm3": volume}
+
+
+def _shape(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, pkg: _Solved, package: Region,
+           gray_l: Planes, other: Region, gray_r: Planes) -> _ShapeResult:
+    """Cylinder, cone or neither, from the four silhouette planes and the straightness of the outline."""
+    rect = calib.rect
+    edges = [sil_l.left, sil_l.right, sil_r.left, sil_r.right]
+    ref_y = 0.5 * (sil_l.left.y_ref + sil_l.right.y_ref)
+    first, _ = fit_cone_with_covariance(rect.P1, rect.P2, edges, ref_y, pkg.fit.axis_point_mm)
+    s_top, s_bottom = _axial_extent(first, package, calib)
+    mid = 0.5 * (s_top + s_bottom)
+    # Again with the reference at mid-height, so that the propagated sigma is that of the radius there.
+    cone, cov = fit_cone_with_covariance(rect.P1, rect.P2, edges, ref_y, first.moved_to(mid).axis_point_mm)
+    bend = max(_straightness_px(gray_l, package, sil_l, calib.M1, calib.D1, rect.R1, rect.P1),
+               _straightness_px(gray_r, other, sil_r, calib.M2, calib.D2, rect.R2, rect.P2))
+    verdict = classify(cone, math.sqrt(max(cov[0, 0], 0.0)), _profile_px(package), bend)
+    return _ShapeResult(verdict, cone, math.sqrt(max(cov[1, 1], 0.0)), s_top - mid, s_bottom - mid)
+
+
+def _axial_extent(cone: ConeFit, package: Region, calib: StereoCalibration) -> tuple[float, float]:
+    """Axial positions (relative to the cone's reference) of the package's top and bottom ends, from the
+    first and last rows of its outline in the left eye: the s at which the end's rim circle (radius
+    r(s)) reaches that row, found by bisection (the rim's extreme row grows with s)."""
+    rect = calib.rect
+    x, y, w, h = package.bbox
+    _, ry = rectify_points(np.array([x + w / 2, x + w / 2], float), np.array([y, y + h - 1], float),
+                            calib.M1, calib.D1, rect.R1, rect.P1)
+    e1, e2 = cross_section_basis(cone.axis_dir)
+    theta = np.linspace(0, 2 * np.pi, 96, endpoint=False)
+    ring = np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2  # (96, 3)
+
+    def rim_rows(s: float) -> FloatArray:
+        pts = cone.axis_point_mm + s * cone.axis_dir + max(float(cone.radius_at(s)), 0.0) * ring
+        hom = np.column_stack([pts, np.ones(len(pts))]) @ rect.P1.T
+        return np.asarray(hom[:, 1] / hom[:, 2], np.float64)
+
+    def solve(row: float, pick: Callable[[FloatArray], float]) -> float:
+        lo, hi = -600.0, 600.0
+        for _ in range(40):
+            midpoint = 0.5 * (lo + hi)
+            if pick(rim_rows(midpoint)) < row:
+                lo = midpoint
+            else:
+                hi = midpoint
+        return 0.5 * (lo + hi)
+
+    return solve(float(ry[0]), lambda r: float(r.min())), solve(float(ry[1]), lambda r: float(r.max()))
+
+
+STRAIGHTNESS_SEARCH_PX = 30  # how far from the fitted line a side's rows are searched for their own edge
+
+
+def _line_in_raw(line: EdgeLine, rows: NDArray[np.int64], M: FloatArray, D: FloatArray, R: FloatArray,
+                 P: FloatArray) -> FloatArray:
+    """Raw-image column of a rectified-image line on each raw row: points along the line are taken back
+    through the rectifying rotation and the lens distortion, then interpolated by row."""
+    y_rect = np.arange(float(rows.min()) - 80.0, float(rows.max()) + 80.0, 2.0)
+    pts = np.column_stack([line.slope * (y_rect - line.y_ref) + line.x_ref, y_rect, np.ones_like(y_rect)])
+    rays = np.linalg.solve(P[:, :3], pts.T).T @ R  # rectified camera frame -> raw camera frame (R^T r)
+    uv = cv2.projectPoints(rays.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), M, D)[0].reshape(-1, 2)
+    order = np.argsort(uv[:, 1])
+    return np.interp(rows.astype(float), uv[order, 1], uv[order, 0])
+
+
+def _straightness_px(gray: Planes, package: Region, sil: Silhouette, M: FloatArray, D: FloatArray, R: FloatArray,
+                     P: FloatArray) -> float:
+    """How far the package's sides depart from their fitted lines over the middle 80 % of *all* its rows
+    (px, worst side; ``edges.bend_px``). The silhouette fit itself uses only the longest run of full-width
+    rows, so a narrower part (the smaller of two merged packages, a sloughed layer) never reaches it;
+    here every row is searched for the clear edge nearest the fitted line: the straight side of a sound
+    cylinder or cone stays within about a tenth of a pixel of it, a step shows its height."""
+    rows, _, _ = package.row_extent()
+    n = len(rows)
+    if n < 40:
+        return 0.0
+    rows = rows[int(0.1 * n):int(0.9 * n)]
+    worst = 0.0
+    for side, line in (("left", sil.left), ("right", sil.right)):
+        guess = _line_in_raw(line, rows, M, D, R, P)
+        found = find_edge_points(gray[0], rows, guess, side, refine_px=STRAIGHTNESS_SEARCH_PX)
+        if len(found.x) < 20:
+            return float("inf")  # most rows show no edge near the line: not a clean silhouette
+        # A package edge has the silhouette's polarity and about its contrast; a background edge that
+        # won a row where the silhouette is faint has neither as a rule, and is not evidence of a step.
+        on_line = np.abs(found.x - np.interp(found.y, rows.astype(float), guess)) < 1.0
+        typical = float(np.median(found.contrast[on_line])) if on_line.sum() >= 10 else float(np.median(found.contrast))
+        alike = (np.sign(found.contrast) == np.sign(typical)) & (np.abs(found.contrast) >= 0.5 * abs(typical))
+        if alike.sum() < 20:
+            return float("inf")
+        rx, ry = rectify_points(found.x[alike], found.y[alike], M, D, R, P)
+        worst = max(worst, bend_px(rx, ry, line))
+    return worst
+
+
+def _profile_px(package: Region, parts: int = 4) -> float:
+    """How far the coarse outline's sides depart from straight lines over the middle 80 % of its rows
+    (px, worst side): the range of the median residual from a fitted line over ``parts`` stretches of
+    rows, as ``edges.bend_px`` does at full resolution. It sees what the silhouette fit never looks at:
+    rows narrower than the package's straight sides, e.g. the smaller of two merged packages."""
+    rows, left, right = package.row_extent()
+    n = len(rows)
+    if n < 10 * parts:
+        return 0.0
+    keep = slice(int(0.1 * n), int(0.9 * n))
+    y = rows[keep].astype(float)
+    worst = 0.0
+    for side in (left[keep], right[keep]):
+        resid = side - np.polyval(np.polyfit(y, side, 1), y)
+        medians = [float(np.median(chunk)) for chunk in np.array_split(resid, parts)]
+        worst = max(worst, max(medians) - min(medians))
+    return worst
 
 
 EPIPOLAR_SLACK_PX = 40  # raw rows of the two eyes differ by the rectifying rotations and the distortion

@@ -206,6 +206,16 @@ def _setup(P_left: FloatArray, P_right: FloatArray, edges: list[EdgeLine], ref_y
     return _Setup([P_left, P_left, P_right, P_right], rough, interior)
 
 
+def edge_planes(P_left: FloatArray, P_right: FloatArray, edges: list[EdgeLine]) -> FloatArray:
+    """(4, 4) tangent planes of the four edges (left-left, left-right, right-left, right-right)."""
+    return tangent_planes([P_left, P_left, P_right, P_right], np.array([e.homogeneous() for e in edges]))
+
+
+def wedge_interior(P_left: FloatArray, P_right: FloatArray, edges: list[EdgeLine], ref_y: float) -> FloatArray:
+    """(4, 3) a point inside each edge's eye wedge (between the eye's two edges), to orient the planes."""
+    return _setup(P_left, P_right, edges, ref_y).interior
+
+
 def _fit(setup: _Setup, edges: list[EdgeLine], solver: str, axis: FloatArray | None) -> CircleFit:
     planes = tangent_planes(setup.Ps, np.array([e.homogeneous() for e in edges]))
     a = estimate_axis(planes) if axis is None else axis / np.linalg.norm(axis)

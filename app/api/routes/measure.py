@@ -121,7 +121,9 @@ async def measure(
             client_id=f"adhoc-{uuid.uuid4()}", spindle_id=spindle_id, measured_at=datetime.now(UTC),
             radius_mm=b["radius_mm"], core_radius_mm=b["core_radius_mm"], core_source=b["core_source"],
             margin_mm=b["margin_mm"], uncertainty_mm=b["uncertainty_mm"], distance_mm=b["distance_mm"],
-            flags=b["flags"], method=result["method"], source="adhoc")
+            flags=b["flags"], method=result["method"], source="adhoc", shape=b["shape"],
+            half_angle_deg=b["half_angle_deg"], radius_profile_mm=b["radius_profile_mm"],
+            yarn_volume_cm3=b["yarn_volume_cm3"])
         stored = await run_in_threadpool(store_measurements, session, [item], layout)
         state.metrics.measurements_stored.inc(1)
         result["stored_ids"] = [s.id for s in stored]
