@@ -318,3 +318,25 @@ def test_worker_heartbeat(server: Server) -> None:
     ready = _problem(httpx.get(server.url + "/health/ready"), 503)
     assert "robot-7" in ready["detail"]
     httpx.post(url, json=beat, headers=W)  # leave the shared server ready
+
+
+def test_shape_is_stored_and_a_mismatch_flagged(server: Server) -> None:
+    """A cone measured on a spindle whose bobbin type is a cylinder: stored with its shape, half-angle,
+    profile and volume, flagged shape_mismatch; the margin shows the shape. A bad profile is a 422."""
+    profile = {"top": 60.1, "middle": 64.0, "bottom": 67.9, "large_end": 67.9}
+    cone = _m("shape-1", spindle="M3-1", at="2026-12-13T09:00:00Z", radius=64.0, shape="cone", half_angle_deg=3.0,
+              radius_profile_mm=profile, yarn_volume_cm3=1790.5)
+    r = httpx.post(server.url + "/measurements", json={"measurements": [cone]}, headers=W)
+    assert r.status_code == 201, r.text
+    stored = httpx.get(server.url + "/spindles/M3-1/measurements", headers=W).json()["items"][0]
+    assert stored["shape"] == "cone" and stored["half_angle_deg"] == 3.0 and stored["yarn_volume_cm3"] == 1790.5
+    assert stored["radius_profile_mm"] == profile and "shape_mismatch" in stored["flags"]
+    margin = httpx.get(server.url + "/spindles/M3-1/margin", headers=W).json()
+    assert margin["shape"] == "cone" and margin["half_angle_deg"] == 3.0 and "shape_mismatch" in margin["flags"]
+    cylinder = _m("shape-2", spindle="M3-1", at="2026-12-13T09:10:00Z", radius=63.0, shape="cylinder")
+    assert httpx.post(server.url + "/measurements", json={"measurements": [cylinder]}, headers=W).status_code == 201
+    assert "shape_mismatch" not in httpx.get(server.url + "/spindles/M3-1/margin", headers=W).json()["flags"]
+    bad = _m("shape-3", spindle="M3-1", shape="cone", radius_profile_mm={"top": 60.0})
+    body = _problem(httpx.post(server.url + "/measurements", json={"measurements": [bad]}, headers=W), 422)
+    assert "radius_profile_mm" in str(body)
+    assert _count(server, "M3-1") == 2

@@ -78,3 +78,13 @@ def test_settings_messages_name_the_setting(monkeypatch: pytest.MonkeyPatch) -> 
     monkeypatch.delenv("YARN_LAYOUT")
     settings = load_settings()
     assert [k.role for k in settings.api_keys] == ["writer", "admin"]
+
+
+def test_shape_mismatch_rule() -> None:
+    from app.yarn import shape_flags
+
+    assert shape_flags("cone", "cylinder") == ["shape_mismatch"]
+    assert shape_flags("cylinder", "cone") == ["shape_mismatch"]
+    assert shape_flags("cone", "cone") == [] and shape_flags("cylinder", "cylinder") == []
+    assert shape_flags("unknown", "cone") == []  # already shape_inconsistent; no second opinion
+    assert shape_flags(None, "cone") == []  # an older client that sends no shape

@@ -546,6 +546,33 @@ def _profile_px(package: Region, parts: int = 4) -> float:
     return worst
 
 
+CONTINUE_GAP_PX = 12  # stacked bobbins on a creel are 40 mm and more apart (~100 px); parts of one package touch
+
+
+def _continued(m: BobbinMeasurement, cand: Candidate, cands: list[Candidate]) -> BobbinMeasurement:
+    """``m`` as shape ``unknown`` (flagged ``shape_inconsistent``) when its outline continues, without a
+    gap, into another outline of similar width on the same axis: one package in two parts (a step where
+    layers sloughed or collapsed, two packages merged). Each part alone is a straight-sided cylinder, so
+    only this neighbourhood tells; a radius of one part is not the package's."""
+    x, y, w, h = cand.bbox
+    for other in cands:
+        if other is cand:
+            continue
+        ox, oy, ow, oh = other.bbox
+        overlap = min(x + w, ox + ow) - max(x, ox)
+        gap = max(oy - (y + h), y - (oy + oh))
+        # An end face seen at an angle is a flat ellipse of the package's width: too short, and no
+        # package outline (low template score), so it does not count as a second part.
+        if (overlap >= 0.6 * min(w, ow) and 0.6 <= ow / w <= 1.67 and gap < CONTINUE_GAP_PX
+                and oh >= 0.4 * h and other.score >= 0.6):
+            reason = (f"the outline continues {'below' if oy > y else 'above'} into another of similar width "
+                      "(a step, or two packages merged)")
+            return replace(m, shape="unknown", shape_residual=float(max(gap, 0)), shape_reason=reason,
+                           half_angle_deg=None, radius_profile_mm=None, yarn_volume_cm3=None,
+                           flags=sorted({*m.flags, "shape_inconsistent"}))
+    return m
+
+
 EPIPOLAR_SLACK_PX = 40  # raw rows of the two eyes differ by the rectifying rotations and the distortion
 
 
@@ -622,7 +649,8 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
     results = []
     for cand in cands:
         try:
-            m = _measure_one(cand, right_cands, prep.gray_l, prep.gray_r, prep.calib, options, None, prep.sgbm)
+            m = _continued(_measure_one(cand, right_cands, prep.gray_l, prep.gray_r, prep.calib, options, None,
+                                        prep.sgbm), cand, cands)
         except VisionError as exc:
             reasons.append(str(exc))
             continue
@@ -687,7 +715,8 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     errors = []
     for cand in cands[:3]:  # best score first; fall back when the best cannot be measured
         try:
-            return _measure_one(cand, right_cands, prep.gray_l, prep.gray_r, prep.calib, options, roi, prep.sgbm)
+            return _continued(_measure_one(cand, right_cands, prep.gray_l, prep.gray_r, prep.calib, options, roi,
+                                           prep.sgbm), cand, cands)
         except VisionError as exc:
             errors.append(str(exc))
     raise NoBobbinError(f"bobbin in ROI {','.join(map(str, roi.as_list()))} not measurable: {errors[0]}")
