@@ -12,7 +12,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from app.yamlfile import parse_yaml_model
+from app.yamlfile import parse_yaml_model, read_text
 from app.yarn import BobbinSpec
 
 
@@ -137,8 +137,4 @@ def parse_layout(text: str, name: str = "layout") -> Layout:
 
 def load_layout(path: str | Path) -> Layout:
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise LayoutError(f"cannot read layout {path}: {exc.strerror or exc}") from None
-    return parse_layout(text, name=str(path))
+    return parse_layout(read_text(path, LayoutError, "layout"), name=str(path))

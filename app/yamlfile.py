@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any, TypeVar
 
 import yaml
@@ -31,6 +32,14 @@ def _where(loc: tuple[Any, ...]) -> str:
     for part in loc:
         text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
     return text or "(top level)"
+
+
+def read_text(path: Path, error: type[Exception], what: str) -> str:
+    """The file's text; an unreadable file raises ``error`` naming ``what`` and the path."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise error(f"cannot read {what} {path}: {exc.strerror or exc}") from None
 
 
 def parse_yaml_model(text: str, model: type[M], name: str, error: type[Exception], what: str) -> M:

@@ -16,7 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from app.vision.camera import StereoCalibration, load_calibration
 from app.vision.errors import VisionError
 from app.vision.localise import Roi
-from app.yamlfile import parse_yaml_model
+from app.yamlfile import parse_yaml_model, read_text
 
 # The calibration of the simulated camera is the renderer's own (app.vision.synth.hbvcam_truth).
 SIMULATED_CALIBRATION = "simulated"
@@ -196,11 +196,7 @@ def parse_plan(text: str, name: str = "patrol plan", base: Path | None = None) -
 
 def load_plan(path: str | Path) -> PatrolPlan:
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise PlanError(f"cannot read patrol plan {path}: {exc.strerror or exc}") from None
-    plan = parse_plan(text, name=str(path), base=path.resolve().parent)
+    plan = parse_plan(read_text(path, PlanError, "patrol plan"), name=str(path), base=path.resolve().parent)
     cam = plan.camera
     if cam.source == "replay" and cam.replay_path and not plan.path(cam.replay_path).exists():
         raise PlanError(f"{path}: camera.replay_path: not found: {plan.path(cam.replay_path)}")
