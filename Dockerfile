@@ -10,7 +10,8 @@ COPY app ./app
 COPY worker ./worker
 COPY migrations ./migrations
 COPY examples ./examples
-RUN pip install . \
+# Editable: the service finds its Alembic migrations and examples/ next to the package, in this folder.
+RUN pip install -e . \
     && useradd --system --uid 10001 --home-dir /data --shell /usr/sbin/nologin yarn \
     && mkdir -p /data && chown yarn /data
 
