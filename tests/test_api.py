@@ -323,20 +323,27 @@ def test_worker_heartbeat(server: Server) -> None:
 def test_shape_is_stored_and_a_mismatch_flagged(server: Server) -> None:
     """A cone measured on a spindle whose bobbin type is a cylinder: stored with its shape, half-angle,
     profile and volume, flagged shape_mismatch; the margin shows the shape. A bad profile is a 422."""
+    from datetime import UTC, datetime, timedelta
+
+    now = datetime.now(UTC)  # later than what the other tests stored, so these become the spindle's state
     profile = {"top": 60.1, "middle": 64.0, "bottom": 67.9, "large_end": 67.9}
-    cone = _m("shape-1", spindle="M3-1", at="2026-12-13T09:00:00Z", radius=64.0, shape="cone", half_angle_deg=3.0,
-              radius_profile_mm=profile, yarn_volume_cm3=1790.5)
+    before = _count(server, "M3-1")
+    cone = _m("shape-1", spindle="M3-1", at=(now - timedelta(seconds=2)).isoformat(), radius=64.0, shape="cone",
+              half_angle_deg=3.0, radius_profile_mm=profile, yarn_volume_cm3=1790.5)
     r = httpx.post(server.url + "/measurements", json={"measurements": [cone]}, headers=W)
     assert r.status_code == 201, r.text
-    stored = httpx.get(server.url + "/spindles/M3-1/measurements", headers=W).json()["items"][0]
+    items = httpx.get(server.url + "/spindles/M3-1/measurements", headers=W).json()["items"]
+    stored = next(i for i in items if i["client_id"] == "shape-1")
     assert stored["shape"] == "cone" and stored["half_angle_deg"] == 3.0 and stored["yarn_volume_cm3"] == 1790.5
     assert stored["radius_profile_mm"] == profile and "shape_mismatch" in stored["flags"]
     margin = httpx.get(server.url + "/spindles/M3-1/margin", headers=W).json()
     assert margin["shape"] == "cone" and margin["half_angle_deg"] == 3.0 and "shape_mismatch" in margin["flags"]
-    cylinder = _m("shape-2", spindle="M3-1", at="2026-12-13T09:10:00Z", radius=63.0, shape="cylinder")
+    cylinder = _m("shape-2", spindle="M3-1", at=(now - timedelta(seconds=1)).isoformat(), radius=63.0,
+                  shape="cylinder")
     assert httpx.post(server.url + "/measurements", json={"measurements": [cylinder]}, headers=W).status_code == 201
-    assert "shape_mismatch" not in httpx.get(server.url + "/spindles/M3-1/margin", headers=W).json()["flags"]
+    margin = httpx.get(server.url + "/spindles/M3-1/margin", headers=W).json()
+    assert margin["shape"] == "cylinder" and "shape_mismatch" not in margin["flags"]
     bad = _m("shape-3", spindle="M3-1", shape="cone", radius_profile_mm={"top": 60.0})
     body = _problem(httpx.post(server.url + "/measurements", json={"measurements": [bad]}, headers=W), 422)
     assert "radius_profile_mm" in str(body)
-    assert _count(server, "M3-1") == 2
+    assert _count(server, "M3-1") == before + 2
