@@ -18,7 +18,7 @@ import queue
 import threading
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from multiprocessing.context import SpawnProcess
 from multiprocessing.sharedctypes import Synchronized
 from typing import Any
@@ -222,23 +222,21 @@ class Capture:
         clock = float(self._clock.value)
         if self._proc is not None and clock > 0:
             self._state = CaptureState(True, self._state.opened_at, clock, 0, self._state.last_attempt_at)
-            if not self._got_frame_since_start:
-                self._got_frame_since_start = True
+            self._got_frame_since_start = True
             if self.camera_state != "running":
                 self._set_state("running")
         if self._proc is not None and not self._proc.is_alive():
             self._mark_failed(now, self.last_problem or f"capture process exited ({self._proc.exitcode})")
         action = decide(self._state, now, self.policy)
         if action is Action.RESTART:
-            if self._proc is not None:  # stuck: no frame for too long
+            if self._proc is not None:  # stuck: no frame for too long; restart at once (backoff is for failed opens)
                 age = now - (self._state.last_frame_at or self._state.opened_at or now)
                 self._kill()
                 self.restarts += 1
-                self._state = CaptureState(False, None, self._state.last_frame_at, self._state.failures + 1,
-                                           now - 1e9)  # restart at once after a hang; backoff is for failed opens
+                self._state = replace(self._state, failures=self._state.failures + 1)
                 self._set_state("stalled", f"no frame for {age:.0f} s, restarting the capture")
             self._spawn(now)
-            if self.camera_state not in ("running",):
+            if self.camera_state != "running":
                 self._set_state("starting")
         elif action is Action.WAIT:
             wait = backoff_s(self._state.failures, self.policy) - (now - (self._state.last_attempt_at or now))
