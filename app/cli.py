@@ -17,13 +17,12 @@ import numpy as np
 
 from app.vision.camera import StereoCalibration, load_calibration, save_calibration, split_side_by_side
 from app.vision.errors import VisionError
-from app.vision.imageio import read_image
+from app.vision.imageio import IMAGE_SUFFIXES, read_image
 from app.vision.localise import Roi, load_template, save_template, template_from_image
 from app.vision.measure import METHODS, MeasureOptions, measure_stereo
 from worker.plan import PatrolPlan, load_plan
 
 EXIT_OK, EXIT_INPUT, EXIT_USAGE = 0, 1, 2
-IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 
 
 class CommandError(Exception):
@@ -259,22 +258,16 @@ def _examples() -> Path:
 
 
 def _demo_environment() -> str:
-    """Settings of the demo, unless the environment sets them; returns the writer key it made."""
+    """Settings of the demo, unless the environment sets them; returns the fresh writer key it made."""
     import os
-    import secrets
-
-    from app.settings import hash_key
 
     examples = _examples()
-    key = secrets.token_urlsafe(24)
     defaults = {"YARN_LAYOUT": str(examples / "layout.yaml"), "YARN_PATROL": str(examples / "patrol.yaml"),
                 "YARN_PUBLIC_READ": "true", "YARN_AUTO_UPGRADE": "true", "YARN_WORKER_ID": "demo-robot"}
     for name, value in defaults.items():
         os.environ.setdefault(name, value)
-    os.environ["YARN_WORKER_KEY"] = key
-    entries = [e for e in os.environ.get("YARN_API_KEYS", "").split(",") if e.strip()]
-    os.environ["YARN_API_KEYS"] = ",".join([*entries, f"writer:{hash_key(key)}"])
-    return key
+    os.environ.pop("YARN_WORKER_KEY", None)  # the demo always prints a key of its own
+    return _worker_key_for_serve()
 
 
 def _worker_key_for_serve() -> str:

@@ -21,6 +21,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any
 
+from app.schemas import iso_utc
 from app.vision.camera import StereoCalibration, split_side_by_side
 from app.vision.errors import VisionError
 from app.vision.measure import BobbinMeasurement, MeasureOptions, measure_rois
@@ -37,7 +38,8 @@ RECENT_ERRORS = 10
 
 
 def _iso(t: float | None) -> str | None:
-    return None if t is None else datetime.fromtimestamp(t, UTC).isoformat().replace("+00:00", "Z")
+    """A unix time as the API writes times (``app.schemas.iso_utc``)."""
+    return None if t is None else iso_utc(datetime.fromtimestamp(t, UTC))
 
 
 class Worker:

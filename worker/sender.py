@@ -96,35 +96,34 @@ class Sender:
         finally:
             queue.close()
 
-    def _deliver(self, queue: DurableQueue) -> bool:
-        """Send the oldest batch; True when it left the queue."""
+    def _deliver(self, queue: DurableQueue) -> None:
+        """Send the oldest batch; on a refusal, find and set aside the item(s) the API will never take."""
         items = queue.peek(BATCH)
         if not items:
-            return False
+            return
         status, detail = self._post([p for _, _, p in items])
         if status in (200, 201):
             queue.ack([seq for seq, _, _ in items])
             self.delivered += len(items)
             self._ok()
-            return True
-        if status is not None and 400 <= status < 500 and status not in (401, 403, 408, 429):
-            for seq, cid, payload in items:  # find the item(s) the API refuses
-                one, why = self._post([payload])
-                if one in (200, 201):
-                    queue.ack([seq])
-                    self.delivered += 1
-                elif one is not None and 400 <= one < 500 and one not in (401, 403, 408, 429):
-                    queue.reject(seq, f"HTTP {one}: {why}")
-                    self.rejected += 1
-                    log.error("the API refused measurement %s (%s): %s; kept in %s table 'rejected'",
-                              cid, payload.get("spindle_id"), why, self.queue_path)
-                else:
-                    self._failed(one, why)
-                    return False
-            self._ok()
-            return True
-        self._failed(status, detail)
-        return False
+            return
+        if not _refused_for_good(status):
+            self._failed(status, detail)
+            return
+        for seq, cid, payload in items:
+            one, why = self._post([payload])
+            if one in (200, 201):
+                queue.ack([seq])
+                self.delivered += 1
+            elif _refused_for_good(one):
+                queue.reject(seq, f"HTTP {one}: {why}")
+                self.rejected += 1
+                log.error("the API refused measurement %s (%s): %s; kept in %s table 'rejected'",
+                          cid, payload.get("spindle_id"), why, self.queue_path)
+            else:
+                self._failed(one, why)
+                return
+        self._ok()
 
     def _post(self, payloads: list[dict[str, Any]]) -> tuple[int | None, str]:
         try:
@@ -174,3 +173,8 @@ class Sender:
         else:
             log.warning("heartbeat refused: HTTP %s %s", resp.status_code, resp.text[:200])
             self._last_beat_at = now  # do not hammer a refusing API every loop
+
+
+def _refused_for_good(status: int | None) -> bool:
+    """A 4xx that retrying cannot change (not a missing key, a timeout or a rate limit)."""
+    return status is not None and 400 <= status < 500 and status not in (401, 403, 408, 429)

@@ -17,9 +17,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from app.vision.imageio import IMAGE_SUFFIXES
 from worker.plan import Camera, PatrolPlan
-
-IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 
 
 class SourceError(Exception):

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from app.vision.errors import InputError
 
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")  # the file names of the formats accepted (folders of frames)
 MAX_PIXELS_DEFAULT = 40_000_000  # a 3840x1080 frame is 4.1 Mpx; this leaves room for any real camera
 
 _JPEG_SOF = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}

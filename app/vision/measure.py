@@ -27,8 +27,15 @@ from app.vision.camera import StereoCalibration, check_pair
 from app.vision.edges import Silhouette, bend_px, find_edge_points, first_steps, measure_silhouette, rectify_points
 from app.vision.errors import InputError, NoBobbinError, VisionError
 from app.vision.localise import Candidate, Region, Roi, load_template, locate_bobbins
-from app.vision.shape import ConeFit, ShapeVerdict, classify, fit_cone_with_covariance, yarn_volume_mm3
-from app.vision.solver import CircleFit, EdgeLine, cross_section_basis, fit_circle_with_covariance
+from app.vision.shape import ConeFit, ShapeVerdict, classify, fit_cone, fit_cone_with_covariance, yarn_volume_mm3
+from app.vision.solver import (
+    CircleFit,
+    EdgeLine,
+    cross_section_basis,
+    edge_planes,
+    fit_circle_with_covariance,
+    wedge_interior,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -228,6 +235,12 @@ def _axis_columns(fit: CircleFit, calib: StereoCalibration, eye: str, rows: NDAr
     else:
         M, D = calib.M2, calib.D2
         rvec, tvec = cv2.Rodrigues(calib.R)[0].ravel(), calib.T.astype(np.float64)
+    return _columns_on_rows(pts, rvec, tvec, M, D, rows)
+
+
+def _columns_on_rows(pts: FloatArray, rvec: FloatArray, tvec: FloatArray, M: FloatArray, D: FloatArray,
+                     rows: NDArray[np.int64]) -> FloatArray:
+    """Raw-image column, on each raw row, of the curve that the 3-D points (N, 3) project to."""
     uv = cv2.projectPoints(pts.reshape(-1, 1, 3), rvec, tvec, M, D)[0].reshape(-1, 2)
     order = np.argsort(uv[:, 1])
     return np.interp(rows.astype(float), uv[order, 1], uv[order, 0])
@@ -375,9 +388,7 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
         radius = sgbm.radius_mm(sil_l, c_l if core_source == "measured" else None, core_radius)
 
     # Geometry of the axis, in the left camera frame (rectified frame rotated back by R1^T).
-    a_rect, p_rect = axis_fit.axis_dir, axis_fit.axis_point_mm
-    if shape.verdict.shape != "cylinder":
-        p_rect = shape.cone.axis_point_mm  # mid-height of the visible package
+    a_rect, p_rect = axis_fit.axis_dir, axis_fit.axis_point_mm  # a cone's: at the visible mid-height
     centre = rect.R1.T @ p_rect
     distance = float(np.linalg.norm(p_rect - (p_rect @ a_rect) * a_rect))
 
@@ -441,7 +452,8 @@ def _shape(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, pkg: 
     rect = calib.rect
     edges = [sil_l.left, sil_l.right, sil_r.left, sil_r.right]
     ref_y = 0.5 * (sil_l.left.y_ref + sil_l.right.y_ref)
-    first, _ = fit_cone_with_covariance(rect.P1, rect.P2, edges, ref_y, pkg.fit.axis_point_mm)
+    first = fit_cone(edge_planes(rect.P1, rect.P2, edges), wedge_interior(rect.P1, rect.P2, edges, ref_y),
+                     pkg.fit.axis_point_mm)
     s_top, s_bottom = _axial_extent(first, package, calib)
     mid = 0.5 * (s_top + s_bottom)
     # Again with the reference at mid-height, so that the propagated sigma is that of the radius there.
@@ -492,9 +504,7 @@ def _line_in_raw(line: EdgeLine, rows: NDArray[np.int64], M: FloatArray, D: Floa
     y_rect = np.arange(float(rows.min()) - 80.0, float(rows.max()) + 80.0, 2.0)
     pts = np.column_stack([line.slope * (y_rect - line.y_ref) + line.x_ref, y_rect, np.ones_like(y_rect)])
     rays = np.linalg.solve(P[:, :3], pts.T).T @ R  # rectified camera frame -> raw camera frame (R^T r)
-    uv = cv2.projectPoints(rays.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), M, D)[0].reshape(-1, 2)
-    order = np.argsort(uv[:, 1])
-    return np.interp(rows.astype(float), uv[order, 1], uv[order, 0])
+    return _columns_on_rows(rays, np.zeros(3), np.zeros(3), M, D, rows)
 
 
 def _straightness_px(gray: Planes, package: Region, sil: Silhouette, M: FloatArray, D: FloatArray, R: FloatArray,

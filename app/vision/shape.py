@@ -44,9 +44,6 @@ from app.vision.solver import EdgeLine, cross_section_basis, edge_planes, propag
 
 FloatArray = NDArray[np.float64]
 
-SHAPES = ("cylinder", "cone", "unknown")
-
-
 @dataclass(frozen=True)
 class ConeFit:
     """A cone (or cylinder, ``half_angle_deg`` ~ 0) tangent to four planes, in the rectified left frame."""
