@@ -325,7 +325,12 @@ def test_shape_is_stored_and_a_mismatch_flagged(server: Server) -> None:
     profile and volume, flagged shape_mismatch; the margin shows the shape. A bad profile is a 422."""
     from datetime import UTC, datetime, timedelta
 
-    now = datetime.now(UTC)  # later than what the other tests stored, so these become the spindle's state
+    # Later than anything the other tests stored on M3-1 (the forecast test's last reading is stamped with its
+    # own "now", which on a fast machine is under 2 s ago), so these readings become the spindle's state.
+    current = httpx.get(server.url + "/spindles/M3-1/margin", headers=W).json()["measured_at"]
+    now = datetime.now(UTC)
+    if current is not None:
+        now = max(now, datetime.fromisoformat(current.replace("Z", "+00:00")) + timedelta(seconds=3))
     profile = {"top": 60.1, "middle": 64.0, "bottom": 67.9, "large_end": 67.9}
     before = _count(server, "M3-1")
     cone = _m("shape-1", spindle="M3-1", at=(now - timedelta(seconds=2)).isoformat(), radius=64.0, shape="cone",
