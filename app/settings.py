@@ -54,6 +54,10 @@ class Settings(BaseSettings):
     group_window_s: float = Field(
         default=1800.0, ge=0, le=86400, description="bobbins on one machine due within this window are one visit"
     )
+    max_clock_ahead_s: float = Field(
+        default=300.0, gt=0, le=86400,
+        description="a measurement or heartbeat stamped further than this ahead of the server clock is refused",
+    )
     worker_frame_max_age_s: float = Field(
         default=60.0, gt=0, description="/health/ready fails when the worker's last frame is older than this"
     )

@@ -14,7 +14,9 @@ the core's own volume is not yarn. A cone (issue 6) needs the frustum volume ins
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from datetime import datetime
 from enum import StrEnum
 
 
@@ -80,3 +82,13 @@ def shape_flags(measured_shape: str | None, expected_shape: str) -> list[str]:
     if measured_shape in ("cylinder", "cone") and measured_shape != expected_shape:
         return ["shape_mismatch"]
     return []
+
+
+def ahead_of_clock(stamps: Sequence[datetime], now: datetime, max_ahead_s: float) -> list[int]:
+    """Indices of the (timezone-aware) time stamps more than ``max_ahead_s`` after ``now``.
+
+    A reading from the future would stay the spindle's newest for as long as the sender's clock is wrong,
+    hiding every correct reading behind it (an older reading changes history, not the state), so such
+    readings are refused rather than stored.
+    """
+    return [i for i, t in enumerate(stamps) if (t - now).total_seconds() > max_ahead_s]

@@ -99,6 +99,23 @@ def test_batch_is_idempotent_and_all_or_nothing(server: Server) -> None:
     assert _count(server, "special") == 2, "a failed batch stores nothing"
 
 
+def test_a_reading_from_the_future_is_refused(server: Server) -> None:
+    """A robot whose clock runs an hour ahead would otherwise pin the spindle's state for that hour."""
+    from datetime import UTC, datetime, timedelta
+
+    before = _count(server, "M1-2")
+    ahead = (datetime.now(UTC) + timedelta(hours=1)).isoformat()
+    batch = {"measurements": [_m("fut-ok", "M1-2"), _m("fut-bad", "M1-2", at=ahead)]}
+    body = _problem(httpx.post(server.url + "/measurements", json=batch, headers=W), 422)
+    assert body["field"] == "measurements.1.measured_at" and body["type"].endswith("/clock-ahead")
+    assert "ahead of the server clock" in body["detail"] and "YARN_MAX_CLOCK_AHEAD_S" in body["detail"]
+    assert _count(server, "M1-2") == before, "the batch stores nothing"
+    beat = {"last_frame_at": ahead, "camera_state": "running", "queue_length": 0}
+    body = _problem(httpx.post(server.url + "/workers/clock-test/heartbeat", json=beat, headers=W), 422)
+    assert body["field"] == "last_frame_at"
+    assert "clock-test" not in [w["worker_id"] for w in httpx.get(server.url + "/workers", headers=W).json()]
+
+
 def test_late_measurement_does_not_replace_the_state(server: Server) -> None:
     httpx.post(server.url + "/measurements", json={"measurements": [
         _m("late-new", "M2-1", at="2026-12-13T10:00:00Z", radius=50.0),

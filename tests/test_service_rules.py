@@ -88,3 +88,15 @@ def test_shape_mismatch_rule() -> None:
     assert shape_flags("cone", "cone") == [] and shape_flags("cylinder", "cylinder") == []
     assert shape_flags("unknown", "cone") == []  # already shape_inconsistent; no second opinion
     assert shape_flags(None, "cone") == []  # an older client that sends no shape
+
+
+def test_clock_ahead_rule() -> None:
+    from datetime import UTC, datetime, timedelta
+
+    from app.yarn import ahead_of_clock
+
+    now = datetime(2026, 12, 13, 8, 0, tzinfo=UTC)
+    stamps = [now - timedelta(days=1), now, now + timedelta(seconds=300), now + timedelta(seconds=301),
+              now + timedelta(hours=1)]
+    assert ahead_of_clock(stamps, now, 300.0) == [3, 4]  # the allowance itself is still accepted
+    assert ahead_of_clock([], now, 300.0) == []

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import logging
+from datetime import datetime
 from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from app.schemas import iso_utc
 
 log = logging.getLogger("yarn_margin.api")
 
@@ -24,6 +27,15 @@ class Problem(Exception):
         self.status, self.title, self.detail, self.field = status, title, detail, field
         self.headers = headers or {}
         self.kind = kind or title.lower().replace(" ", "-")
+
+
+def clock_ahead(field: str, stamp: datetime, now: datetime, max_ahead_s: float) -> Problem:
+    """The 422 for a time stamp from the future: how far ahead, of which clock, and what allows it."""
+    ahead_s = (stamp - now).total_seconds()
+    return Problem(422, "Clock ahead",
+                   f"{field.rsplit('.', 1)[-1]} {iso_utc(stamp)} is {ahead_s:.0f} s ahead of the server clock "
+                   f"({iso_utc(now)}); YARN_MAX_CLOCK_AHEAD_S allows {max_ahead_s:g} s. Check the sender's clock "
+                   "(NTP).", field=field, kind="clock-ahead")
 
 
 def problem_response(status: int, title: str, detail: str, field: str | None = None,

@@ -2,22 +2,31 @@
 
 from __future__ import annotations
 
+from datetime import UTC, datetime
+
 from fastapi import APIRouter, Request, Response
 
-from app.api.deps import LayoutDep, SessionDep, Writer
-from app.api.errors import Problem
+from app.api.deps import LayoutDep, SessionDep, SettingsDep, Writer
+from app.api.errors import Problem, clock_ahead
 from app.schemas import BatchResult, MeasurementBatch
 from app.store import UnknownSpindleError, store_measurements
+from app.yarn import ahead_of_clock
 
 router = APIRouter(tags=["measurements"])
 
 
 @router.post("/measurements", response_model=BatchResult, status_code=201)
 def post_measurements(batch: MeasurementBatch, request: Request, response: Response, layout: LayoutDep,
-                      session: SessionDep, _caller: Writer) -> BatchResult:
+                      session: SessionDep, settings: SettingsDep, _caller: Writer) -> BatchResult:
     """Store a batch in one transaction. Every item's client_id makes retries safe: items stored before
-    come back with ``created: false`` and are not stored again. A batch naming an unknown spindle stores
-    nothing (404)."""
+    come back with ``created: false`` and are not stored again. A batch naming an unknown spindle (404) or
+    holding a reading stamped more than YARN_MAX_CLOCK_AHEAD_S ahead of the server clock (422) stores
+    nothing."""
+    now = datetime.now(UTC)
+    ahead = ahead_of_clock([m.measured_at for m in batch.measurements], now, settings.max_clock_ahead_s)
+    if ahead:
+        raise clock_ahead(f"measurements.{ahead[0]}.measured_at", batch.measurements[ahead[0]].measured_at, now,
+                          settings.max_clock_ahead_s)
     unknown = [m.spindle_id for m in batch.measurements if m.spindle_id not in layout.spindles]
     if unknown:
         raise Problem(404, "Not found", f"unknown spindle(s): {', '.join(sorted(set(unknown)))}",
@@ -31,3 +40,4 @@ def post_measurements(batch: MeasurementBatch, request: Request, response: Respo
     if created == 0:
         response.status_code = 200
     return BatchResult(stored=created, duplicates=len(items) - created, items=items)
+
