@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import UTC, datetime
 from typing import Annotated, Generic, Literal, TypeVar
 
-from pydantic import AwareDatetime, BaseModel, ConfigDict, Field, PlainSerializer
+from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field, PlainSerializer
 
 T = TypeVar("T")
 
@@ -27,6 +27,19 @@ def iso_utc(value: datetime | None) -> str | None:
 UtcTime = Annotated[datetime, PlainSerializer(iso_utc, return_type=str)]
 
 
+def in_utc(value: datetime) -> datetime:
+    """A time zone aware time, in UTC. The ends of the calendar with an offset (0001-01-01T00:00+14:00)
+    have no UTC form: that is a ValueError, so the client gets a 422, not a 500 from the database layer."""
+    try:
+        return value.astimezone(UTC)
+    except OverflowError:
+        raise ValueError("has no UTC equivalent (outside years 1-9999 in UTC)") from None
+
+
+# Every time a client sends: with a time zone, held in UTC.
+UtcInput = Annotated[AwareDatetime, AfterValidator(in_utc)]
+
+
 class RadiusProfile(_Model):
     """A cone's radius along the visible package (mm): top, middle, bottom of the image, and its large end."""
 
@@ -39,7 +52,7 @@ class RadiusProfile(_Model):
 class MeasurementCreate(_Model):
     client_id: str = Field(min_length=1, max_length=128, description="unique per measurement; retries reuse it")
     spindle_id: str = Field(min_length=1, max_length=64)
-    measured_at: AwareDatetime
+    measured_at: UtcInput
     radius_mm: float = Field(gt=0, lt=1000)
     core_radius_mm: float | None = Field(default=None, gt=0, lt=1000)
     core_source: Literal["measured", "given"] | None = None
@@ -191,7 +204,7 @@ class MachineDetail(BaseModel):
 
 
 class ReplacementCreate(_Model):
-    replaced_at: AwareDatetime | None = Field(default=None, description="default: now")
+    replaced_at: UtcInput | None = Field(default=None, description="default: now")
     operator: str | None = Field(default=None, max_length=64)
     note: str | None = Field(default=None, max_length=500)
     client_id: str | None = Field(default=None, min_length=1, max_length=128)
@@ -210,7 +223,7 @@ class ReplacementPublic(BaseModel):
 class WorkerHeartbeatCreate(_Model):
     """What the capture worker reports, on every change of camera state and otherwise every heartbeat."""
 
-    last_frame_at: AwareDatetime | None = None
+    last_frame_at: UtcInput | None = None
     camera_state: Literal["starting", "running", "stalled", "failed", "ended", "stopped"]
     queue_length: int = Field(ge=0, le=100_000_000, description="measurements waiting in the worker's queue")
     last_station: str | None = Field(default=None, max_length=64)

@@ -139,6 +139,21 @@ def test_validation_errors_name_the_field(server: Server) -> None:
     assert "colour" in body["field"]
     body = _problem(httpx.get(server.url + "/spindles?limit=0", headers=W), 422)
     assert body["field"] == "limit"
+    # The ends of the calendar with an offset have no UTC form (these were 500s from the database layer).
+    for edge in ("0001-01-01T00:00:00+14:00", "9999-12-31T23:59:59-14:00"):
+        body = _problem(httpx.post(server.url + "/measurements", json={"measurements": [
+            {**_m("v4"), "measured_at": edge}]}, headers=W), 422)
+        assert body["field"] == "measurements.0.measured_at" and "UTC" in body["detail"]
+        body = _problem(httpx.post(server.url + "/spindles/M1-1/replacements", json={"replaced_at": edge},
+                                   headers=W), 422)
+        assert body["field"] == "replaced_at"
+        body = _problem(httpx.post(server.url + "/workers/edge/heartbeat", json={
+            "last_frame_at": edge, "camera_state": "running", "queue_length": 0}, headers=W), 422)
+        assert body["field"] == "last_frame_at"
+        for path, name in (("/spindles/M1-1/measurements", "since"), ("/spindles/M1-1/measurements", "until"),
+                           ("/predictions", "before")):
+            body = _problem(httpx.get(server.url + path, params={name: edge}, headers=W), 422)
+            assert body["field"] == name and "UTC" in body["detail"]
     _problem(httpx.get(server.url + "/spindles/nope/margin", headers=W), 404)
     _problem(httpx.get(server.url + "/machines/nope", headers=W), 404)
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import hmac
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
+from datetime import datetime
 from typing import Annotated
 
 from fastapi import Depends, Header, Request
@@ -17,6 +18,7 @@ from sqlalchemy.orm import Session
 
 from app.api.errors import Problem
 from app.layout import Layout
+from app.schemas import in_utc
 from app.settings import Settings, hash_key
 
 
@@ -114,3 +116,16 @@ def _require(role: str):  # type: ignore[no-untyped-def]
 Reader = Annotated[Caller, Depends(require_reader)]
 Writer = Annotated[Caller, Depends(_require("writer"))]
 Admin = Annotated[Caller, Depends(_require("admin"))]
+
+
+def query_time(name: str, value: datetime | None) -> datetime | None:
+    """A time query parameter, which must carry a time zone, in UTC (422 naming it otherwise)."""
+    if value is None:
+        return None
+    if value.tzinfo is None:
+        raise Problem(422, "Invalid request", f"{name} must carry a time zone (e.g. 2026-12-13T08:00:00Z)",
+                      field=name, kind="invalid-request")
+    try:
+        return in_utc(value)
+    except ValueError as exc:
+        raise Problem(422, "Invalid request", f"{name} {exc}", field=name, kind="invalid-request") from None

@@ -9,7 +9,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query
 
 from app import schedule
-from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, require_spindle
+from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, query_time, require_spindle
 from app.api.errors import Problem
 from app.forecast import Filter
 from app.schemas import JobPublic, PredictionPublic, SchedulePublic, VisitPublic
@@ -48,10 +48,7 @@ def predictions(layout: LayoutDep, session: SessionDep, _caller: Reader, before:
                 ) -> list[PredictionPublic]:
     """Spindles predicted to run out before ``before`` (default: in the next 24 h), soonest first."""
     now = datetime.now(UTC)
-    if before is not None and before.tzinfo is None:
-        raise Problem(422, "Invalid request", "before must carry a time zone (e.g. 2026-12-13T16:00:00Z)",
-                      field="before", kind="invalid-request")
-    limit = before or now + timedelta(hours=24)
+    limit = query_time("before", before) or now + timedelta(hours=24)
     ids = [sid for sid, sp in layout.spindles.items()
            if (machine is None or sp.machine_id == machine) and (row is None or sp.row == row)]
     views = [prediction_view(layout, sid, model, now) for sid, model in forecasts(session, ids).items()]

@@ -10,7 +10,7 @@ from fastapi import APIRouter, Header, Query, Response
 from sqlalchemy import func, select
 
 from app import forecast as fc
-from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, Writer, require_spindle
+from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, Writer, query_time, require_spindle
 from app.api.errors import Problem
 from app.db.models import Measurement, SpindleForecast, SpindleState
 from app.schemas import (
@@ -73,10 +73,7 @@ def history(spindle_id: str, layout: LayoutDep, session: SessionDep, _caller: Re
             ) -> Page[MeasurementPublic]:
     """Stored measurements of one spindle, newest first, optionally within [since, until)."""
     require_spindle(layout, spindle_id)
-    for name, value in (("since", since), ("until", until)):
-        if value is not None and value.tzinfo is None:
-            raise Problem(422, "Invalid request", f"{name} must carry a time zone (e.g. 2026-12-13T08:00:00Z)",
-                          field=name, kind="invalid-request")
+    since, until = query_time("since", since), query_time("until", until)
     q = select(Measurement).where(Measurement.spindle_id == spindle_id)
     if since is not None:
         q = q.where(Measurement.measured_at >= since)
