@@ -136,8 +136,6 @@ class MarginPublic(BaseModel):
     predicted_empty_interval: list[UtcTime] | None = None  # [earliest, latest], 95 %
 
 
-
-
 class PredictionPublic(BaseModel):
     spindle: str
     machine: str
@@ -156,13 +154,10 @@ class PredictionPublic(BaseModel):
     outliers: int
 
 
-
-
 class JobPublic(BaseModel):
     spindle: str
     predicted_empty_at: UtcTime
     due_at: UtcTime
-
 
 
 class VisitPublic(BaseModel):
@@ -174,12 +169,10 @@ class VisitPublic(BaseModel):
     jobs: list[JobPublic]
 
 
-
 class SchedulePublic(BaseModel):
     generated_at: UtcTime
     horizon_s: float
     visits: list[VisitPublic]
-
 
 
 class Page(BaseModel, Generic[T]):
@@ -219,7 +212,6 @@ class ReplacementPublic(BaseModel):
     created: bool
 
 
-
 class WorkerHeartbeatCreate(_Model):
     """What the capture worker reports, on every change of camera state and otherwise every heartbeat."""
 
@@ -239,7 +231,6 @@ class WorkerPublic(BaseModel):
     queue_length: int
     last_station: str | None
     errors: list[str]
-
 
 
 class DashboardMachine(BaseModel):

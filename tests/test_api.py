@@ -114,6 +114,9 @@ def test_a_reading_from_the_future_is_refused(server: Server) -> None:
     body = _problem(httpx.post(server.url + "/workers/clock-test/heartbeat", json=beat, headers=W), 422)
     assert body["field"] == "last_frame_at"
     assert "clock-test" not in [w["worker_id"] for w in httpx.get(server.url + "/workers", headers=W).json()]
+    body = _problem(httpx.post(server.url + "/spindles/M1-2/replacements", json={"replaced_at": ahead}, headers=W),
+                    422)
+    assert body["field"] == "replaced_at" and body["type"].endswith("/clock-ahead")
 
 
 def test_late_measurement_does_not_replace_the_state(server: Server) -> None:

@@ -14,6 +14,7 @@ from app.vision.localise import (
     load_template,
     locate_bobbins,
     match_score,
+    untapered,
 )
 
 
@@ -35,6 +36,34 @@ def test_template_prefers_bobbins_to_other_shapes() -> None:
     assert s_box > 0.9
     assert match_score(centroid_distance_sequence(circle), template) < 0.5
     assert match_score(centroid_distance_sequence(triangle), template) < s_box
+
+
+def _filled(contour: np.ndarray) -> np.ndarray:
+    pts = contour.reshape(-1, 2)
+    mask = np.zeros((int(pts[:, 1].max()) + 1, int(pts[:, 0].max()) + 1), np.uint8)
+    return cv2.fillPoly(mask, [contour.astype(np.int32)], 255)
+
+
+@pytest.mark.parametrize("narrow_end", [0.5, 0.7, 0.9])
+def test_a_cone_outline_untapered_scores_as_the_cylinder(narrow_end: float) -> None:
+    """Issue 6: a trapezoid (a cone's outline with its core stubs) scores as the cylinder once its sides'
+    taper is taken out; a cylinder needs none, and a triangle is no package."""
+    template = load_template()
+    cylinder = ideal_outline().reshape(-1, 2).astype(float)
+    y = cylinder[:, 1] / 1000.0  # the widest end at the bottom (y = 1000)
+    scale = narrow_end + (1.0 - narrow_end) * y
+    cone = np.stack([500.0 + (cylinder[:, 0] - 500.0) * scale, cylinder[:, 1]], axis=1)
+    cone_hull = cv2.convexHull(cone.astype(np.int32))
+    raw = match_score(centroid_distance_sequence(cone_hull), template)
+    straight = untapered(cone_hull, _filled(cone_hull))
+    assert straight is not None
+    fixed = match_score(centroid_distance_sequence(straight), template)
+    cyl_hull = cv2.convexHull(cylinder.astype(np.int32))
+    target = match_score(centroid_distance_sequence(cyl_hull), template)
+    assert fixed > raw and abs(fixed - target) < 0.03, (raw, fixed, target)
+    assert untapered(cyl_hull, _filled(cyl_hull)) is None
+    triangle = np.array([[0, 0], [1000, 0], [500, 900]], np.int32).reshape(-1, 1, 2)
+    assert untapered(triangle, _filled(triangle)) is None
 
 
 def test_locate_on_render(demo_render) -> None:

@@ -126,20 +126,15 @@ def test_mismatched_and_wrong_resolution_inputs(estimated_calibration, demo_rend
         measure_stereo(render.left, render.right, estimated_calibration, rois=[Roi(1800, 900, 300, 300)])
 
 
-def test_full_frame_cones_are_cones_or_not_found(true_calibration, estimated_calibration) -> None:
-    """Without ROIs (full-frame localisation), a conical package is measured as a cone or not found at all
-    (the template score of a steeper cone's trapezoid falls below the full-frame threshold, 0.8); never
-    a cylinder. With ROIs every cone is measured: tests/test_shape.py."""
-    measured = 0
+def test_full_frame_cones_are_found_and_measured_as_cones(true_calibration, estimated_calibration) -> None:
+    """Without ROIs (full-frame localisation) a conical package is found (its outline is scored with the
+    taper taken out: ``localise.untapered``) and measured as a cone, never as a cylinder."""
     for half_angle in (3.0, 6.0, 9.0):
         cone = Bobbin((20.0, 0.0, 600.0), 60.0, 170.0, 20.0, 230.0, cone_half_angle_deg=half_angle)
         render = render_stereo(true_calibration, Scene([cone], seed=9), Imaging(jpeg_quality=92))
-        try:
-            result = measure_stereo(render.left, render.right, estimated_calibration)
-        except NoBobbinError:
-            continue  # an error is an acceptable answer; a cylinder's radius is not
-        for b in result.bobbins:
-            assert b.shape == "cone", (half_angle, b.shape, b.shape_reason)
-            assert b.half_angle_deg is not None and abs(b.half_angle_deg - half_angle) < tol.CONE_HALF_ANGLE_DEG
-        measured += 1
-    assert measured >= 1  # the 3 degree cone is found in full frame
+        result = measure_stereo(render.left, render.right, estimated_calibration)
+        assert len(result.bobbins) == 1, (half_angle, [b.radius_mm for b in result.bobbins])
+        b = result.bobbins[0]
+        assert b.shape == "cone", (half_angle, b.shape, b.shape_reason)
+        assert b.half_angle_deg is not None and abs(b.half_angle_deg - half_angle) < tol.CONE_HALF_ANGLE_DEG
+        assert abs(b.radius_mm - 60.0) < tol.CONE_MID_RADIUS_MM

@@ -32,9 +32,6 @@ SEQUENCE_LENGTH = 128
 WORK_SCALE = 0.25  # localisation runs on a quarter-size image: 16x fewer pixels, and the yarn texture blurs out
 
 
-
-
-
 @dataclass(frozen=True)
 class Roi:
     """A pixel box in the raw (unrectified) left image: x, y, width, height."""
@@ -97,6 +94,44 @@ def match_score(sequence: FloatArray, template: FloatArray) -> float:
         raise ValueError("sequence and template lengths differ")
     corr = np.fft.irfft(np.fft.rfft(sequence) * np.conj(np.fft.rfft(template)), n=len(sequence))
     return float(np.max(corr) / len(sequence))
+
+
+# A cone's outline is a trapezoid; the narrow end may be this fraction of the wide one and still count
+# (a 9 deg cone of 40 mm mid-height radius and 150 mm height: 0.48). Narrower is a wedge, not a package.
+MIN_END_WIDTH_RATIO = 0.4
+
+
+def untapered(contour: NDArray[np.int32] | FloatArray, mask: NDArray[np.uint8]) -> FloatArray | None:
+    """The contour (N, 1, 2) of a cell with its sides' taper taken out, or None when it has none to take.
+
+    Issue 6: the template is a cylinder's outline, and a cone's trapezoid scores below it (0.54 at 9 deg),
+    so cones would go unfound in a whole frame. The package's sides are fitted as straight lines over the
+    middle half of its rows (the end stubs lie outside it); every point is then moved along its row,
+    about the centre line, by the ratio of the mid-height width to the width at its row. A cylinder's
+    sides are already parallel; it comes back unchanged (None). ``mask``: (h, w) the filled cell, in the
+    contour's coordinates.
+    """
+    inside = mask > 0
+    rows = np.flatnonzero(inside.any(axis=1))
+    if rows.size < 8:
+        return None
+    middle = rows[(rows >= np.quantile(rows, 0.25)) & (rows <= np.quantile(rows, 0.75))]
+    left = np.argmax(inside[middle], axis=1).astype(float)
+    right = (inside.shape[1] - 1 - np.argmax(inside[middle, ::-1], axis=1)).astype(float)
+    (lb, la), (rb, ra) = np.polyfit(middle, left, 1), np.polyfit(middle, right, 1)
+    y0, y1 = float(rows[0]), float(rows[-1])
+
+    def width(y: FloatArray | float) -> FloatArray:
+        return np.asarray((ra + rb * np.asarray(y)) - (la + lb * np.asarray(y)), float)
+
+    ends = width(np.array([y0, y1]))
+    if ends.min() <= 0 or ends.min() / ends.max() < MIN_END_WIDTH_RATIO or ends.min() / ends.max() > 0.98:
+        return None  # a wedge, or (nearly) parallel sides: nothing to untaper
+    pts = np.asarray(contour, float).reshape(-1, 2)
+    y = np.clip(pts[:, 1], y0, y1)
+    centre = 0.5 * ((la + lb * y) + (ra + rb * y))
+    x = centre + (pts[:, 0] - centre) * width(0.5 * (y0 + y1)) / width(y)
+    return np.stack([x, pts[:, 1]], axis=1).reshape(-1, 1, 2)
 
 
 def ideal_outline(core_width: float = 0.3, stub_height: float = 0.12) -> NDArray[np.int32]:
@@ -331,6 +366,9 @@ def locate_bobbins(image: NDArray[np.uint8], template: FloatArray, roi: Roi | No
         if area < 0.7 * cv2.contourArea(hull):
             continue  # bobbins are convex; the gaps between cables are not
         score = match_score(centroid_distance_sequence(hull), template)
+        straight = untapered(hull, cell)
+        if straight is not None:  # a cone: scored as the cylinder it would be with parallel sides
+            score = max(score, match_score(centroid_distance_sequence(straight), template))
         if score < min_score:
             continue
         found.append(Candidate(package=_region(labels, stats, i, offset), score=score))

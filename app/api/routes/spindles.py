@@ -11,7 +11,7 @@ from sqlalchemy import func, select
 
 from app import forecast as fc
 from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, Writer, query_time, require_spindle
-from app.api.errors import Problem
+from app.api.errors import Problem, clock_ahead
 from app.db.models import Measurement, SpindleForecast, SpindleState
 from app.schemas import (
     MarginPublic,
@@ -21,6 +21,7 @@ from app.schemas import (
     ReplacementPublic,
 )
 from app.store import UnknownSpindleError, forecasts, margin_view, record_replacement, states
+from app.yarn import ahead_of_clock
 
 router = APIRouter(tags=["spindles"])
 
@@ -88,11 +89,16 @@ def history(spindle_id: str, layout: LayoutDep, session: SessionDep, _caller: Re
 
 @router.post("/spindles/{spindle_id}/replacements", response_model=ReplacementPublic, status_code=201)
 def replace(spindle_id: str, body: ReplacementCreate, layout: LayoutDep, session: SessionDep, response: Response,
-            _caller: Writer) -> ReplacementPublic:
-    """An operator records a bobbin change. Retries with the same client_id return the first record (200)."""
+            settings: SettingsDep, _caller: Writer) -> ReplacementPublic:
+    """An operator records a bobbin change. Retries with the same client_id return the first record (200).
+    A change stamped more than YARN_MAX_CLOCK_AHEAD_S in the future is a 422 (it would void the readings
+    until then)."""
     require_spindle(layout, spindle_id)
+    now = datetime.now(UTC)
+    if body.replaced_at is not None and ahead_of_clock([body.replaced_at], now, settings.max_clock_ahead_s):
+        raise clock_ahead("replaced_at", body.replaced_at, now, settings.max_clock_ahead_s)
     try:
-        row, created = record_replacement(session, spindle_id, body.replaced_at or datetime.now(UTC), body.operator,
+        row, created = record_replacement(session, spindle_id, body.replaced_at or now, body.operator,
                                           body.note, body.client_id)
     except UnknownSpindleError as exc:
         raise Problem(404, "Not found", str(exc), field="spindle_id", kind="unknown-spindle") from None
