@@ -16,10 +16,11 @@ from typing import Annotated
 from fastapi import Depends, Header, Request
 from sqlalchemy.orm import Session
 
-from app.api.errors import Problem
+from app.api.errors import Problem, clock_ahead
 from app.layout import Layout
 from app.schemas import in_utc
 from app.settings import Settings, hash_key
+from app.yarn import ahead_of_clock
 
 
 async def get_settings(request: Request) -> Settings:
@@ -129,3 +130,12 @@ def query_time(name: str, value: datetime | None) -> datetime | None:
         return in_utc(value)
     except ValueError as exc:
         raise Problem(422, "Invalid request", f"{name} {exc}", field=name, kind="invalid-request") from None
+
+
+def refuse_clock_ahead(settings: Settings, now: datetime, stamps: list[tuple[str, datetime | None]]) -> None:
+    """422 ``clock-ahead`` for the first (field, time) more than YARN_MAX_CLOCK_AHEAD_S after ``now``."""
+    given = [(field, t) for field, t in stamps if t is not None]
+    ahead = ahead_of_clock([t for _, t in given], now, settings.max_clock_ahead_s)
+    if ahead:
+        field, stamp = given[ahead[0]]
+        raise clock_ahead(field, stamp, now, settings.max_clock_ahead_s)

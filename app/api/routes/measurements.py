@@ -6,11 +6,10 @@ from datetime import UTC, datetime
 
 from fastapi import APIRouter, Request, Response
 
-from app.api.deps import LayoutDep, SessionDep, SettingsDep, Writer
-from app.api.errors import Problem, clock_ahead
+from app.api.deps import LayoutDep, SessionDep, SettingsDep, Writer, refuse_clock_ahead
+from app.api.errors import Problem
 from app.schemas import BatchResult, MeasurementBatch
 from app.store import UnknownSpindleError, store_measurements
-from app.yarn import ahead_of_clock
 
 router = APIRouter(tags=["measurements"])
 
@@ -23,10 +22,8 @@ def post_measurements(batch: MeasurementBatch, request: Request, response: Respo
     holding a reading stamped more than YARN_MAX_CLOCK_AHEAD_S ahead of the server clock (422) stores
     nothing."""
     now = datetime.now(UTC)
-    ahead = ahead_of_clock([m.measured_at for m in batch.measurements], now, settings.max_clock_ahead_s)
-    if ahead:
-        raise clock_ahead(f"measurements.{ahead[0]}.measured_at", batch.measurements[ahead[0]].measured_at, now,
-                          settings.max_clock_ahead_s)
+    refuse_clock_ahead(settings, now, [(f"measurements.{i}.measured_at", m.measured_at)
+                                       for i, m in enumerate(batch.measurements)])
     unknown = [m.spindle_id for m in batch.measurements if m.spindle_id not in layout.spindles]
     if unknown:
         raise Problem(404, "Not found", f"unknown spindle(s): {', '.join(sorted(set(unknown)))}",
@@ -40,4 +37,3 @@ def post_measurements(batch: MeasurementBatch, request: Request, response: Respo
     if created == 0:
         response.status_code = 200
     return BatchResult(stored=created, duplicates=len(items) - created, items=items)
-

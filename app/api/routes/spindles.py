@@ -10,8 +10,17 @@ from fastapi import APIRouter, Header, Query, Response
 from sqlalchemy import func, select
 
 from app import forecast as fc
-from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, Writer, query_time, require_spindle
-from app.api.errors import Problem, clock_ahead
+from app.api.deps import (
+    LayoutDep,
+    Reader,
+    SessionDep,
+    SettingsDep,
+    Writer,
+    query_time,
+    refuse_clock_ahead,
+    require_spindle,
+)
+from app.api.errors import Problem
 from app.db.models import Measurement, SpindleForecast, SpindleState
 from app.schemas import (
     MarginPublic,
@@ -21,7 +30,6 @@ from app.schemas import (
     ReplacementPublic,
 )
 from app.store import UnknownSpindleError, forecasts, margin_view, record_replacement, states
-from app.yarn import ahead_of_clock
 
 router = APIRouter(tags=["spindles"])
 
@@ -95,8 +103,7 @@ def replace(spindle_id: str, body: ReplacementCreate, layout: LayoutDep, session
     until then)."""
     require_spindle(layout, spindle_id)
     now = datetime.now(UTC)
-    if body.replaced_at is not None and ahead_of_clock([body.replaced_at], now, settings.max_clock_ahead_s):
-        raise clock_ahead("replaced_at", body.replaced_at, now, settings.max_clock_ahead_s)
+    refuse_clock_ahead(settings, now, [("replaced_at", body.replaced_at)])
     try:
         row, created = record_replacement(session, spindle_id, body.replaced_at or now, body.operator,
                                           body.note, body.client_id)

@@ -8,11 +8,9 @@ from typing import Annotated
 from fastapi import APIRouter, Path
 from sqlalchemy.exc import IntegrityError
 
-from app.api.deps import Reader, SessionDep, SettingsDep, Writer
-from app.api.errors import clock_ahead
+from app.api.deps import Reader, SessionDep, SettingsDep, Writer, refuse_clock_ahead
 from app.schemas import WorkerHeartbeatCreate, WorkerPublic
 from app.store import record_heartbeat, workers
-from app.yarn import ahead_of_clock
 
 router = APIRouter(tags=["workers"])
 
@@ -25,8 +23,7 @@ def post_heartbeat(worker_id: WorkerId, beat: WorkerHeartbeatCreate, session: Se
     """Replace the worker's last report; the dashboard and ``/health/ready`` read it. A last frame stamped
     more than YARN_MAX_CLOCK_AHEAD_S ahead of the server clock is a 422 (it would keep readiness green)."""
     now = datetime.now(UTC)
-    if beat.last_frame_at is not None and ahead_of_clock([beat.last_frame_at], now, settings.max_clock_ahead_s):
-        raise clock_ahead("last_frame_at", beat.last_frame_at, now, settings.max_clock_ahead_s)
+    refuse_clock_ahead(settings, now, [("last_frame_at", beat.last_frame_at)])
     try:
         row = record_heartbeat(session, worker_id, beat, now)
     except IntegrityError:  # its first report raced another one: the row exists now
