@@ -26,3 +26,8 @@ VOLUME_REL = 0.04
 # Analytic cone planes with 0.05 px edge noise: half-angle and radius scatter (one sigma) stay below.
 CONE_ANALYTIC_SD_DEG = 0.06
 CONE_ANALYTIC_SD_MM = 0.05
+# The dark-limb edge model (app/vision/limb.py) on analytic blurred profiles: a 0.05 px grid, interpolated.
+LIMB_FIT_PX = 0.05
+# A bobbin far off-axis (x = +250 mm at 640 mm) whose limbs lie on the light's terminator, rendered, with the
+# true calibration: the located edges were 1.3-2 px inside there and the radius 0.59 mm small.
+OFFAXIS_MM = 0.15

@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from app.vision.limb import dark_limb_shift
 from app.vision.solver import EdgeLine
 
 FloatArray = NDArray[np.float64]
@@ -44,6 +45,8 @@ MIN_ROWS = 12
 # rectification. Measured on renders with known truth (bench/table1.py: per-line offsets of 0.05-0.13 px);
 # added to each line's offset variance so that the reported uncertainty covers it.
 EDGE_BIAS_PX = 0.08
+# The same for a side located by the dark-limb model (``limb``): its scatter on the renders (0.2 px at most).
+LIMB_MODEL_PX = 0.15
 
 
 @dataclass(frozen=True)
@@ -387,12 +390,14 @@ def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np
         second = find_edge_points(channels[k], rows, predicted, side)
         if len(second.x) < min_points:
             return None
-        rx, ry = rectify_points(second.x, second.y, M, D, R, P)
+        outward = -1 if side == "left" else 1
+        shift = dark_limb_shift(channels[k], second.x, second.y, outward)
+        rx, ry = rectify_points(second.x + outward * shift, second.y, M, D, R, P)
         line = fit_edge_line(rx, ry, min_points, contrast=second.contrast)
         if line is None:
             return None
         cov = line.cov.copy()
-        cov[1, 1] += EDGE_BIAS_PX**2
+        cov[1, 1] += EDGE_BIAS_PX**2 + (LIMB_MODEL_PX**2 if shift else 0.0)
         lines.append(replace(line, cov=cov))
         xs.extend([float(second.x.min()), float(second.x.max())])
     return Silhouette(lines[0], lines[1], (min(xs), max(xs)))
