@@ -77,7 +77,7 @@ def edge_spread(channel: NDArray[np.float32], x: FloatArray, y: FloatArray, outw
 class Dip:
     depth: float  # grey levels beyond the wall's level, on the far side from the package
     step: float  # grey levels between the package just inside and the wall
-    halo: bool  # an overshoot inside as deep: a sharpening halo, not a dark limb
+    halo: bool  # mirrored by an overshoot inside: a sharpening halo, not a dark limb
 
     @property
     def is_dark_limb(self) -> bool:
@@ -91,10 +91,11 @@ def limb_dip(profile: FloatArray) -> Dip:
     inner = float(np.median(profile[(o >= -3.5) & (o <= -2.5)]))
     polarity = 1.0 if inner >= wall else -1.0  # +1: the package is brighter than the wall
     window = (o >= DIP_WINDOW_PX[0]) & (o <= DIP_WINDOW_PX[1])
-    depth = float(np.max(-polarity * (profile[window] - wall)))
+    beyond = -polarity * (profile[window] - wall)
+    deepest = int(np.argmax(beyond))
+    depth, at_dip = float(beyond[deepest]), float(o[window][deepest])
     # A camera's sharpening halo is a dip outside an edge mirrored by an overshoot inside it, above the
     # trend of the package further in. A dark limb's shading just rises along that trend.
-    at_dip = float(o[window][int(np.argmax(-polarity * (profile[window] - wall)))])
     far = o <= -3.5
     mirror = -max(at_dip, 0.5)
     trend = float(np.polyval(np.polyfit(o[far], profile[far], 1), mirror))
@@ -138,15 +139,14 @@ def fit_limb_edge(profile: FloatArray) -> tuple[float, float] | None:
     None when the best edge lies at the end of the search (the model does not describe this edge)."""
     # rss = |p|^2 - |Q^T p|^2 with Q an orthonormal basis of each design matrix (precomputed: _Q).
     rss = float(profile @ profile) - np.einsum("bekp,k->bep", _Q, profile) ** 2 @ np.ones(4)
-    shifts = _SHIFTS
     i, j = np.unravel_index(int(np.argmin(rss)), rss.shape)
-    if j == 0 or j == len(shifts) - 1:
+    if j == 0 or j == len(_SHIFTS) - 1:
         return None
     # A parabola through the best grid step and its neighbours: the edge to a fraction of the step.
     a, b, c = rss[i, j - 1], rss[i, j], rss[i, j + 1]
     curvature = a - 2.0 * b + c
     frac = 0.5 * (a - c) / curvature if curvature > 0 else 0.0
-    return float(shifts[j] + np.clip(frac, -0.5, 0.5) * _FINE_PX), _BLURS_PX[i]
+    return float(_SHIFTS[j] + np.clip(frac, -0.5, 0.5) * _FINE_PX), _BLURS_PX[i]
 
 
 def dark_limb_shift(channel: NDArray[np.float32], x: FloatArray, y: FloatArray, outward: int) -> float:
