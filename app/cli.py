@@ -286,8 +286,27 @@ def _worker_key_for_serve() -> str:
     return key
 
 
+class _Terminated(Exception):
+    """SIGTERM reached `serve`: uvicorn has shut down and passed the signal on."""
+
+
+def _raise_terminated(_signum: int, _frame: object) -> None:
+    raise _Terminated
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the forked child, before exec
+    """Linux: the worker is sent SIGTERM when `serve` dies, even by SIGKILL (prctl PR_SET_PDEATHSIG)."""
+    import contextlib
+    import ctypes
+    import signal
+
+    with contextlib.suppress(OSError, AttributeError):  # no prctl: cmd_serve's finally block still stops it
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)
+
+
 def cmd_serve(args: argparse.Namespace) -> int:
     import logging
+    import signal
     import subprocess
 
     import uvicorn
@@ -311,18 +330,24 @@ def cmd_serve(args: argparse.Namespace) -> int:
         host = "127.0.0.1" if args.host in ("0.0.0.0", "::", "localhost") else args.host
         cmd = [sys.executable, "-m", "app.cli", "worker", "--plan", str(settings.patrol),
                "--api", f"http://{host}:{args.port}", "--log-level", args.log_level]
-        worker = subprocess.Popen(cmd)  # the environment (YARN_WORKER_KEY, ...) is inherited
+        # The environment (YARN_WORKER_KEY, ...) is inherited.
+        worker = subprocess.Popen(cmd, preexec_fn=_die_with_parent if sys.platform == "linux" else None)
         print(f"worker started (pid {worker.pid}): {len(plan.stations)} stations, camera {plan.camera.source}",
               flush=True)
     if demo_key is not None:
         print(f"Yarn Margin demo: dashboard http://{args.host}:{args.port}/dashboard (reads need no key)\n"
               f"writer key for POST requests (X-API-Key): {demo_key}", flush=True)
+    # uvicorn re-raises the SIGTERM it shut down on once it is done; with the default handler that would
+    # end this process before the finally block could stop the worker (found orphaned workers this way).
+    signal.signal(signal.SIGTERM, _raise_terminated)
     try:
         if args.workers == 1:
             uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)
         else:  # each worker process builds its own app from the same (already validated) environment
             uvicorn.run("app.main:app", host=args.host, port=args.port, log_level=args.log_level,
                         workers=args.workers)
+    except _Terminated:
+        pass
     finally:
         if worker is not None and worker.poll() is None:
             worker.terminate()  # SIGTERM: the worker flushes its queue and exits

@@ -182,7 +182,7 @@ def test_http_arrival_trigger(api: Server, avi: Path, tmp_path: Path) -> None:
     proc = _worker(plan, api.url, tmp_path)
     control = f"http://127.0.0.1:{port}"
     try:
-        _wait(lambda: _reachable(control + "/status"), 60, "the control port")
+        _wait(lambda: _reachable(control + "/status"), 120, "the control port")
         r = httpx.post(f"{control}/stations/M1-A/arrive")
         assert r.status_code == 202 and r.json()["station"] == "M1-A"
         bad = httpx.post(f"{control}/stations/NOPE/arrive")
@@ -223,7 +223,7 @@ def test_source_that_fails_then_recovers_and_bad_frames_are_skipped(recording: R
                                                    backoff_max_s=2))
     capture.start()
     try:
-        _wait(lambda: capture.camera_state == "failed", 30, "the capture to report the missing frames")
+        _wait(lambda: capture.camera_state == "failed", 60, "the capture to report the missing frames")
         assert "holds no JPEG or PNG frames" in (capture.last_problem or "")
         good = recording.frames["M1-A"][1:4]
         _ok, jpeg = cv2.imencode(".jpg", good[0])
@@ -239,7 +239,7 @@ def test_source_that_fails_then_recovers_and_bad_frames_are_skipped(recording: R
         assert np.array_equal(frames[0].frame, good[0]) and np.array_equal(frames[1].frame, good[1])
         # The child reports each skip before it sends the next good frame; the supervisor reads reports
         # every 0.25 s, so give it a moment.
-        _wait(lambda: set(capture.skipped) == {"truncated", "flat", "frozen"}, 5, f"skips, got {capture.skipped}")
+        _wait(lambda: set(capture.skipped) == {"truncated", "flat", "frozen"}, 30, f"skips, got {capture.skipped}")
         assert _take_all(capture, "M1-A", 1, 10) == []  # past the end of a recording that does not loop
         assert capture.camera_state == "ended"
     finally:
@@ -257,8 +257,8 @@ def test_hung_camera_is_killed_and_restarted(tmp_path: Path) -> None:
     try:
         t0 = time.monotonic()
         assert _take_all(capture, "M1-A", 1, 2.0) == []
-        assert time.monotonic() - t0 < 5
-        _wait(lambda: capture.restarts >= 2, 30, "two watchdog restarts")
+        assert time.monotonic() - t0 < 10  # returned after its own 2 s timeout, not stuck behind the open
+        _wait(lambda: capture.restarts >= 2, 90, "two watchdog restarts")
         assert "no frame for" in (capture.last_problem or "")
     finally:
         capture.stop()
@@ -275,6 +275,13 @@ def test_example_patrol_plan_is_valid_and_current() -> None:
     layout = load_layout(ROOT / "examples" / "layout.yaml")
     assert set(plan.spindle_ids()) == set(layout.spindles)
     assert (ROOT / "examples" / "patrol.yaml").read_text() == example_plan(layout, hbvcam_truth(), "layout.yaml")
+    # The simulated camera renders a station before its first frame: its watchdog allows for that (on a
+    # loaded 2-core machine the 15 s of a real camera killed every render, and the demo never measured).
+    assert plan.camera.source == "simulated" and plan.camera.watchdog_policy().startup_grace_s >= 120
+    real = plan.camera.model_copy(update={"source": "v4l2"})
+    assert (real.watchdog_policy().frame_timeout_s, real.watchdog_policy().startup_grace_s) == (10.0, 15.0)
+    tuned = plan.camera.model_copy(update={"frame_timeout_s": 4.0, "startup_grace_s": 6.0})
+    assert (tuned.watchdog_policy().frame_timeout_s, tuned.watchdog_policy().startup_grace_s) == (4.0, 6.0)
 
 
 @pytest.mark.parametrize(("edit", "message"), [
@@ -314,8 +321,8 @@ def test_worker_without_plan_and_with_missing_calibration(tmp_path: Path) -> Non
 
 
 def test_serve_demo_fills_the_dashboard(tmp_path: Path) -> None:
-    """The README's first command: API and worker with the simulated camera; within a minute the dashboard
-    shows measured spindles and the worker's heartbeat; SIGTERM stops both."""
+    """The README's first command: API and worker with the simulated camera; the dashboard comes to show
+    measured spindles and the worker's heartbeat; SIGTERM stops both."""
     port = free_port()
     env = {k: v for k, v in os.environ.items() if not k.startswith("YARN_")}
     log = open(tmp_path / "demo.log", "wb")  # noqa: SIM115
@@ -331,14 +338,35 @@ def test_serve_demo_fills_the_dashboard(tmp_path: Path) -> None:
             measured = sum(n for k, n in d["counts"].items() if k != "unknown")
             return measured >= 2 and bool(d["workers"]) and d["workers"][0]["camera_state"] == "running"
 
-        _wait(filled, 60, "measurements and a heartbeat on the dashboard")
+        # The minute a new user waits is a benchmark figure (bench/demo_start.py, docs/benchmarks.md); here a
+        # loaded CI machine gets three.
+        try:
+            _wait(filled, 180, "measurements and a heartbeat on the dashboard")
+        except AssertionError as exc:
+            raise AssertionError(f"{exc}; demo log:\n{(tmp_path / 'demo.log').read_text()[-3000:]}") from None
         assert (tmp_path / "data" / "yarn-margin.db").is_file()
         out = (tmp_path / "demo.log").read_text()
         key = out.split("writer key for POST requests (X-API-Key): ", 1)[1].split()[0]
         assert httpx.post(url + "/measurements", json={}, headers={"X-API-Key": key}).status_code == 422
+        worker_pid = int(out.split("worker started (pid ", 1)[1].split(")")[0])
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=60)
+    assert proc.returncode == 0, (tmp_path / "demo.log").read_text()[-3000:]
+    # SIGTERM stops the worker too (uvicorn passes the signal on after its shutdown; that once left
+    # the worker running on its own).
+    _wait(lambda: not _alive(worker_pid), 60, f"worker pid {worker_pid} to exit")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie (exited, not yet reaped by its parent's parent) counts as gone
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
 
 
 def test_docker_files_name_real_entry_points() -> None:

@@ -17,6 +17,7 @@ from app.vision.camera import StereoCalibration, load_calibration
 from app.vision.errors import VisionError
 from app.vision.localise import Roi
 from app.yamlfile import parse_yaml_model, read_text
+from worker.watchdog import Policy
 
 # The calibration of the simulated camera is the renderer's own (app.vision.synth.hbvcam_truth).
 SIMULATED_CALIBRATION = "simulated"
@@ -62,6 +63,20 @@ class Camera(_Strict):
     replay_path: str | None = Field(default=None, description="video file or folder of frames (source: replay)")
     replay_loop: bool = Field(default=True, description="start the recording again at its end")
     simulated: SimulatedShop | None = None
+    frame_timeout_s: float | None = Field(
+        default=None, gt=0, le=3600,
+        description="no frame for this long: kill and restart the capture (default 10 s; simulated 180 s)")
+    startup_grace_s: float | None = Field(
+        default=None, gt=0, le=3600,
+        description="a camera just opened may take this long for its first frame (default 15 s; simulated 180 s)")
+
+    def watchdog_policy(self) -> Policy:
+        """The capture watchdog's timeouts for this camera. The simulated camera renders each station
+        before its first frame, which takes from a few seconds to a minute on two busy cores; a hung
+        driver is what the short defaults are for."""
+        slow = self.source == "simulated"
+        return Policy(frame_timeout_s=self.frame_timeout_s or (180.0 if slow else 10.0),
+                      startup_grace_s=self.startup_grace_s or (180.0 if slow else 15.0))
 
     @model_validator(mode="after")
     def _source_needs(self) -> Camera:

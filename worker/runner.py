@@ -49,7 +49,7 @@ class Worker:
         self.worker_id = worker_id
         self.patrols = patrols
         self.flush_s = flush_s
-        self.policy = policy or Policy()
+        self.policy = policy or plan.camera.watchdog_policy()
         self.calibrations: dict[str, StereoCalibration] = plan.calibrations()  # bad files fail at start
         self.queue_path = queue_path
         self.queue = DurableQueue(queue_path)
