@@ -111,21 +111,18 @@ def untapered(contour: NDArray[np.int32] | FloatArray, mask: NDArray[np.uint8]) 
     sides are already parallel; it comes back unchanged (None). ``mask``: (h, w) the filled cell, in the
     contour's coordinates.
     """
-    inside = mask > 0
-    rows = np.flatnonzero(inside.any(axis=1))
+    rows, left, right = Region((0, 0, mask.shape[1], mask.shape[0]), mask).row_extent()
     if rows.size < 8:
         return None
-    middle = rows[(rows >= np.quantile(rows, 0.25)) & (rows <= np.quantile(rows, 0.75))]
-    left = np.argmax(inside[middle], axis=1).astype(float)
-    right = (inside.shape[1] - 1 - np.argmax(inside[middle, ::-1], axis=1)).astype(float)
-    (lb, la), (rb, ra) = np.polyfit(middle, left, 1), np.polyfit(middle, right, 1)
+    middle = (rows >= np.quantile(rows, 0.25)) & (rows <= np.quantile(rows, 0.75))
+    (lb, la), (rb, ra) = np.polyfit(rows[middle], left[middle], 1), np.polyfit(rows[middle], right[middle], 1)
     y0, y1 = float(rows[0]), float(rows[-1])
 
     def width(y: FloatArray | float) -> FloatArray:
         return np.asarray((ra + rb * np.asarray(y)) - (la + lb * np.asarray(y)), float)
 
     ends = width(np.array([y0, y1]))
-    if ends.min() <= 0 or ends.min() / ends.max() < MIN_END_WIDTH_RATIO or ends.min() / ends.max() > 0.98:
+    if ends.min() <= 0 or not MIN_END_WIDTH_RATIO <= ends.min() / ends.max() <= 0.98:
         return None  # a wedge, or (nearly) parallel sides: nothing to untaper
     pts = np.asarray(contour, float).reshape(-1, 2)
     y = np.clip(pts[:, 1], y0, y1)
