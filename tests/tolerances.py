@@ -31,3 +31,12 @@ LIMB_FIT_PX = 0.05
 # A bobbin far off-axis (x = +250 mm at 640 mm) whose limbs lie on the light's terminator, rendered, with the
 # true calibration: the located edges were 1.3-2 px inside there and the radius 0.59 mm small.
 OFFAXIS_MM = 0.15
+# The foreign stereo sample (issue 10; ../shared/data/foreign-stereo, bench/foreign.py), true calibration.
+# Frames that give a reading, of 16: measured 15 with the tight box and 16 with the box grown by 15 % (run of
+# 2026-12-15); pinned at 15 so that losing a frame fails.
+FOREIGN_MIN_MEASURED_TIGHT = 15
+FOREIGN_MIN_MEASURED_PATROL = 15
+# A reading without shape_inconsistent or left_right_disagree: worst |error| measured 0.39 mm (c015; the others
+# -0.09 ... -0.24 mm, the edge model's inward bias on this renderer's limbs), pinned at 2.5x that. This is NOT
+# yet tight enough to catch a 0.1 mm shift of every radius: that needs the bias removed first (issue 10 open).
+FOREIGN_SOUND_MM = 1.0

@@ -28,6 +28,7 @@ from app.vision.edges import Silhouette, bend_px, find_edge_points, first_steps,
 from app.vision.errors import InputError, NoBobbinError, VisionError
 from app.vision.localise import Candidate, Region, Roi, load_template, locate_bobbins
 from app.vision.shape import ConeFit, ShapeVerdict, classify, fit_cone, fit_cone_with_covariance, yarn_volume_mm3
+from app.vision.side_pairs import locate_pairs
 from app.vision.solver import (
     CircleFit,
     EdgeLine,
@@ -598,6 +599,46 @@ def _epipolar_band(roi: Roi, calib: StereoCalibration, options: MeasureOptions) 
     return Roi(x0, y0, x1 - x0, y1 - y0)
 
 
+BAND_SLACK_PX = 16  # raw pixels around the rectified band: the coarse outline is good to a few pixels
+
+
+def _unrectify_points(x: FloatArray, y: FloatArray, M: FloatArray, D: FloatArray, R: FloatArray,
+                      P: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Rectified pixel points of one eye back to its raw image (the inverse of ``rectify_points``)."""
+    rays = np.linalg.solve(P[:, :3], np.vstack([x, y, np.ones_like(x)])).T @ R  # R^T r, row-wise
+    uv = cv2.projectPoints(rays.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), M, D)[0].reshape(-1, 2)
+    return uv[:, 0], uv[:, 1]
+
+
+def _rectified_band(bbox: tuple[int, int, int, int], calib: StereoCalibration, options: MeasureOptions) -> Roi:
+    """The part of the raw right image where a bobbin seen in ``bbox`` of the raw left image can appear.
+
+    Issue 10: a few tenths of a degree between the eyes and principal points several pixels apart put the
+    same bobbin 10-15 px higher or lower in the raw right image, so the band is built in rectified
+    coordinates: the same rectified rows, shifted left by a disparity that the search range allows, then
+    mapped back through the right eye's rectification and distortion.
+    """
+    assert calib.image_size is not None
+    w, h = calib.image_size
+    rect = calib.rect
+    x, y, bw, bh = bbox
+    cx = np.array([x, x + bw, x, x + bw, x, x + bw], float)
+    cy = np.array([y, y, y + bh, y + bh, y + bh / 2, y + bh / 2], float)
+    rx, ry = rectify_points(cx, cy, calib.M1, calib.D1, rect.R1, rect.P1)
+    f, b = rect.focal_px, rect.baseline_mm
+    d_min, d_max = f * b / options.search_range_mm[1], f * b / options.search_range_mm[0]
+    top, bottom = float(ry.min()), float(ry.max())
+    left, right = float(rx.min()) - d_max, float(rx.max()) - d_min
+    gx = np.array([left, right, left, right, left, right])
+    gy = np.array([top, top, bottom, bottom, 0.5 * (top + bottom), 0.5 * (top + bottom)])
+    ux, uy = _unrectify_points(gx, gy, calib.M2, calib.D2, rect.R2, rect.P2)
+    x0 = int(np.clip(np.floor(ux.min()) - BAND_SLACK_PX, 0, w - 1))
+    x1 = int(np.clip(np.ceil(ux.max()) + BAND_SLACK_PX, x0 + 1, w))
+    y0 = int(np.clip(np.floor(uy.min()) - BAND_SLACK_PX, 0, h - 1))
+    y1 = int(np.clip(np.ceil(uy.max()) + BAND_SLACK_PX, y0 + 1, h))
+    return Roi(x0, y0, x1 - x0, y1 - y0)
+
+
 def _plausible(m: BobbinMeasurement, options: MeasureOptions) -> bool:
     lo, hi = options.search_range_mm
     r_lo, r_hi = options.plausible_radius_mm
@@ -720,16 +761,29 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     right_cands = locate_bobbins(right, prep.template, roi=_epipolar_band(roi, prep.calib, options),
                                  min_score=0.5 * options.min_match_score)
     cands = locate_bobbins(left, prep.template, roi=roi)
-    if not cands:
-        raise NoBobbinError(f"no bobbin outline found inside ROI {','.join(map(str, roi.as_list()))}")
+    where = ','.join(map(str, roi.as_list()))
     errors = []
     for cand in cands[:3]:  # best score first; fall back when the best cannot be measured
         try:
             return _continued(_measure_one(cand, right_cands, prep.gray_l, prep.gray_r, prep.calib, options, roi,
                                            prep.sgbm), cand, cands)
         except VisionError as exc:
-            errors.append(str(exc))
-    raise NoBobbinError(f"bobbin in ROI {','.join(map(str, roi.as_list()))} not measurable: {errors[0]}")
+            errors.append(f"cell {','.join(map(str, cand.bbox))}: {exc}")
+    if not cands:
+        errors.append("no closed bobbin outline")
+    # Issue 10: where no closed cell can be measured (photographed backgrounds, shadows, a neighbour in the
+    # box), the package is looked for as a pair of straight sides, and the right eye along its rectified rows.
+    pairs = locate_pairs(left, roi=roi)
+    for cand in pairs[:3]:
+        band = _rectified_band(cand.bbox, prep.calib, options)
+        try:
+            return _continued(_measure_one(cand, locate_pairs(right, roi=band, distinct=False), prep.gray_l,
+                                           prep.gray_r, prep.calib, options, roi, prep.sgbm), cand, pairs)
+        except VisionError as exc:
+            errors.append(f"side pair {','.join(map(str, cand.bbox))} (score {cand.score:.2f}): {exc}")
+    if not pairs:
+        errors.append("no pair of straight package sides")
+    raise NoBobbinError(f"no measurable bobbin in ROI {where}: {'; '.join(errors)}")
 
 
 def _dedupe(results: list[BobbinMeasurement]) -> list[BobbinMeasurement]:

@@ -1,0 +1,241 @@
+"""Bobbin localisation from pairs of long straight silhouette sides (issue 10).
+
+The cell localiser (``localise``) needs the package to come out of an edge map as one closed cell; on
+photographed backgrounds (gravel, grass, brick), shadows on the wall and yarn close in colour to the
+wall the cell breaks up or leaks, and nothing is found. This localiser needs no closed contour: it finds
+the package's two straight sides (``sides``), pairs them, and scores each pair by what a bobbin shows:
+sides that run through nearly all their rows, an end face closing the pair, and a core stub on its axis.
+``measure`` uses it where the cell localiser finds no measurable bobbin.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from app.vision.localise import WORK_SCALE, Candidate, Region, Roi
+from app.vision.sides import TEXTURE_FACTOR, Side, find_sides, step_ratio, step_response
+
+MIN_PACKAGE_WIDTH_PX = 40  # full-resolution pixels: a 20 mm package radius at 1500 mm
+MAX_AXIS_SLOPE = 0.09  # dx/dy of the axis: 3 deg of roll, plus the perspective of a pitched camera
+MAX_TAPER = 0.36  # difference of the two sides' slopes: a 9 deg cone's sides lean 0.16 each
+MIN_OVERLAP = 0.6  # the two sides share this fraction of the shorter one's rows
+END_REACH = 0.45  # an end face's outline lies within this fraction of the width above or below the side's end
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """What made a pair of sides a package: each in [0, 1]."""
+
+    sides: float  # mean support of the two sides (rows with a step on the line)
+    coverage: float  # the shared rows over the longer side's rows: a texture line pairs with a part only
+    ends: float  # the better-closed of the two end faces (``_end_closure``)
+    core: float  # 1 where a narrower coaxial pair (the core tube) stands above or below, else 0
+
+    @property
+    def score(self) -> float:
+        """The bobbin score: a plain box with perfect sides and ends scores 0.7, a bobbin 1.0."""
+        return self.coverage * (0.4 * self.sides + 0.3 * self.ends + 0.3 * self.core)
+
+
+@dataclass(frozen=True)
+class _Pair:
+    left: Side
+    right: Side
+    y0: int
+    y1: int
+    evidence: Evidence
+
+    def width_at(self, y: float) -> float:
+        return float(self.right.x_at(y) - self.left.x_at(y))
+
+    @property
+    def centre_x(self) -> float:
+        y = 0.5 * (self.y0 + self.y1)
+        return float(0.5 * (self.left.x_at(y) + self.right.x_at(y)))
+
+
+@dataclass(frozen=True)
+class SideMaps:
+    """The reduced image's step maps, across rows (for sides) and across columns (for end faces)."""
+
+    scale: float
+    across: NDArray[np.float32]  # step ratio across each row (H, W)
+    signed: NDArray[np.float32]
+    along: NDArray[np.float32]  # step ratio across each column (H, W)
+
+    @classmethod
+    def of(cls, image: NDArray[np.uint8], scale: float = WORK_SCALE) -> SideMaps:
+        small = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA).astype(np.float32)
+        magnitude, signed = step_response(small)
+        across = step_ratio(magnitude)
+        turned = np.ascontiguousarray(np.swapaxes(small, 0, 1))
+        along = step_ratio(step_response(turned)[0]).T
+        return cls(scale, across, signed, np.ascontiguousarray(along))
+
+
+def _end_closure(maps: SideMaps, pair_left: Side, pair_right: Side, y_end: int, outward: int) -> float:
+    """How clearly an end face closes the pair, in [0, 1].
+
+    The end's outline is ``y = y_end + sign b sqrt(1 - t^2)`` across the width (t: -1 at one side, +1 at
+    the other; b: the end's apparent height, 0 ... END_REACH x width; either sign: an end seen from
+    above or below). For each curve, the fraction of columns with a step across the column within a
+    pixel of it; the best curve is then compared with the texture's own density of such steps around
+    the end, so that busy texture does not close a pair by chance: (best - density) / (1 - density).
+    """
+    h, w = maps.along.shape
+    xl, xr = float(pair_left.x_at(y_end)), float(pair_right.x_at(y_end))
+    width = xr - xl
+    if width < 4:
+        return 0.0
+    cols = np.arange(int(np.ceil(xl + 0.1 * width)), int(np.floor(xr - 0.1 * width)) + 1)
+    cols = cols[(cols >= 0) & (cols < w)]
+    if len(cols) < 3:
+        return 0.0
+    t = (cols - 0.5 * (xl + xr)) / (0.5 * width)
+    bulge = np.sqrt(np.clip(1.0 - t * t, 0.0, 1.0))
+    hits = maps.along[:, cols] >= TEXTURE_FACTOR
+    density = float(hits[max(int(y_end - END_REACH * width), 0):int(y_end + END_REACH * width) + 1].mean())
+    hits = cv2.dilate(hits.astype(np.uint8), np.ones((3, 1), np.uint8)).astype(bool)
+    b = np.arange(0.0, END_REACH * width + 1.0, 1.0)
+    rows = np.round(y_end + np.concatenate([b, -b])[:, None] * bulge[None, :]).astype(np.int64)  # (2 nb, cols)
+    ok = (rows >= 0) & (rows < h)
+    on = hits[np.clip(rows, 0, h - 1), np.arange(len(cols))[None, :]] & ok
+    best = float(on.sum(axis=1).max()) / len(cols)
+    density = min(3.0 * density, 0.9)  # a dilated curve meets about three times the point density
+    return max(0.0, (best - density) / (1.0 - density))
+
+
+def _pairs(sides: list[Side], maps: SideMaps, min_rows: int) -> list[_Pair]:
+    """Every pair of sides that can be one package's silhouette: the first to the left, overlapping rows,
+    axis and taper within bounds, wide enough; with its evidence, best first."""
+    min_width = MIN_PACKAGE_WIDTH_PX * maps.scale
+    pairs = []
+    for a in sides:
+        for b in sides:
+            if b is a or b.x_mid <= a.x_mid:
+                continue
+            y0, y1 = max(a.y0, b.y0), min(a.y1, b.y1)
+            if y1 - y0 + 1 < max(min_rows, MIN_OVERLAP * min(a.length, b.length)):
+                continue
+            if abs(0.5 * (a.slope + b.slope)) > MAX_AXIS_SLOPE or abs(a.slope - b.slope) > MAX_TAPER:
+                continue
+            mid = 0.5 * (y0 + y1)
+            if float(b.x_at(mid) - a.x_at(mid)) < min_width:
+                continue
+            if _crossed(a, b, y0, y1, sides):
+                continue
+            ends = max(_end_closure(maps, a, b, y0, -1), _end_closure(maps, a, b, y1, 1))
+            coverage = (y1 - y0 + 1) / max(a.length, b.length)
+            pairs.append(_Pair(a, b, y0, y1, Evidence(0.5 * (a.support + b.support), coverage, ends, 0.0)))
+    return pairs
+
+
+def _crossed(a: Side, b: Side, y0: int, y1: int, sides: list[Side]) -> bool:
+    """Whether another clear side runs between ``a`` and ``b`` over most of their shared rows: then the
+    pair spans two objects (one bobbin's left side and its neighbour's right side), not one package."""
+    mid = 0.5 * (y0 + y1)
+    xa, xb = float(a.x_at(mid)), float(b.x_at(mid))
+    margin = 0.1 * (xb - xa)
+    for s in sides:
+        if s is a or s is b or s.support < 0.8:
+            continue
+        if xa + margin < float(s.x_at(mid)) < xb - margin and min(s.y1, y1) - max(s.y0, y0) >= 0.8 * (y1 - y0):
+            return True
+    return False
+
+
+def _is_core_of(stub: _Pair, pair: _Pair) -> bool:
+    """Whether ``stub`` is ``pair``'s core tube: narrower, on the same axis, just above or below it."""
+    width = pair.width_at(0.5 * (pair.y0 + pair.y1))
+    w_stub = stub.width_at(0.5 * (stub.y0 + stub.y1))
+    if not 0.12 * width <= w_stub <= 0.7 * width or stub.evidence.sides < 0.8:
+        return False
+    reach = 0.5 * END_REACH * width  # the end face may hide the stub's first rows
+    above = stub.y0 < pair.y0 and pair.y0 - reach <= stub.y1 <= pair.y0 + reach
+    below = stub.y1 > pair.y1 and pair.y1 - reach <= stub.y0 <= pair.y1 + reach
+    if not (above or below):
+        return False
+    y = stub.y1 if above else stub.y0
+    axis = 0.5 * float(pair.left.x_at(y) + pair.right.x_at(y))
+    return abs(0.5 * float(stub.left.x_at(y) + stub.right.x_at(y)) - axis) <= 0.05 * width
+
+
+def _mask_region(pair: _Pair, scale: float, offset: tuple[int, int], shape: tuple[int, int]) -> Region:
+    """The pair's package as a full-resolution Region: the quadrilateral between its sides over its rows."""
+    s = 1.0 / scale
+    ys = np.array([pair.y0, pair.y1 + 1.0]) - 0.5
+    poly = np.array([[pair.left.x_at(ys[0]), ys[0]], [pair.right.x_at(ys[0]) + 1.0, ys[0]],
+                     [pair.right.x_at(ys[1]) + 1.0, ys[1]], [pair.left.x_at(ys[1]), ys[1]]]) * s
+    poly += 0.5 * s - 0.5  # reduced pixel centres to full-resolution ones
+    h, w = shape
+    x0 = int(np.clip(np.floor(poly[:, 0].min()), 0, w - 1))
+    x1 = int(np.clip(np.ceil(poly[:, 0].max()), x0 + 1, w))
+    y0 = int(np.clip(np.floor(poly[:, 1].min()), 0, h - 1))
+    y1 = int(np.clip(np.ceil(poly[:, 1].max()), y0 + 1, h))
+    mask = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    cv2.fillConvexPoly(mask, np.round(poly - [x0, y0]).astype(np.int32), 255)
+    return Region((x0 + offset[0], y0 + offset[1], x1 - x0, y1 - y0), mask)
+
+
+ROI_PAD_PX = 32  # the step maps reach this far beyond an ROI, so that a side on its very border is found
+
+
+def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px: int = 80,
+                   min_score: float = 0.0, distinct: bool = True) -> list[Candidate]:
+    """Every package-like pair of silhouette sides in the image (or inside ``roi``), best first.
+
+    ``image``: (H, W, 3) BGR or (H, W) grey raw image. Coordinates in the result are full-resolution
+    raw pixels of the whole image. A pair is kept where its score (``Evidence.score``) reaches
+    ``min_score``. An ROI is a hint: the maps reach ``ROI_PAD_PX`` beyond it, a pair must lie mostly
+    inside it, and inside it the larger of two pairs of similar score comes first (the box was drawn
+    around one bobbin; texture pairs and a neighbour's part are smaller).
+    """
+    h_img, w_img = image.shape[:2]
+    offset = (0, 0)
+    if roi is not None:
+        roi.check_inside(w_img, h_img)
+        x0, y0 = max(roi.x - ROI_PAD_PX, 0), max(roi.y - ROI_PAD_PX, 0)
+        x1, y1 = min(roi.x + roi.w + ROI_PAD_PX, w_img), min(roi.y + roi.h + ROI_PAD_PX, h_img)
+        image = image[y0:y1, x0:x1]
+        offset = (x0, y0)
+    maps = SideMaps.of(image)
+    min_rows = max(int(min_height_px * maps.scale), 8)
+    sides = find_sides(maps.across, maps.signed, min_length=min_rows)
+    pairs = _pairs(sides, maps, min_rows)
+    stubs = {id(q) for p in pairs for q in pairs if q is not p and _is_core_of(q, p)}
+    pairs = [replace(p, evidence=replace(p.evidence, core=1.0)) if any(_is_core_of(q, p) for q in pairs) else p
+             for p in pairs if id(p) not in stubs]
+    found = []
+    for pair in pairs:
+        if pair.evidence.score < min_score:
+            continue
+        region = _mask_region(pair, maps.scale, offset, image.shape[:2])
+        if roi is not None and _overlap_of(region.bbox, (roi.x, roi.y, roi.w, roi.h)) < 0.7:
+            continue
+        found.append(Candidate(package=region, score=pair.evidence.score))
+    if roi is None:
+        found.sort(key=lambda c: -c.score)
+    else:
+        found.sort(key=lambda c: -c.score * np.sqrt(c.bbox[2] * c.bbox[3]))
+    # One candidate per object: a pair that lies mostly inside a better one is a part of it (a texture
+    # line paired with a silhouette, a side cut short).
+    if not distinct:
+        return found
+    kept: list[Candidate] = []
+    for cand in found:
+        if all(_overlap_of(cand.bbox, k.bbox) < 0.3 for k in kept):
+            kept.append(cand)
+    return kept
+
+
+def _overlap_of(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> float:
+    """The fraction of box ``a`` that box ``b`` covers."""
+    ix = max(0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+    iy = max(0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+    return ix * iy / max(a[2] * a[3], 1)
+
+

@@ -1,0 +1,184 @@
+"""Long straight silhouette sides, found without closed contours (issue 10).
+
+A package seen side-on is bounded by two long, nearly vertical straight lines (its silhouette sides); a
+cone's sides lean towards each other, a tilted camera leans both. Texture (yarn, gravel, grass, brick),
+shadows and shading give steps too, but short ones at scattered places: only a silhouette puts a step on
+the *same* line through a hundred rows and more. So, on a reduced image:
+
+1. ``step_points``: per row, the local maxima of a colour step across the row (difference of the mean
+   colour just left and just right of each pixel, smoothed along the column), above a floor set by the
+   image's own texture level. Colour counts: a grey limb on a grey wall of another hue still steps.
+2. ``find_sides``: a straight-line transform over slopes (dx/dy) of -0.2 ... 0.2: for each slope and
+   column, the longest run of rows that carry a step point within a pixel of the line, short gaps
+   bridged. No contour has to close, so a side that fades for a few rows, a neighbour touching the box
+   or a background edge crossing the silhouette breaks nothing.
+
+``app.vision.localise`` pairs the sides into package outlines. Everything here is in the reduced image's
+pixels; the caller scales.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+SLOPES = np.round(np.arange(-0.20, 0.2001, 0.01), 3)  # dx/dy: roll up to 3 deg plus a 9 deg cone's side
+GAP_ROWS = 4  # a side may lose its step on this many consecutive rows (a fibre, a JPEG block, a crossing)
+ALONG_ROWS = 3  # the ratio is averaged over 2 x this + 1 rows along the line
+ON_LINE_RATIO = 1.8  # ... and a row is on the line where that mean is at least this
+MIN_STEP = 6.0  # colour levels: below this no step counts, however quiet the image
+TEXTURE_FACTOR = 2.5  # a step point must stand this far above the median step of its neighbourhood
+
+
+@dataclass(frozen=True)
+class Side:
+    """One straight side: ``x = x_mid + slope (y - y_mid)`` on rows ``y0 .. y1`` (reduced pixels).
+
+    ``support`` is the fraction of those rows that hold a step point on the line; ``sign`` the mean sign
+    of the grey step (+1: brighter to the right).
+    """
+
+    slope: float
+    x_mid: float
+    y0: int
+    y1: int
+    support: float
+    sign: float
+
+    @property
+    def y_mid(self) -> float:
+        return 0.5 * (self.y0 + self.y1)
+
+    @property
+    def length(self) -> int:
+        return self.y1 - self.y0 + 1
+
+    def x_at(self, y: FloatArray | float) -> FloatArray:
+        return np.asarray(self.x_mid + self.slope * (np.asarray(y, float) - self.y_mid), float)
+
+
+def step_response(image: NDArray[np.float32], half_width: int = 2, along_sigma: float = 3.0
+                  ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """(magnitude (H, W), signed grey step (H, W)) of the step across each row.
+
+    ``image``: (H, W, C) or (H, W) float32. The step at x is the mean over x+1 .. x+half_width minus the
+    mean over x-half_width .. x-1, smoothed along the column with a Gaussian of ``along_sigma`` rows;
+    the magnitude is the norm over the colour channels.
+    """
+    across = np.zeros((1, 2 * half_width + 1), np.float32)
+    across[0, :half_width] = -1.0 / half_width
+    across[0, half_width + 1:] = 1.0 / half_width
+    radius = int(np.ceil(3 * along_sigma))
+    along = cv2.getGaussianKernel(2 * radius + 1, along_sigma).astype(np.float32)
+    step = cv2.sepFilter2D(image, cv2.CV_32F, across.ravel(), along.ravel())
+    if step.ndim == 3:
+        magnitude = np.sqrt((step * step).sum(axis=2))
+        signed = step.mean(axis=2)
+    else:
+        magnitude, signed = np.abs(step), step
+    return magnitude.astype(np.float32), signed.astype(np.float32)
+
+
+def step_ratio(magnitude: NDArray[np.float32], texture_window: int = 31) -> NDArray[np.float32]:
+    """(H, W) the step magnitude over the texture's own level around it (the local median of the
+    magnitude, never below ``MIN_STEP / TEXTURE_FACTOR``), at local maxima across the row (within
+    +-2 px); 0 elsewhere. Capped at 2 x ``TEXTURE_FACTOR`` so that one glaring row cannot carry a line."""
+    m = magnitude
+    peak = np.zeros(m.shape, bool)
+    core = m[:, 2:-2]
+    peak[:, 2:-2] = (core >= m[:, 1:-3]) & (core >= m[:, 3:-1]) & (core > m[:, :-4]) & (core > m[:, 4:])
+    # The median filter wants uint8: the magnitude is scaled to it and back.
+    scale = 255.0 / max(float(m.max()), 1e-6)
+    level = cv2.medianBlur(np.clip(m * scale, 0, 255).astype(np.uint8), texture_window | 1).astype(np.float32) / scale
+    ratio = m / np.maximum(level, MIN_STEP / TEXTURE_FACTOR)
+    return np.where(peak, np.minimum(ratio, 2.0 * TEXTURE_FACTOR), 0.0).astype(np.float32)
+
+
+def _bridge(hits: NDArray[np.bool_], gap: int) -> NDArray[np.bool_]:
+    """Fill runs of at most ``gap`` False rows between True rows, column by column (axis 0)."""
+    if gap <= 0:
+        return hits
+    kernel = np.ones((2 * gap + 1, 1), np.uint8)
+    closed = cv2.morphologyEx(hits.astype(np.uint8), cv2.MORPH_CLOSE, kernel, borderType=cv2.BORDER_CONSTANT,
+                              borderValue=0)
+    return closed.astype(bool)
+
+
+def _longest_runs(filled: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Per column of ``filled`` (H, W): (length, last row) of the longest run of True."""
+    h, w = filled.shape
+    run = np.zeros(w, np.int64)
+    best = np.zeros(w, np.int64)
+    end = np.zeros(w, np.int64)
+    for y in range(h):
+        run = np.where(filled[y], run + 1, 0)
+        better = run > best
+        best = np.where(better, run, best)
+        end = np.where(better, y, end)
+    return best, end
+
+
+def find_sides(ratio: NDArray[np.float32], signed: NDArray[np.float32], min_length: int,
+               max_sides: int = 60) -> list[Side]:
+    """Long straight near-vertical sides through the step points (H, W), longest first.
+
+    For every slope in ``SLOPES`` the point map is sheared so that lines of that slope become columns
+    (a point within a pixel of the line counts); per column the longest run of rows with points, gaps of
+    up to ``GAP_ROWS`` bridged. Sides shorter than ``min_length`` rows, or on which fewer than 60 % of the
+    rows carry a point, are dropped; of sides that nearly coincide (within 2 px over their common rows)
+    only the longest is kept.
+    """
+    h, w = ratio.shape
+    wide_ratio = cv2.dilate(ratio, np.ones((1, 3), np.uint8))
+    wide = wide_ratio >= TEXTURE_FACTOR
+    yc = (h - 1) / 2.0
+    ys = np.arange(h)
+    found: list[tuple[int, float, float, int, int]] = []  # (length, slope, x at yc, y0, y1)
+    for slope in SLOPES:
+        shift = np.round(slope * (ys - yc)).astype(np.int64)
+        cols = np.arange(w)[None, :] + shift[:, None]
+        valid = (cols >= 0) & (cols < w)
+        sheared = np.where(valid, wide_ratio[ys[:, None], np.clip(cols, 0, w - 1)], 0.0).astype(np.float32)
+        # A row is on the line where the ratio, averaged over a few rows along it, stands out.
+        along = cv2.blur(sheared, (1, 2 * ALONG_ROWS + 1), borderType=cv2.BORDER_REPLICATE)
+        length, end = _longest_runs(_bridge(along >= ON_LINE_RATIO, GAP_ROWS))
+        # Local maxima of the run length across columns: one side per ridge.
+        ridge = np.flatnonzero((length >= min_length)
+                               & (length >= np.roll(length, 1)) & (length >= np.roll(length, -1)))
+        for x in ridge:
+            y1 = int(end[x])
+            found.append((int(length[x]), float(slope), float(x), y1 - int(length[x]) + 1, y1))
+    found.sort(key=lambda f: -f[0])
+    sides: list[Side] = []
+    for _length, slope, x_c, y0, y1 in found:
+        if len(sides) >= max_sides:
+            break
+        rows = np.arange(y0, y1 + 1)
+        x_line = x_c + slope * (rows - yc)
+        xi = np.round(x_line).astype(np.int64)
+        inside = (xi >= 0) & (xi < w)
+        if inside.sum() < min_length:
+            continue
+        on = wide[rows[inside], xi[inside]]
+        support = float(on.mean())
+        if support < 0.6:
+            continue
+        if any(_coincide(s, slope, x_c, yc, y0, y1) for s in sides):
+            continue
+        sign = float(np.sign(signed[rows[inside], xi[inside]]).mean())
+        x_mid = float(x_c + slope * (0.5 * (y0 + y1) - yc))
+        sides.append(Side(slope, x_mid, y0, y1, support, sign))
+    return sides
+
+
+def _coincide(s: Side, slope: float, x_c: float, yc: float, y0: int, y1: int) -> bool:
+    lo, hi = max(s.y0, y0), min(s.y1, y1)
+    if hi - lo < 0.5 * min(s.length, y1 - y0 + 1):
+        return False
+    ys = np.array([lo, hi], float)
+    return bool(np.all(np.abs(s.x_at(ys) - (x_c + slope * (ys - yc))) <= 2.0))

@@ -1,0 +1,100 @@
+"""The foreign stereo sample as a test set (issue 10): frames from an independent renderer, with its rig's
+true calibration, measured through the real JPEG files with a tight and a patrol ROI.
+
+What is pinned (tolerances in ``tests/tolerances.py``, chosen from ``bench/foreign.py``'s run):
+- how many of the 16 frames give a reading;
+- a reading the pipeline calls sound (no ``shape_inconsistent``, no ``left_right_disagree``) is within
+  ``FOREIGN_SOUND_MM`` of the truth: a wrong radius never goes out without a flag.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import cv2
+import pytest
+
+from tests.conftest import SHARED
+from tests.tolerances import FOREIGN_MIN_MEASURED_PATROL, FOREIGN_MIN_MEASURED_TIGHT, FOREIGN_SOUND_MM
+
+FOREIGN = SHARED / "data" / "foreign-stereo"
+UNSOUND = {"shape_inconsistent", "left_right_disagree"}
+
+
+def _cases() -> list[dict[str, Any]]:
+    path = FOREIGN / "cases.json"
+    return json.loads(path.read_text())["cases"] if path.is_file() else []
+
+
+@pytest.fixture(scope="module")
+def foreign_calibration():
+    if not (FOREIGN / "calib_true.yml").is_file():
+        pytest.skip(f"the foreign stereo sample is not at {FOREIGN}")
+    from app.vision.camera import load_calibration
+
+    return load_calibration(FOREIGN / "calib_true.yml").rectified()
+
+
+def _measure(case: dict[str, Any], calib: Any, grow: float) -> Any:
+    from app.vision.measure import measure_rois
+    from bench.foreign import grown
+
+    left = cv2.imread(str(FOREIGN / case["left"]))
+    right = cv2.imread(str(FOREIGN / case["right"]))
+    assert left is not None and right is not None, f"{case['id']}: the sample's JPEG files do not decode"
+    roi = grown(case["roi"], grow, (left.shape[1], left.shape[0]))
+    return measure_rois(left, right, calib, [roi])[0]
+
+
+@pytest.fixture(scope="module")
+def tight(foreign_calibration) -> dict[str, Any]:
+    return {c["id"]: _measure(c, foreign_calibration, 0.0) for c in _cases()}
+
+
+@pytest.fixture(scope="module")
+def patrol(foreign_calibration) -> dict[str, Any]:
+    return {c["id"]: _measure(c, foreign_calibration, 0.15) for c in _cases()}
+
+
+def _check(outcomes: dict[str, Any], minimum: int) -> None:
+    from app.vision.errors import VisionError
+
+    truth = {c["id"]: c for c in _cases()}
+    measured = {k: m for k, m in outcomes.items() if not isinstance(m, VisionError)}
+    assert len(measured) >= minimum, {k: str(m) for k, m in outcomes.items() if isinstance(m, VisionError)}
+    wrong = {k: (round(m.radius_mm - truth[k]["radius_mm"], 3), m.flags) for k, m in measured.items()
+             if not UNSOUND & set(m.flags) and abs(m.radius_mm - truth[k]["radius_mm"]) > FOREIGN_SOUND_MM}
+    assert not wrong, f"sound readings off by more than {FOREIGN_SOUND_MM} mm: {wrong}"
+    for k, m in outcomes.items():
+        if isinstance(m, VisionError):
+            assert str(m), f"{k}: a failure must say why"
+
+
+def test_foreign_sample_tight_roi(tight: dict[str, Any]) -> None:
+    _check(tight, FOREIGN_MIN_MEASURED_TIGHT)
+
+
+def test_foreign_sample_patrol_roi(patrol: dict[str, Any]) -> None:
+    _check(patrol, FOREIGN_MIN_MEASURED_PATROL)
+
+
+def test_foreign_failure_names_the_stage(foreign_calibration) -> None:
+    """A box around bare wall: the error says that neither localiser found a package there."""
+    from app.vision.errors import NoBobbinError
+    from app.vision.localise import Roi
+    from app.vision.measure import measure_rois
+
+    case = _cases()[0]
+    left = cv2.imread(str(FOREIGN / case["left"]))
+    right = cv2.imread(str(FOREIGN / case["right"]))
+    outcome = measure_rois(left, right, foreign_calibration, [Roi(1500, 700, 300, 300)])[0]
+    assert isinstance(outcome, NoBobbinError)
+    assert "ROI 1500,700,300,300" in str(outcome)
+    assert "no closed bobbin outline" in str(outcome) or "cell" in str(outcome)
+
+
+def test_sample_paths_exist() -> None:
+    if not FOREIGN.is_dir():
+        pytest.skip(f"the foreign stereo sample is not at {FOREIGN}")
+    assert all((FOREIGN / c["left"]).is_file() and (FOREIGN / c["right"]).is_file() for c in _cases())
