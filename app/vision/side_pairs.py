@@ -52,10 +52,6 @@ class _Pair:
     def width_at(self, y: float) -> float:
         return float(self.right.x_at(y) - self.left.x_at(y))
 
-    @property
-    def centre_x(self) -> float:
-        y = 0.5 * (self.y0 + self.y1)
-        return float(0.5 * (self.left.x_at(y) + self.right.x_at(y)))
 
 
 @dataclass(frozen=True)

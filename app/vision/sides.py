@@ -5,12 +5,13 @@ cone's sides lean towards each other, a tilted camera leans both. Texture (yarn,
 shadows and shading give steps too, but short ones at scattered places: only a silhouette puts a step on
 the *same* line through a hundred rows and more. So, on a reduced image:
 
-1. ``step_points``: per row, the local maxima of a colour step across the row (difference of the mean
-   colour just left and just right of each pixel, smoothed along the column), above a floor set by the
-   image's own texture level. Colour counts: a grey limb on a grey wall of another hue still steps.
+1. ``step_response`` and ``step_ratio``: per row, the local maxima of a colour step across the row
+   (difference of the mean colour just left and just right of each pixel, smoothed along the column),
+   divided by the image's own texture level around them. Colour counts: a grey limb on a grey wall of
+   another hue still steps.
 2. ``find_sides``: a straight-line transform over slopes (dx/dy) of -0.2 ... 0.2: for each slope and
-   column, the longest run of rows that carry a step point within a pixel of the line, short gaps
-   bridged. No contour has to close, so a side that fades for a few rows, a neighbour touching the box
+   column, the longest run of rows on which that ratio, averaged over a few rows along the line, stands
+   out; short gaps bridged. No contour has to close, so a side that fades for a few rows, a neighbour touching the box
    or a background edge crossing the silhouette breaks nothing.
 
 ``app.vision.localise`` pairs the sides into package outlines. Everything here is in the reduced image's
