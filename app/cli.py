@@ -13,13 +13,16 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
 
+import cv2
 import numpy as np
 
+from app.vision import draw
 from app.vision.camera import StereoCalibration, load_calibration, save_calibration, split_side_by_side
 from app.vision.errors import VisionError
 from app.vision.imageio import IMAGE_SUFFIXES, read_image
 from app.vision.localise import Roi, load_template, save_template, template_from_image
 from app.vision.measure import METHODS, MeasureOptions, measure_stereo
+from app.vision.trace import Trace
 from worker.plan import PatrolPlan, load_plan
 
 EXIT_OK, EXIT_INPUT, EXIT_USAGE = 0, 1, 2
@@ -105,6 +108,8 @@ def build_parser() -> _Parser:
                       help="recommended camera-to-axis distance (default 540,671, from the paper)")
     meas.add_argument("--template", type=Path, default=None, help="centroid-distance template JSON")
     meas.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    meas.add_argument("--debug", type=Path, default=None, metavar="DIR",
+                      help="write a picture of what each ROI (or the whole frame) saw to DIR, also on failure")
 
     tpl = sub.add_parser("template", help="build a centroid-distance template from a reference image")
     tpl.add_argument("--image", required=True, type=Path)
@@ -200,6 +205,15 @@ def _load_pair(args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray]:
     return read_image(str(args.left)), read_image(str(args.right))
 
 
+def _write_debug(folder: Path, traces: list[Trace], left: np.ndarray, right: np.ndarray, per_roi: bool) -> None:
+    """One PNG per ROI (``roi-1.png`` ...) or ``frame.png`` for the whole frame; the path goes to stderr."""
+    for i, trace in enumerate(traces, start=1):
+        path = folder / (f"roi-{i}.png" if per_roi else "frame.png")
+        if not cv2.imwrite(str(path), draw.render(trace, left, right)):
+            raise CommandError(f"--debug: could not write {path}")
+        print(f"debug picture: {path}", file=sys.stderr)
+
+
 def cmd_measure(args: argparse.Namespace) -> int:
     calib: StereoCalibration = load_calibration(args.calibration)
     left, right = _load_pair(args)
@@ -207,7 +221,17 @@ def cmd_measure(args: argparse.Namespace) -> int:
         method=args.method, core_radius_mm=args.core_radius_mm, working_range_mm=args.working_range_mm,
         template=load_template(args.template) if args.template else None,
     )
-    result = measure_stereo(left, right, calib, rois=args.roi, options=options)
+    traces: list[Trace] | None = [] if args.debug is not None else None
+    if args.debug is not None:
+        try:
+            args.debug.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise CommandError(f"--debug {args.debug}: cannot create the folder: {exc.strerror}") from exc
+    try:
+        result = measure_stereo(left, right, calib, rois=args.roi, options=options, traces=traces)
+    finally:
+        if traces is not None:
+            _write_debug(args.debug, traces, left, right, bool(args.roi))
     if args.json:
         print(json.dumps(result.to_dict()))
         return EXIT_OK

@@ -172,3 +172,27 @@ def test_template_from_reference_image(tmp_path: Path, true_calibration) -> None
     assert proc.returncode == 0, proc.stderr
     built = load_template(out)
     assert match_score(built, load_template()) > 0.9
+
+
+def test_measure_debug_pictures(files, tmp_path: Path) -> None:
+    """--debug writes one picture per ROI, for the measured spindle and for the empty box alike, and the
+    failure's reason is the one in the JSON error."""
+    out = tmp_path / "debug"
+    ok = run("measure", "--calibration", str(files["calib"]), "--left", str(files["left"]), "--right",
+             str(files["right"]), "--roi", "760,560,480,480", "--json", "--debug", str(out))
+    assert ok.returncode == 0, ok.stderr
+    picture = cv2.imread(str(out / "roi-1.png"))
+    assert picture is not None and picture.shape[1] == 1920 and picture.shape[0] > 540  # both eyes at half size
+    failed = run("measure", "--calibration", str(files["calib"]), "--left", str(files["left"]), "--right",
+                 str(files["right"]), "--roi", "20,20,200,200", "--json", "--debug", str(out))
+    assert "no measurable bobbin in ROI 20,20,200,200" in _json_error(failed)
+    assert cv2.imread(str(out / "roi-1.png")) is not None
+    assert f"debug picture: {out / 'roi-1.png'}" in failed.stderr
+
+
+def test_measure_debug_folder_cannot_be_made(files, tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    proc = run("measure", "--calibration", str(files["calib"]), "--frame", str(files["frame"]), "--json",
+               "--debug", str(blocker / "sub"))
+    assert "--debug" in _json_error(proc) and "cannot create the folder" in _json_error(proc)

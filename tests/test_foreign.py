@@ -2,9 +2,12 @@
 true calibration, measured through the real JPEG files with a tight and a patrol ROI.
 
 What is pinned (tolerances in ``tests/tolerances.py``, chosen from ``bench/foreign.py``'s run):
-- how many of the 16 frames give a reading;
-- a reading the pipeline calls sound (no ``shape_inconsistent``, no ``left_right_disagree``) is within
-  ``FOREIGN_SOUND_MM`` of the truth: a wrong radius never goes out without a flag.
+- how many of the 16 frames give a reading, and how many of those readings are sound (no
+  ``shape_inconsistent``, no ``left_right_disagree``);
+- every sound reading is within ``FOREIGN_SOUND_MM`` of the truth: a wrong radius never goes out without
+  a flag;
+- the median error of the sound readings is within ``FOREIGN_SOUND_MEDIAN_MM``: adding 0.1 mm to every
+  radius fails this.
 """
 
 from __future__ import annotations
@@ -13,10 +16,18 @@ import json
 from typing import Any
 
 import cv2
+import numpy as np
 import pytest
 
 from tests.conftest import SHARED
-from tests.tolerances import FOREIGN_MIN_MEASURED_PATROL, FOREIGN_MIN_MEASURED_TIGHT, FOREIGN_SOUND_MM
+from tests.tolerances import (
+    FOREIGN_MIN_MEASURED_PATROL,
+    FOREIGN_MIN_MEASURED_TIGHT,
+    FOREIGN_MIN_SOUND_PATROL,
+    FOREIGN_MIN_SOUND_TIGHT,
+    FOREIGN_SOUND_MEDIAN_MM,
+    FOREIGN_SOUND_MM,
+)
 
 FOREIGN = SHARED / "data" / "foreign-stereo"
 UNSOUND = {"shape_inconsistent", "left_right_disagree"}
@@ -57,26 +68,29 @@ def patrol(foreign_calibration) -> dict[str, Any]:
     return {c["id"]: _measure(c, foreign_calibration, 0.15) for c in _cases()}
 
 
-def _check(outcomes: dict[str, Any], minimum: int) -> None:
+def _check(outcomes: dict[str, Any], minimum: int, minimum_sound: int) -> None:
     from app.vision.errors import VisionError
 
     truth = {c["id"]: c for c in _cases()}
     measured = {k: m for k, m in outcomes.items() if not isinstance(m, VisionError)}
     assert len(measured) >= minimum, {k: str(m) for k, m in outcomes.items() if isinstance(m, VisionError)}
-    wrong = {k: (round(m.radius_mm - truth[k]["radius_mm"], 3), m.flags) for k, m in measured.items()
-             if not UNSOUND & set(m.flags) and abs(m.radius_mm - truth[k]["radius_mm"]) > FOREIGN_SOUND_MM}
+    sound = {k: m.radius_mm - truth[k]["radius_mm"] for k, m in measured.items() if not UNSOUND & set(m.flags)}
+    assert len(sound) >= minimum_sound, {k: m.flags for k, m in measured.items()}
+    wrong = {k: round(err, 3) for k, err in sound.items() if abs(err) > FOREIGN_SOUND_MM}
     assert not wrong, f"sound readings off by more than {FOREIGN_SOUND_MM} mm: {wrong}"
+    median = float(np.median(list(sound.values())))
+    assert abs(median) <= FOREIGN_SOUND_MEDIAN_MM, f"median error of the sound readings {median:+.3f} mm: {sound}"
     for k, m in outcomes.items():
         if isinstance(m, VisionError):
             assert str(m), f"{k}: a failure must say why"
 
 
 def test_foreign_sample_tight_roi(tight: dict[str, Any]) -> None:
-    _check(tight, FOREIGN_MIN_MEASURED_TIGHT)
+    _check(tight, FOREIGN_MIN_MEASURED_TIGHT, FOREIGN_MIN_SOUND_TIGHT)
 
 
 def test_foreign_sample_patrol_roi(patrol: dict[str, Any]) -> None:
-    _check(patrol, FOREIGN_MIN_MEASURED_PATROL)
+    _check(patrol, FOREIGN_MIN_MEASURED_PATROL, FOREIGN_MIN_SOUND_PATROL)
 
 
 def test_foreign_failure_names_the_stage(foreign_calibration) -> None:

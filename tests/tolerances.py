@@ -31,12 +31,16 @@ LIMB_FIT_PX = 0.05
 # A bobbin far off-axis (x = +250 mm at 640 mm) whose limbs lie on the light's terminator, rendered, with the
 # true calibration: the located edges were 1.3-2 px inside there and the radius 0.59 mm small.
 OFFAXIS_MM = 0.15
-# The foreign stereo sample (issue 10; ../shared/data/foreign-stereo, bench/foreign.py), true calibration.
-# Frames that give a reading, of 16: measured 15 with the tight box and 16 with the box grown by 15 % (run of
-# 2026-12-15); pinned at 15 so that losing a frame fails.
-FOREIGN_MIN_MEASURED_TIGHT = 15
-FOREIGN_MIN_MEASURED_PATROL = 15
-# A reading without shape_inconsistent or left_right_disagree: worst |error| measured 0.39 mm (c015; the others
-# -0.09 ... -0.24 mm, the edge model's inward bias on this renderer's limbs), pinned at 2.5x that. This is NOT
-# yet tight enough to catch a 0.1 mm shift of every radius: that needs the bias removed first (issue 10 open).
-FOREIGN_SOUND_MM = 1.0
+# The foreign stereo sample (issue 10; ../shared/data/foreign-stereo, bench/foreign.py), true calibration, run of
+# 2026-12-15 after the linear-light edge model. Frames that give a reading, of 16: 13 with the tight box, 10 with
+# the box grown by 15 % (a side pair on which the two eyes disagree is no reading). Sound readings (no
+# shape_inconsistent, no left_right_disagree): 9 and 6. Pinned at those counts, so that losing one fails.
+FOREIGN_MIN_MEASURED_TIGHT = 13
+FOREIGN_MIN_MEASURED_PATROL = 10
+FOREIGN_MIN_SOUND_TIGHT = 9
+FOREIGN_MIN_SOUND_PATROL = 6
+# Every sound reading: worst |error| measured 0.35 mm (c015, a side 0.5 px out), pinned at 2.5x that.
+FOREIGN_SOUND_MM = 0.9
+# The median error of the sound readings: measured +0.006 mm (tight) and +0.007 mm (patrol), pinned at 0.05 mm,
+# so that adding 0.1 mm to every radius fails (checked by doing it).
+FOREIGN_SOUND_MEDIAN_MM = 0.05

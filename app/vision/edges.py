@@ -17,7 +17,7 @@ Why this design (shared/reference/geometry.md Sec. 5):
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from app.vision.limb import dark_limb_shift
 from app.vision.solver import EdgeLine
+from app.vision.tone import linear_light
 
 FloatArray = NDArray[np.float64]
 
@@ -82,19 +83,27 @@ def _level_crossings(prof: FloatArray, centre: NDArray[np.int64]) -> tuple[Float
     idx = np.arange(n)
     offs = np.asarray(LEVEL_OFFSETS, float)
 
-    def extrapolated(sign: int) -> FloatArray:
+    def extrapolated(values: FloatArray, sign: int) -> FloatArray:
         cols = np.clip(centre[:, None] + sign * offs[None, :].astype(np.int64), 0, length - 1)
-        vals = prof[idx[:, None], cols]
+        vals = values[idx[:, None], cols]
         slope = (vals[:, -1] - vals[:, 0]) / (offs[-1] - offs[0])
         return vals.mean(axis=1) - slope * offs.mean()
 
-    lower, upper = extrapolated(-1), extrapolated(1)
+    # The blur of the optics happens in linear light, before the camera's tone curve: the step's centre is
+    # where the *linear* profile crosses the mean of its linear plateaus (issue 10: in encoded levels the
+    # crossing moves towards the darker side, 0.3-0.5 px on the foreign sample).
+    lin = linear_light(prof)
+    # The steepest point in encoded levels lies towards the darker side too: re-centre on the linear one.
+    near = np.clip(centre[:, None] + np.arange(-1, 2)[None, :], 1, length - 2)
+    slope_lin = np.abs(lin[idx[:, None], near + 1] - lin[idx[:, None], near - 1])
+    centre = near[idx, np.argmax(slope_lin, axis=1)]
+    lower, upper = extrapolated(lin, -1), extrapolated(lin, 1)
     mid = 0.5 * (lower + upper)
     pos = np.full(n, np.nan)
     best = np.full(n, np.inf)
     for k in range(-2, 2):
         a = np.clip(centre + k, 0, length - 2)
-        pa, pb = prof[idx, a] - mid, prof[idx, a + 1] - mid
+        pa, pb = lin[idx, a] - mid, lin[idx, a + 1] - mid
         crosses = (pa * pb <= 0) & (pa != pb)
         frac = np.where(crosses, pa / np.where(pa != pb, pa - pb, 1.0), 0.0)
         p = a + frac
@@ -102,7 +111,8 @@ def _level_crossings(prof: FloatArray, centre: NDArray[np.int64]) -> tuple[Float
         take = crosses & (dist < best)
         pos[take] = p[take]
         best[take] = dist[take]
-    return pos, upper - lower
+    # The step height stays in encoded levels: the contrast thresholds and weights are stated in them.
+    return pos, extrapolated(prof, 1) - extrapolated(prof, -1)
 
 
 def _gradient(prof: FloatArray) -> FloatArray:
@@ -183,11 +193,11 @@ def _coherent_steps(grad: FloatArray, rows: NDArray[np.int64], origin: FloatArra
 
 
 def find_edge_points(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_x: FloatArray, side: str,
-                     scan_out_px: int | None = None, refine_px: int = 0) -> RawEdge:
+                     scan_out_px: int | None = None, refine_px: int = 0, scan_in_px: int = SCAN_IN_PX) -> RawEdge:
     """Sub-pixel silhouette positions on each row, searched from ``guess_x``.
 
     ``side``: "left" (background at smaller x) or "right".
-    With ``scan_out_px`` (first pass) each row is searched from ``SCAN_IN_PX`` inside the guess to
+    With ``scan_out_px`` (first pass) each row is searched from ``scan_in_px`` inside the guess to
     ``scan_out_px`` outside it, and the step on the line through most rows wins (``_coherent_steps``).
     Without it (second pass, aimed by the first) the clear step nearest the guess within ``REFINE_PX``
     (or ``refine_px``, when given) wins.
@@ -196,7 +206,7 @@ def find_edge_points(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_x
     guess = np.round(guess_x).astype(np.int64)
     pad = LEVEL_OFFSETS[-1] + 2
     if scan_out_px is not None:
-        near, far = SCAN_IN_PX, scan_out_px
+        near, far = scan_in_px, scan_out_px
     else:
         near = far = refine_px or REFINE_PX
     # Window in scan order: index 0 is `near` px inside the guess, increasing outwards.
@@ -339,10 +349,12 @@ class Silhouette:
     left: EdgeLine
     right: EdgeLine
     raw_x_span: tuple[float, float]  # raw-image x extent of the edge points, for the border check
+    # The located raw-image edge points (x, y) of the left and the right side, for the debug picture.
+    raw_points: tuple[tuple[FloatArray, FloatArray], ...] = field(default=(), compare=False)
 
 
 def _aim(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess: FloatArray, side: str,
-         min_points: int) -> tuple[int, EdgeLine] | None:
+         min_points: int, scan_in_px: int = SCAN_IN_PX, scan_out_px: int = SCAN_OUT_PX) -> tuple[int, EdgeLine] | None:
     """First pass on grey, and on the colour channels where grey shows no clear silhouette.
 
     A dark limb can be the same grey as the wall behind it and still differ in colour. Each channel is
@@ -355,7 +367,7 @@ def _aim(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess
         if k > 0 and best is not None and best[1] == 0 and best[2].n_points >= 0.8 * len(rows) and \
                 best[0] / best[2].n_points >= CLEAR_STEP:
             break  # grey is clear: no need to look at colour
-        first = find_edge_points(channel, rows, guess, side, scan_out_px=SCAN_OUT_PX)
+        first = find_edge_points(channel, rows, guess, side, scan_out_px=scan_out_px, scan_in_px=scan_in_px)
         if len(first.x) < min_points:
             continue
         # Raw silhouettes bend a little with the lens distortion: a loose fit only aims the second pass.
@@ -370,19 +382,24 @@ def _aim(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess
 
 def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess_left: FloatArray,
                        guess_right: FloatArray, M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray,
-                       min_points: int = MIN_ROWS) -> Silhouette | None:
+                       min_points: int = MIN_ROWS, outline_px: int | None = None) -> Silhouette | None:
     """Both silhouette lines of an object from coarse raw-image outline positions on ``rows``.
 
     ``channels``: the image as float32 planes (grey first, then colour channels), all (H, W).
+    ``outline_px``: how far the coarse outline may be off; the first pass searches that far inside it and
+    4 px further outside (default: ``SCAN_IN_PX`` in, ``SCAN_OUT_PX`` out, for the cell outlines). A
+    narrower search keeps a straight texture line inside a dark limb from taking the place of the side.
     Two passes: a wide, coherent search seeded by the coarse outline on every channel, then a narrow one
     on the clearest channel around the first fit, which discards rows where clutter won the wide search.
     """
     lines = []
     xs: list[float] = []
+    points: list[tuple[FloatArray, FloatArray]] = []
     # The first pass only aims the second: every third row is enough for it.
     aim = slice(None, None, AIM_ROW_STEP)
     for side, guess in (("left", guess_left), ("right", guess_right)):
-        aimed = _aim(channels, rows[aim], guess[aim], side, max(min_points // AIM_ROW_STEP, 6))
+        scan = (SCAN_IN_PX, SCAN_OUT_PX) if outline_px is None else (outline_px, outline_px + 4)
+        aimed = _aim(channels, rows[aim], guess[aim], side, max(min_points // AIM_ROW_STEP, 6), *scan)
         if aimed is None:
             return None
         k, fit_raw = aimed
@@ -392,6 +409,7 @@ def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np
             return None
         outward = -1 if side == "left" else 1
         shift = dark_limb_shift(channels[k], second.x, second.y, outward)
+        points.append((second.x + outward * shift, second.y))
         rx, ry = rectify_points(second.x + outward * shift, second.y, M, D, R, P)
         line = fit_edge_line(rx, ry, min_points, contrast=second.contrast)
         if line is None:
@@ -400,7 +418,7 @@ def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np
         cov[1, 1] += EDGE_BIAS_PX**2 + (LIMB_MODEL_PX**2 if shift else 0.0)
         lines.append(replace(line, cov=cov))
         xs.extend([float(second.x.min()), float(second.x.max())])
-    return Silhouette(lines[0], lines[1], (min(xs), max(xs)))
+    return Silhouette(lines[0], lines[1], (min(xs), max(xs)), tuple(points))
 
 
 def bend_px(x: FloatArray, y: FloatArray, line: EdgeLine, parts: int = 4) -> float:

@@ -190,6 +190,7 @@ class Candidate:
 
     package: Region
     score: float  # centroid-distance NCC with the template, in [-1, 1]
+    outline_px: int | None = None  # how far the outline may be off the silhouette; None: a cell's (edges.SCAN_IN_PX)
 
     @property
     def bbox(self) -> tuple[int, int, int, int]:

@@ -37,6 +37,7 @@ from app.vision.solver import (
     fit_circle_with_covariance,
     wedge_interior,
 )
+from app.vision.trace import Trace
 
 FloatArray = NDArray[np.float64]
 
@@ -157,7 +158,7 @@ def _side_rows(rows: NDArray[np.int64], left: FloatArray, right: FloatArray) -> 
 
 
 def _silhouette(gray: Planes, regions: list[Region], M: FloatArray, D: FloatArray,
-                R: FloatArray, P: FloatArray, min_points: int = 12) -> Silhouette | None:
+                R: FloatArray, P: FloatArray, min_points: int = 12, outline_px: int | None = None) -> Silhouette | None:
     rows_all, left_all, right_all = [], [], []
     for region in regions:
         rows, left, right = region.row_extent()
@@ -169,7 +170,7 @@ def _silhouette(gray: Planes, regions: list[Region], M: FloatArray, D: FloatArra
     if len(rows_cat) < min_points:
         return None
     return measure_silhouette(gray, rows_cat, np.concatenate(left_all), np.concatenate(right_all), M, D, R, P,
-                              min_points=min_points)
+                              min_points=min_points, outline_px=outline_px)
 
 
 def _rect_rows(region: Region, M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray
@@ -328,22 +329,42 @@ def _near_border(regions: list[Region | None], size: tuple[int, int], margin: in
     return False
 
 
+def _trace_package(trace: Trace, calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, other: Candidate,
+                   fit: CircleFit) -> None:
+    """Record both eyes' edge points, fitted sides (drawn back in raw coordinates) and the solved axis."""
+    rect = calib.rect
+    trace.box("right", other.bbox, f"matched {other.score:.2f}", "candidate")
+    for eye, sil, M, D, R, P in (("left", sil_l, calib.M1, calib.D1, rect.R1, rect.P1),
+                                 ("right", sil_r, calib.M2, calib.D2, rect.R2, rect.P2)):
+        for (x, y), line, name in zip(sil.raw_points, (sil.left, sil.right), ("left", "right"), strict=False):
+            trace.edge_points(eye, x, y)
+            rows = np.arange(int(y.min()), int(y.max()) + 1, dtype=np.int64)
+            trace.line(eye, _line_in_raw(line, rows, M, D, R, P), rows.astype(float),
+                       f"{name} side: {line.n_points} rows, rms {line.residual_px:.2f} px", "side")
+        y0, y1 = (int(v) for v in (min(float(y.min()) for _, y in sil.raw_points),
+                                   max(float(y.max()) for _, y in sil.raw_points)))
+        rows = np.arange(max(y0 - 60, 0), y1 + 60, dtype=np.int64)
+        trace.line(eye, _axis_columns(fit, calib, eye, rows), rows.astype(float), "axis", "axis")
+
+
 def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
                  gray_r: Planes, calib: StereoCalibration, options: MeasureOptions,
-                 roi: Roi | None, sgbm: baselines.SgbmDepth | None) -> BobbinMeasurement:
+                 roi: Roi | None, sgbm: baselines.SgbmDepth | None, trace: Trace | None = None
+                 ) -> BobbinMeasurement:
     rect = calib.rect
     matches = _match_right(cand, right_cands, calib, options)
     if not matches:
-        raise NoBobbinError("bobbin found in the left image but not along the same rows of the right image")
-    sil_l = _silhouette(gray_l, [cand.package], calib.M1, calib.D1, rect.R1, rect.P1)
+        raise NoBobbinError(f"right eye: none of {len(right_cands)} outlines lies on the same rectified rows with "
+                            "a disparity in the search range and a similar width")
+    sil_l = _silhouette(gray_l, [cand.package], calib.M1, calib.D1, rect.R1, rect.P1, outline_px=cand.outline_px)
     if sil_l is None:
-        raise NoBobbinError("too few rows of clean silhouette edge to fit the package sides")
+        raise NoBobbinError("left eye: too few rows of clean silhouette edge to fit the package sides")
     solver = _SOLVER_OF.get(options.method, "bisector")
     # The best-ranked right candidate normally is the bobbin; where neighbours look alike, the one whose
     # tangents agree with the left eye's is.
     tried: list[tuple[float, Candidate, Silhouette, _Solved]] = []
     for other in matches[:MAX_RIGHT_TRIES]:
-        sil_r = _silhouette(gray_r, [other.package], calib.M2, calib.D2, rect.R2, rect.P2)
+        sil_r = _silhouette(gray_r, [other.package], calib.M2, calib.D2, rect.R2, rect.P2, outline_px=other.outline_px)
         if sil_r is None:
             continue
         try:
@@ -355,8 +376,11 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
         if disagreement < 4.0:
             break
     if not tried:
-        raise NoBobbinError("too few rows of clean silhouette edge to fit the package sides")
+        raise NoBobbinError("right eye: too few rows of clean silhouette edge in any of "
+                            f"{len(matches[:MAX_RIGHT_TRIES])} matched outlines")
     _, other, sil_r, pkg = min(tried, key=lambda item: item[0])
+    if trace is not None:
+        _trace_package(trace, calib, sil_l, sil_r, other, pkg.fit)
     flags: list[str] = []
     shape = _shape(calib, sil_l, sil_r, pkg, cand.package, gray_l, other.package, gray_r)
     # A cone's silhouette planes do not share the cylinder fit's axis; the core tube shares the cone's.
@@ -367,10 +391,17 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
     core_radius, core_source = None, None
     c_l = _core_silhouette(gray_l, cand.package, axis_fit, calib, "left")
     c_r = _core_silhouette(gray_r, other.package, axis_fit, calib, "right")
+    if trace is not None:
+        for eye, core_sil in (("left", c_l), ("right", c_r)):
+            for px, py in (core_sil.raw_points if core_sil is not None else ()):
+                trace.edge_points(eye, px, py, kind="core")
     if c_l is not None and c_r is not None:
         try:
             core = _solve(calib, c_l, c_r, "bisector", axis=axis_fit.axis_dir)
-            if 0 < core.fit.radius_mm < pkg.fit.radius_mm:
+            # Both eyes' tangent pairs must give the same tube, as for the package: a texture edge taken
+            # for a stub's side gives each eye another radius (issue 10).
+            core_agrees = abs(core.fit.radius_left_mm - core.fit.radius_right_mm) <= max(4.0 * core.sigma_lr_mm, 0.3)
+            if 0 < core.fit.radius_mm < pkg.fit.radius_mm and core_agrees:
                 core_radius, core_source = core.fit.radius_mm, "measured"
         except VisionError:
             pass
@@ -599,6 +630,7 @@ def _epipolar_band(roi: Roi, calib: StereoCalibration, options: MeasureOptions) 
     return Roi(x0, y0, x1 - x0, y1 - y0)
 
 
+ROI_PAIR_TRIES = 6  # side pairs measured at most in one ROI before it is reported as not measurable
 BAND_SLACK_PX = 16  # raw pixels around the rectified band: the coarse outline is good to a few pixels
 
 
@@ -610,8 +642,10 @@ def _unrectify_points(x: FloatArray, y: FloatArray, M: FloatArray, D: FloatArray
     return uv[:, 0], uv[:, 1]
 
 
-def _rectified_band(bbox: tuple[int, int, int, int], calib: StereoCalibration, options: MeasureOptions) -> Roi:
-    """The part of the raw right image where a bobbin seen in ``bbox`` of the raw left image can appear.
+def _rectified_band(bbox: tuple[int, int, int, int], calib: StereoCalibration, options: MeasureOptions
+                    ) -> tuple[Roi, tuple[int, int]]:
+    """The part of the raw right image where a bobbin seen in ``bbox`` of the raw left image can appear,
+    and the raw right rows (first, last) that its outline spans there.
 
     Issue 10: a few tenths of a degree between the eyes and principal points several pixels apart put the
     same bobbin 10-15 px higher or lower in the raw right image, so the band is built in rectified
@@ -636,7 +670,9 @@ def _rectified_band(bbox: tuple[int, int, int, int], calib: StereoCalibration, o
     x1 = int(np.clip(np.ceil(ux.max()) + BAND_SLACK_PX, x0 + 1, w))
     y0 = int(np.clip(np.floor(uy.min()) - BAND_SLACK_PX, 0, h - 1))
     y1 = int(np.clip(np.ceil(uy.max()) + BAND_SLACK_PX, y0 + 1, h))
-    return Roi(x0, y0, x1 - x0, y1 - y0)
+    top_row, bottom_row = (int(np.clip(round(float(uy[k].mean())), 0, h - 1)) for k in ([0, 1], [2, 3]))
+    span = (top_row, bottom_row)
+    return Roi(x0, y0, x1 - x0, y1 - y0), span
 
 
 def _plausible(m: BobbinMeasurement, options: MeasureOptions) -> bool:
@@ -677,62 +713,124 @@ class Planes(Sequence[NDArray[np.float32]]):
 
 
 def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCalibration,
-                   rois: list[Roi] | None = None, options: MeasureOptions | None = None) -> MeasureResult:
+                   rois: list[Roi] | None = None, options: MeasureOptions | None = None,
+                   traces: list[Trace] | None = None) -> MeasureResult:
     """Measure every bobbin in a stereo pair (BGR or grey, raw, unrectified).
 
     With ``rois`` (raw left-image boxes, one per spindle) the best candidate inside each box is measured
     and reported in the order given; otherwise every bobbin found is reported, top to bottom. Raises a
-    ``VisionError`` subclass when the input cannot give a single measurement.
+    ``VisionError`` subclass when the input cannot give a single measurement. With ``traces``, what each
+    ROI (or the whole frame) saw is appended to it, also when it raises.
     """
     t0 = time.perf_counter()
     options = options or MeasureOptions()
     if rois:
-        outcomes = measure_rois(left, right, calib, rois, options)
+        outcomes = measure_rois(left, right, calib, rois, options, traces)
         for outcome in outcomes:
             if isinstance(outcome, VisionError):
                 raise outcome
         results = [o for o in outcomes if isinstance(o, BobbinMeasurement)]
         return MeasureResult(results, options.method, (time.perf_counter() - t0) * 1000.0)
+    trace = None
+    if traces is not None:
+        trace = Trace()
+        traces.append(trace)
     prep = _prepare(left, right, calib, options)
     right_cands = locate_bobbins(right, prep.template, min_score=0.5 * options.min_match_score)
     cands = locate_bobbins(left, prep.template, min_score=options.min_match_score)
     reasons: list[str] = []
     results = []
     for cand in cands:
-        try:
-            m = _continued(_measure_one(cand, right_cands, prep.gray_l, prep.gray_r, prep.calib, options, None,
-                                        prep.sgbm), cand, cands)
-        except VisionError as exc:
-            reasons.append(str(exc))
-            continue
-        if _plausible(m, options):
+        m = _whole_frame_one(cand, lambda _c: right_cands, cands, prep, options, reasons, trace, "cell")
+        if m is not None:
             results.append(m)
-        else:
-            reasons.append(f"outline at {m.distance_mm:.0f} mm with radius {m.radius_mm:.1f} mm is not a bobbin")
     if not results:
-        detail = f"; {len(cands)} candidate outline(s): {reasons[0]}" if reasons else ""
+        # Issue 10: no cell gave a bobbin; look for packages as pairs of straight sides. Such a candidate is
+        # weaker evidence than a closed cell, so only readings on which both eyes agree are kept.
+        pairs = locate_pairs(left, min_score=WHOLE_FRAME_PAIR_SCORE)[:WHOLE_FRAME_PAIRS]
+
+        def right_pairs(c: Candidate) -> list[Candidate]:
+            band, span = _rectified_band(c.bbox, prep.calib, options)
+            return locate_pairs(right, roi=band, distinct=False, span=span)
+
+        for cand in pairs:
+            m = _whole_frame_one(cand, right_pairs, pairs, prep, options, reasons, trace, "sides")
+            if m is not None and "left_right_disagree" not in m.flags:
+                results.append(m)
+            elif m is not None:
+                reasons.append(f"side pair at {','.join(map(str, cand.bbox))}: the two eyes disagree")
+    if not results:
+        detail = f"; {len(reasons)} candidate outline(s): {reasons[0]}" if reasons else ""
+        if trace is not None:
+            trace.note(f"FAILED: no bobbin found in the image{detail}")
         raise NoBobbinError(f"no bobbin found in the image{detail}")
     results = _dedupe(results)
     results.sort(key=lambda m: (m.roi[1], m.roi[0]))
+    if trace is not None:
+        trace.notes.extend(_outcome_note(m) for m in results)
     return MeasureResult(results, options.method, (time.perf_counter() - t0) * 1000.0)
 
 
+WHOLE_FRAME_PAIRS = 12  # side pairs measured at most in a whole frame, best score first
+WHOLE_FRAME_PAIR_SCORE = 0.45  # ... and at least this score (a clean package without a visible core: 0.7)
+
+
+def _whole_frame_one(cand: Candidate, right_of: Callable[[Candidate], list[Candidate]], cands: list[Candidate],
+                     prep: _Prepared, options: MeasureOptions, reasons: list[str], trace: Trace | None,
+                     what: str) -> BobbinMeasurement | None:
+    """One candidate of a whole frame measured, or None with the reason appended to ``reasons``."""
+    try:
+        m = _continued(_measure_one(cand, right_of(cand), prep.gray_l, prep.gray_r, prep.calib, options, None,
+                                    prep.sgbm, trace), cand, cands)
+    except VisionError as exc:
+        reasons.append(f"{what} at {','.join(map(str, cand.bbox))}: {exc}")
+        if trace is not None:
+            trace.box("left", cand.bbox, f"{what} {cand.score:.2f}", "rejected")
+        return None
+    if not _plausible(m, options):
+        reasons.append(f"outline at {m.distance_mm:.0f} mm with radius {m.radius_mm:.1f} mm is not a bobbin")
+        if trace is not None:
+            trace.box("left", cand.bbox, f"{what} {cand.score:.2f}: not a bobbin", "rejected")
+        return None
+    if trace is not None:
+        trace.box("left", cand.bbox, f"{what} {cand.score:.2f}", "chosen")
+    return m
+
+
 def measure_rois(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCalibration, rois: list[Roi],
-                 options: MeasureOptions | None = None) -> list[BobbinMeasurement | VisionError]:
+                 options: MeasureOptions | None = None, traces: list[Trace] | None = None
+                 ) -> list[BobbinMeasurement | VisionError]:
     """One outcome per ROI, in order: the measurement, or the ``VisionError`` saying why that spindle could
     not be measured. An empty creel position does not cost the other spindles of the frame their readings.
-    A bad pair (sizes, calibration) or an ROI outside the image still raises for the whole frame."""
+    A bad pair (sizes, calibration) or an ROI outside the image still raises for the whole frame.
+    With ``traces``, one ``Trace`` per ROI is appended to it (``app.vision.draw`` makes the picture)."""
     options = options or MeasureOptions()
     prep = _prepare(left, right, calib, options)
     for roi in rois:
         roi.check_inside(left.shape[1], left.shape[0])
     outcomes: list[BobbinMeasurement | VisionError] = []
     for roi in rois:
+        trace = None
+        if traces is not None:
+            trace = Trace()
+            traces.append(trace)
+            trace.box("left", (roi.x, roi.y, roi.w, roi.h), "ROI", "roi")
         try:
-            outcomes.append(_measure_roi(roi, left, right, prep, options))
+            outcome: BobbinMeasurement | VisionError = _measure_roi(roi, left, right, prep, options, trace)
         except VisionError as exc:
-            outcomes.append(exc)
+            outcome = exc
+        if trace is not None:
+            trace.note(_outcome_note(outcome))
+        outcomes.append(outcome)
     return outcomes
+
+
+def _outcome_note(outcome: BobbinMeasurement | VisionError) -> str:
+    if isinstance(outcome, VisionError):
+        return f"FAILED: {outcome}"
+    core = "core not measured" if outcome.core_source != "measured" else f"core {outcome.core_radius_mm:.2f} mm"
+    return (f"radius {outcome.radius_mm:.3f} +- {outcome.uncertainty_mm:.3f} mm, {core}, distance "
+            f"{outcome.distance_mm:.1f} mm, shape {outcome.shape}, flags: {', '.join(outcome.flags) or 'none'}")
 
 
 @dataclass(frozen=True)
@@ -756,7 +854,7 @@ def _prepare(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCal
 
 
 def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], prep: _Prepared,
-                 options: MeasureOptions) -> BobbinMeasurement:
+                 options: MeasureOptions, trace: Trace | None = None) -> BobbinMeasurement:
     # The same bobbin in the right eye lies along the same rows, shifted left by its disparity.
     right_cands = locate_bobbins(right, prep.template, roi=_epipolar_band(roi, prep.calib, options),
                                  min_score=0.5 * options.min_match_score)
@@ -765,22 +863,43 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     errors = []
     for cand in cands[:3]:  # best score first; fall back when the best cannot be measured
         try:
-            return _continued(_measure_one(cand, right_cands, prep.gray_l, prep.gray_r, prep.calib, options, roi,
-                                           prep.sgbm), cand, cands)
+            m = _measure_one(cand, right_cands, prep.gray_l, prep.gray_r, prep.calib, options, roi, prep.sgbm, trace)
+            if trace is not None:
+                trace.box("left", cand.bbox, f"cell {cand.score:.2f}", "chosen")
+            return _continued(m, cand, cands)
         except VisionError as exc:
-            errors.append(f"cell {','.join(map(str, cand.bbox))}: {exc}")
+            errors.append(f"cell {','.join(map(str, cand.bbox))} (score {cand.score:.2f}): {exc}")
+            if trace is not None:
+                trace.box("left", cand.bbox, f"cell {cand.score:.2f}", "rejected")
+                trace.note(f"cell {cand.score:.2f} at {','.join(map(str, cand.bbox))}: {exc}")
     if not cands:
         errors.append("no closed bobbin outline")
     # Issue 10: where no closed cell can be measured (photographed backgrounds, shadows, a neighbour in the
     # box), the package is looked for as a pair of straight sides, and the right eye along its rectified rows.
     pairs = locate_pairs(left, roi=roi)
-    for cand in pairs[:3]:
-        band = _rectified_band(cand.bbox, prep.calib, options)
+    for cand in pairs[:ROI_PAIR_TRIES]:
+        band, span = _rectified_band(cand.bbox, prep.calib, options)
+        right_pairs = locate_pairs(right, roi=band, distinct=False, span=span)
+        if trace is not None:
+            trace.box("right", (band.x, band.y, band.w, band.h), "search band", "band")
         try:
-            return _continued(_measure_one(cand, locate_pairs(right, roi=band, distinct=False), prep.gray_l,
-                                           prep.gray_r, prep.calib, options, roi, prep.sgbm), cand, pairs)
+            m = _measure_one(cand, right_pairs, prep.gray_l, prep.gray_r, prep.calib, options, roi, prep.sgbm, trace)
+            # A side pair is weaker evidence than a closed cell: its reading stands only where it is a
+            # plausible bobbin and both eyes agree on it; otherwise no reading is better than a wrong one.
+            if not _plausible(m, options):
+                raise NoBobbinError(f"outline at {m.distance_mm:.0f} mm with radius {m.radius_mm:.1f} mm is not a "
+                                    "bobbin")
+            if "left_right_disagree" in m.flags:
+                raise NoBobbinError(f"the two eyes' tangent pairs disagree on the radius (solved {m.radius_mm:.2f} mm, "
+                                    "left_right_disagree)")
+            if trace is not None:
+                trace.box("left", cand.bbox, f"sides {cand.score:.2f}", "chosen")
+            return _continued(m, cand, pairs)
         except VisionError as exc:
             errors.append(f"side pair {','.join(map(str, cand.bbox))} (score {cand.score:.2f}): {exc}")
+            if trace is not None:
+                trace.box("left", cand.bbox, f"sides {cand.score:.2f}", "rejected")
+                trace.note(f"side pair {cand.score:.2f} at {','.join(map(str, cand.bbox))}: {exc}")
     if not pairs:
         errors.append("no pair of straight package sides")
     raise NoBobbinError(f"no measurable bobbin in ROI {where}: {'; '.join(errors)}")

@@ -23,6 +23,7 @@ MIN_PACKAGE_WIDTH_PX = 40  # full-resolution pixels: a 20 mm package radius at 1
 MAX_AXIS_SLOPE = 0.09  # dx/dy of the axis: 3 deg of roll, plus the perspective of a pitched camera
 MAX_TAPER = 0.36  # difference of the two sides' slopes: a 9 deg cone's sides lean 0.16 each
 MIN_OVERLAP = 0.6  # the two sides share this fraction of the shorter one's rows
+MIN_SPAN_COVER = 0.4  # with the rows fixed by the other eye, each side holds at least this fraction of them
 END_REACH = 0.45  # an end face's outline lies within this fraction of the width above or below the side's end
 
 
@@ -130,6 +131,31 @@ def _pairs(sides: list[Side], maps: SideMaps, min_rows: int) -> list[_Pair]:
     return pairs
 
 
+def _span_pairs(sides: list[Side], maps: SideMaps, span: tuple[int, int]) -> list[_Pair]:
+    """Pairs of sides that can be the package on the rows ``span`` (reduced pixels), which another view
+    has fixed: each side must hold at least ``MIN_SPAN_COVER`` of those rows (a side may fade where its
+    background changes), and the pair takes the whole span."""
+    y0, y1 = span
+    n = y1 - y0 + 1
+    min_width = MIN_PACKAGE_WIDTH_PX * maps.scale
+    cover = {id(s): max(0, min(s.y1, y1) - max(s.y0, y0) + 1) / n for s in sides}
+    usable = [s for s in sides if cover[id(s)] >= MIN_SPAN_COVER]
+    pairs = []
+    for a in usable:
+        for b in usable:
+            if b.x_mid <= a.x_mid:
+                continue
+            if abs(0.5 * (a.slope + b.slope)) > MAX_AXIS_SLOPE or abs(a.slope - b.slope) > MAX_TAPER:
+                continue
+            mid = 0.5 * (y0 + y1)
+            if float(b.x_at(mid) - a.x_at(mid)) < min_width or _crossed(a, b, y0, y1, sides):
+                continue
+            coverage = 0.5 * (cover[id(a)] + cover[id(b)])
+            ends = max(_end_closure(maps, a, b, y0, -1), _end_closure(maps, a, b, y1, 1))
+            pairs.append(_Pair(a, b, y0, y1, Evidence(0.5 * (a.support + b.support), coverage, ends, 0.0)))
+    return pairs
+
+
 def _crossed(a: Side, b: Side, y0: int, y1: int, sides: list[Side]) -> bool:
     """Whether another clear side runs between ``a`` and ``b`` over most of their shared rows: then the
     pair spans two objects (one bobbin's left side and its neighbour's right side), not one package."""
@@ -177,18 +203,24 @@ def _mask_region(pair: _Pair, scale: float, offset: tuple[int, int], shape: tupl
     return Region((x0 + offset[0], y0 + offset[1], x1 - x0, y1 - y0), mask)
 
 
+# A side's line is good to about a reduced pixel (4 px) plus its slope quantisation over its length.
+OUTLINE_PX = 8
 ROI_PAD_PX = 32  # the step maps reach this far beyond an ROI, so that a side on its very border is found
 
 
 def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px: int = 80,
-                   min_score: float = 0.0, distinct: bool = True) -> list[Candidate]:
+                 min_score: float = 0.0, distinct: bool = True, span: tuple[int, int] | None = None
+                 ) -> list[Candidate]:
     """Every package-like pair of silhouette sides in the image (or inside ``roi``), best first.
 
     ``image``: (H, W, 3) BGR or (H, W) grey raw image. Coordinates in the result are full-resolution
     raw pixels of the whole image. A pair is kept where its score (``Evidence.score``) reaches
     ``min_score``. An ROI is a hint: the maps reach ``ROI_PAD_PX`` beyond it, a pair must lie mostly
     inside it, and inside it the larger of two pairs of similar score comes first (the box was drawn
-    around one bobbin; texture pairs and a neighbour's part are smaller).
+    around one bobbin; texture pairs and a neighbour's part are smaller). With ``distinct`` (the
+    default) a pair lying mostly inside a better one is dropped. ``span``: (first, last) raw rows the
+    package occupies where the other eye has fixed them (the right eye's search): sides then need to hold
+    only part of those rows, and every pair takes all of them.
     """
     h_img, w_img = image.shape[:2]
     offset = (0, 0)
@@ -201,18 +233,26 @@ def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px
     maps = SideMaps.of(image)
     min_rows = max(int(min_height_px * maps.scale), 8)
     sides = find_sides(maps.across, maps.signed, min_length=min_rows)
-    pairs = _pairs(sides, maps, min_rows)
+    if span is None:
+        pairs = _pairs(sides, maps, min_rows)
+    else:
+        h_small = maps.across.shape[0]
+        lo = int(np.clip(round((span[0] - offset[1]) * maps.scale), 0, h_small - 1))
+        hi = int(np.clip(round((span[1] - offset[1]) * maps.scale), lo, h_small - 1))
+        pairs = _span_pairs(sides, maps, (lo, hi))
     stubs = {id(q) for p in pairs for q in pairs if q is not p and _is_core_of(q, p)}
     pairs = [replace(p, evidence=replace(p.evidence, core=1.0)) if any(_is_core_of(q, p) for q in pairs) else p
              for p in pairs if id(p) not in stubs]
     found = []
+    pair_of: dict[int, _Pair] = {}
     for pair in pairs:
         if pair.evidence.score < min_score:
             continue
         region = _mask_region(pair, maps.scale, offset, image.shape[:2])
         if roi is not None and _overlap_of(region.bbox, (roi.x, roi.y, roi.w, roi.h)) < 0.7:
             continue
-        found.append(Candidate(package=region, score=pair.evidence.score))
+        found.append(Candidate(package=region, score=pair.evidence.score, outline_px=OUTLINE_PX))
+        pair_of[id(found[-1])] = pair
     if roi is None:
         found.sort(key=lambda c: -c.score)
     else:
@@ -225,7 +265,31 @@ def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px
     for cand in found:
         if all(_overlap_of(cand.bbox, k.bbox) < 0.3 for k in kept):
             kept.append(cand)
-    return kept
+    # A side may run on past its package's end along a collinear edge of the wall or the core; the
+    # package ends where an end face closes the pair best.
+    trimmed = []
+    for cand in kept:
+        pair = _trimmed(pair_of[id(cand)], maps)
+        trimmed.append(replace(cand, package=_mask_region(pair, maps.scale, offset, image.shape[:2])))
+    return trimmed
+
+
+TRIM_REACH = 0.4  # an end is looked for this fraction of the pair's rows in from each of its ends
+TRIM_GAIN = 0.15  # ... and moved only where it closes the pair this much better than where the sides stop
+
+
+def _trimmed(pair: _Pair, maps: SideMaps) -> _Pair:
+    """The pair with its first and last rows moved in to where an end face closes it best."""
+    n = pair.y1 - pair.y0 + 1
+    reach = int(TRIM_REACH * n)
+    y0, y1 = pair.y0, pair.y1
+    at_top = [_end_closure(maps, pair.left, pair.right, y, -1) for y in range(pair.y0, pair.y0 + reach + 1)]
+    if at_top and max(at_top) >= at_top[0] + TRIM_GAIN:
+        y0 = pair.y0 + int(np.argmax(at_top))
+    at_bottom = [_end_closure(maps, pair.left, pair.right, y, 1) for y in range(pair.y1, pair.y1 - reach - 1, -1)]
+    if at_bottom and max(at_bottom) >= at_bottom[0] + TRIM_GAIN:
+        y1 = pair.y1 - int(np.argmax(at_bottom))
+    return pair if (y0, y1) == (pair.y0, pair.y1) or y1 - y0 < 0.5 * n else replace(pair, y0=y0, y1=y1)
 
 
 def _overlap_of(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> float:

@@ -30,6 +30,7 @@ FloatArray = NDArray[np.float64]
 
 SLOPES = np.round(np.arange(-0.20, 0.2001, 0.01), 3)  # dx/dy: roll up to 3 deg plus a 9 deg cone's side
 GAP_ROWS = 4  # a side may lose its step on this many consecutive rows (a fibre, a JPEG block, a crossing)
+LONG_GAP_ROWS = 12  # ... or on this many where its background changes; stacked packages are further apart
 ALONG_ROWS = 3  # the ratio is averaged over 2 x this + 1 rows along the line
 ON_LINE_RATIO = 1.8  # ... and a row is on the line where that mean is at least this
 MIN_STEP = 6.0  # colour levels: below this no step counts, however quiet the image
@@ -147,13 +148,18 @@ def find_sides(ratio: NDArray[np.float32], signed: NDArray[np.float32], min_leng
         sheared = np.where(valid, wide_ratio[ys[:, None], np.clip(cols, 0, w - 1)], 0.0).astype(np.float32)
         # A row is on the line where the ratio, averaged over a few rows along it, stands out.
         along = cv2.blur(sheared, (1, 2 * ALONG_ROWS + 1), borderType=cv2.BORDER_REPLICATE)
-        length, end = _longest_runs(_bridge(along >= ON_LINE_RATIO, GAP_ROWS))
-        # Local maxima of the run length across columns: one side per ridge.
-        ridge = np.flatnonzero((length >= min_length)
-                               & (length >= np.roll(length, 1)) & (length >= np.roll(length, -1)))
-        for x in ridge:
-            y1 = int(end[x])
-            found.append((int(length[x]), float(slope), float(x), y1 - int(length[x]) + 1, y1))
+        on_line = along >= ON_LINE_RATIO
+        # Twice: with short gaps bridged, and with the longer gaps where the background behind a side
+        # changes (a shadow ending, a texture patch as bright as the yarn); the support test below
+        # keeps a bridged run honest.
+        for gap in (GAP_ROWS, LONG_GAP_ROWS):
+            length, end = _longest_runs(_bridge(on_line, gap))
+            # Local maxima of the run length across columns: one side per ridge.
+            ridge = np.flatnonzero((length >= min_length)
+                                   & (length >= np.roll(length, 1)) & (length >= np.roll(length, -1)))
+            for x in ridge:
+                y1 = int(end[x])
+                found.append((int(length[x]), float(slope), float(x), y1 - int(length[x]) + 1, y1))
     found.sort(key=lambda f: -f[0])
     sides: list[Side] = []
     for _length, slope, x_c, y0, y1 in found:

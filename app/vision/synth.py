@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.vision.camera import StereoCalibration
+from app.vision.tone import srgb_levels
 
 FloatArray = NDArray[np.float64]
 
@@ -192,6 +193,9 @@ class Imaging:
     blur_sigma_px: float = 0.7
     noise_sigma: float = 2.0  # grey levels
     jpeg_quality: int | None = 90  # None keeps the lossless render
+    # The camera's tone curve, applied after the optical blur (which happens in linear light): "srgb", as
+    # UVC cameras deliver, or "linear". Issue 10: rendering without one tied the edge model to this renderer.
+    tone_curve: str = "srgb"
 
 
 @dataclass
@@ -450,9 +454,15 @@ def _render_eye(eye: _Eye, scene: Scene, imaging: Imaging, size: tuple[int, int]
 
 
 def _finish(img: FloatArray, imaging: Imaging, rng: np.random.Generator) -> NDArray[np.uint8]:
-    out = img * 255.0
+    out = img
     if imaging.blur_sigma_px > 0:
         out = cv2.GaussianBlur(out, (0, 0), imaging.blur_sigma_px)
+    if imaging.tone_curve == "srgb":
+        out = srgb_levels(out)
+    elif imaging.tone_curve == "linear":
+        out = np.clip(out, 0.0, 1.0) * 255.0
+    else:
+        raise ValueError(f"unknown tone curve {imaging.tone_curve!r}; expected 'srgb' or 'linear'")
     if imaging.noise_sigma > 0:
         out = out + rng.normal(0.0, imaging.noise_sigma, out.shape)
     bgr = np.clip(out[..., ::-1], 0, 255).round().astype(np.uint8)
