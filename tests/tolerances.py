@@ -4,13 +4,17 @@
 SOLVER_EXACT_MM = 1e-6
 # The same with 0.02 px of edge noise: the propagated sigma must describe the scatter (z-score check).
 SOLVER_NOISY_Z = 3.5
-# Rendered scenes: clean lab render in the recommended range, with a calibration estimated from
-# rendered chessboards (so calibration error is included).
-PIPELINE_LAB_MM = 0.25
+# Rendered scenes (app/vision/synth.py, sRGB tone curve since issue 10), measured with a calibration estimated from
+# rendered chessboards (so calibration error is included). Measured errors, run of 2026-12-15: lab -0.010 mm,
+# tilted camera -0.005 mm, workshop -0.025 / -0.008 mm, the ROI spindle -0.008 mm, a bobbin at 800 mm -0.024 mm,
+# the lsq solver -0.025 mm (propagated sigma 0.026-0.044 mm). Each tolerance is 2-3x the worst of its group or
+# about the reading's 1.5 sigma, whichever is larger, and below 0.1 mm, so that adding 0.1 mm to every radius
+# fails these tests (checked by doing it).
+PIPELINE_LAB_MM = 0.05
 # Busy workshop render (clutter, uneven light, neighbours, stacked bobbins, JPEG).
-PIPELINE_WORKSHOP_MM = 0.5
+PIPELINE_WORKSHOP_MM = 0.075
 # Tilted camera (3 degrees pitch and roll): the axis-direction estimate must remove the bias.
-PIPELINE_TILT_MM = 0.35
+PIPELINE_TILT_MM = 0.05
 # Core tube radius measured the same way, on a much narrower target.
 CORE_MM = 0.5
 # Distance from the left camera to the axis.
