@@ -36,11 +36,12 @@ LIMB_FIT_PX = 0.05
 # true calibration: the located edges were 1.3-2 px inside there and the radius 0.59 mm small.
 OFFAXIS_MM = 0.15
 # The foreign stereo sample (issue 10; ../shared/data/foreign-stereo, bench/foreign.py), true calibration, run of
-# 2026-12-15 after the linear-light edge model. Frames that give a reading, of 16: 13 with the tight box, 10 with
-# the box grown by 15 % (a side pair on which the two eyes disagree is no reading). Sound readings (no
-# shape_inconsistent, no left_right_disagree): 9 and 6. Pinned at those counts, so that losing one fails.
-FOREIGN_MIN_MEASURED_TIGHT = 13
-FOREIGN_MIN_MEASURED_PATROL = 10
+# 2026-12-15 after the linear-light edge model. A side pair's reading stands only where both eyes agree and its
+# outline is a clean cylinder or cone, so frames that give a reading, of 16: 9 with the tight box (all sound: no
+# shape_inconsistent, no left_right_disagree) and 6 with the box grown by 15 % (all sound). Pinned at those counts,
+# so that losing one fails.
+FOREIGN_MIN_MEASURED_TIGHT = 9
+FOREIGN_MIN_MEASURED_PATROL = 6
 FOREIGN_MIN_SOUND_TIGHT = 9
 FOREIGN_MIN_SOUND_PATROL = 6
 # Every sound reading: worst |error| measured 0.35 mm (c015, a side 0.5 px out), pinned at 2.5x that.

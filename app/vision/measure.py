@@ -755,10 +755,12 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
 
         for cand in pairs:
             m = _whole_frame_one(cand, right_pairs, pairs, prep, options, reasons, trace, "sides")
-            if m is not None and "left_right_disagree" not in m.flags:
-                results.append(m)
-            elif m is not None:
-                reasons.append(f"side pair at {','.join(map(str, cand.bbox))}: the two eyes disagree")
+            try:
+                if m is not None:
+                    _side_pair_stands(m)
+                    results.append(m)
+            except NoBobbinError as exc:
+                reasons.append(f"side pair at {','.join(map(str, cand.bbox))}: {exc}")
     if not results:
         detail = f"; {len(reasons)} candidate outline(s): {reasons[0]}" if reasons else ""
         if trace is not None:
@@ -769,6 +771,18 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
     if trace is not None:
         trace.notes.extend(_outcome_note(m) for m in results)
     return MeasureResult(results, options.method, (time.perf_counter() - t0) * 1000.0)
+
+
+def _side_pair_stands(m: BobbinMeasurement) -> None:
+    """Raise ``NoBobbinError`` unless a reading from a side pair can stand: both eyes agree on its radius
+    and its outline is a clean cylinder or cone. A side pair is weaker evidence than a closed cell; where
+    the geometry does not hold together it is far more often the wrong outline (a neighbour's side, a
+    shadow edge, the core) than a damaged package, and no reading is better than a wrong one."""
+    if "left_right_disagree" in m.flags:
+        raise NoBobbinError(f"the two eyes' tangent pairs disagree on the radius (solved {m.radius_mm:.2f} mm, "
+                            "left_right_disagree)")
+    if m.shape == "unknown":
+        raise NoBobbinError(f"the outline is not a clean package ({m.shape_reason})")
 
 
 WHOLE_FRAME_PAIRS = 12  # side pairs measured at most in a whole frame, best score first
@@ -889,9 +903,7 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
             if not _plausible(m, options):
                 raise NoBobbinError(f"outline at {m.distance_mm:.0f} mm with radius {m.radius_mm:.1f} mm is not a "
                                     "bobbin")
-            if "left_right_disagree" in m.flags:
-                raise NoBobbinError(f"the two eyes' tangent pairs disagree on the radius (solved {m.radius_mm:.2f} mm, "
-                                    "left_right_disagree)")
+            _side_pair_stands(m)
             if trace is not None:
                 trace.box("left", cand.bbox, f"sides {cand.score:.2f}", "chosen")
             return _continued(m, cand, pairs)
