@@ -170,6 +170,32 @@ def _crossed(a: Side, b: Side, y0: int, y1: int, sides: list[Side]) -> bool:
     return False
 
 
+def _with_cores(pairs: list[_Pair]) -> list[_Pair]:
+    """The pairs that are not another pair's core stub, each with ``core`` evidence where it has one.
+
+    The pairwise test is O(n^2); the pairs' widths and ends go into arrays first, so that only the few
+    pairs of a plausible width ratio and row arrangement reach ``_is_core_of``."""
+    if not pairs:
+        return pairs
+    width = np.array([p.width_at(0.5 * (p.y0 + p.y1)) for p in pairs])
+    y0 = np.array([p.y0 for p in pairs], float)
+    y1 = np.array([p.y1 for p in pairs], float)
+    reach = 0.5 * END_REACH * width
+    # [i, j]: pair j may be pair i's stub (narrower, and ending near one of i's ends).
+    ratio = width[None, :] / width[:, None]
+    near_top = (y0[None, :] < y0[:, None]) & (np.abs(y1[None, :] - y0[:, None]) <= reach[:, None])
+    near_bottom = (y1[None, :] > y1[:, None]) & (np.abs(y0[None, :] - y1[:, None]) <= reach[:, None])
+    maybe = (ratio >= 0.12) & (ratio <= 0.7) & (near_top | near_bottom)
+    has_core = np.zeros(len(pairs), bool)
+    is_stub = np.zeros(len(pairs), bool)
+    for i, j in zip(*np.nonzero(maybe), strict=True):
+        if _is_core_of(pairs[j], pairs[i]):
+            has_core[i] = True
+            is_stub[j] = True
+    return [replace(p, evidence=replace(p.evidence, core=1.0)) if has_core[k] else p
+            for k, p in enumerate(pairs) if not is_stub[k]]
+
+
 def _is_core_of(stub: _Pair, pair: _Pair) -> bool:
     """Whether ``stub`` is ``pair``'s core tube: narrower, on the same axis, just above or below it."""
     width = pair.width_at(0.5 * (pair.y0 + pair.y1))
@@ -240,9 +266,8 @@ def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px
         lo = int(np.clip(round((span[0] - offset[1]) * maps.scale), 0, h_small - 1))
         hi = int(np.clip(round((span[1] - offset[1]) * maps.scale), lo, h_small - 1))
         pairs = _span_pairs(sides, maps, (lo, hi))
-    stubs = {id(q) for p in pairs for q in pairs if q is not p and _is_core_of(q, p)}
-    pairs = [replace(p, evidence=replace(p.evidence, core=1.0)) if any(_is_core_of(q, p) for q in pairs) else p
-             for p in pairs if id(p) not in stubs]
+    if span is None:  # with the rows fixed by the other eye there is no stub to tell from a package
+        pairs = _with_cores(pairs)
     found = []
     pair_of: dict[int, _Pair] = {}
     for pair in pairs:
