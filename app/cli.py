@@ -255,7 +255,7 @@ def cmd_template(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from app.vision.synth import demo_scene, hbvcam_truth, render_stereo
+    from app.simulation.synth import demo_scene, hbvcam_truth, render_stereo
 
     calib = hbvcam_truth()
     scene = demo_scene(args.seed)

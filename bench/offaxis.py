@@ -23,10 +23,10 @@ import statistics
 import time
 from pathlib import Path
 
+from app.simulation.synth import Bobbin, Imaging, Scene, bobbin_roi, hbvcam_truth, render_stereo
 from app.vision.errors import VisionError
 from app.vision.localise import Roi
 from app.vision.measure import measure_rois
-from app.vision.synth import Bobbin, Imaging, Scene, bobbin_roi, hbvcam_truth, render_stereo
 
 LIGHTS = {"left": (-0.35, -0.45, -1.0), "flat": (0.0, 0.0, -1.0), "right": (0.35, -0.45, -1.0)}
 XS_MM = (-250.0, -200.0, -150.0, -100.0, 0.0, 100.0, 150.0, 200.0, 250.0)

@@ -26,12 +26,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from app.vision.calibrate import calibrate_stereo
-from app.vision.camera import StereoCalibration
-from app.vision.errors import VisionError
-from app.vision.localise import Roi
-from app.vision.measure import METHODS, MeasureOptions, MeasureResult, measure_stereo
-from app.vision.synth import (
+from app.simulation.synth import (
     Bobbin,
     bench_scene,
     bobbin_roi,
@@ -40,6 +35,11 @@ from app.vision.synth import (
     render_chessboard_pair,
     render_stereo,
 )
+from app.vision.calibrate import calibrate_stereo
+from app.vision.camera import StereoCalibration
+from app.vision.errors import VisionError
+from app.vision.localise import Roi
+from app.vision.measure import METHODS, MeasureOptions, MeasureResult, measure_stereo
 
 RECOMMENDED = (540.0, 671.0)
 

@@ -20,7 +20,7 @@ def opencv_calib_dir() -> Path:
 
 @pytest.fixture(scope="session")
 def true_calibration():
-    from app.vision.synth import hbvcam_truth
+    from app.simulation.synth import hbvcam_truth
 
     return hbvcam_truth().rectified()
 
@@ -28,8 +28,8 @@ def true_calibration():
 @pytest.fixture(scope="session")
 def estimated_calibration(true_calibration):
     """The camera as a user would have it: calibrated from rendered chessboards, not the truth."""
+    from app.simulation.synth import chessboard_poses, render_chessboard_pair
     from app.vision.calibrate import calibrate_stereo
-    from app.vision.synth import chessboard_poses, render_chessboard_pair
 
     views = []
     for i, (R, origin) in enumerate(chessboard_poses(10, seed=77)):
@@ -40,7 +40,7 @@ def estimated_calibration(true_calibration):
 
 @pytest.fixture(scope="session")
 def demo_render(true_calibration):
-    from app.vision.synth import demo_scene, render_stereo
+    from app.simulation.synth import demo_scene, render_stereo
 
     scene = demo_scene(1)
     return scene, render_stereo(true_calibration, scene)
@@ -118,8 +118,8 @@ class Server:
 
 def start_server(database_url: str, folder: Path, port: int | None = None, **env: str) -> Server:
     from app.settings import hash_key
+    from app.simulation.synth import hbvcam_truth
     from app.vision.camera import save_calibration
-    from app.vision.synth import hbvcam_truth
 
     layout = folder / "layout.yaml"
     layout.write_text(TEST_LAYOUT)

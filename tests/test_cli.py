@@ -134,7 +134,7 @@ def test_calibrate_real_pairs(opencv_calib_dir: Path, tmp_path: Path) -> None:
 
 
 def test_calibrate_side_by_side_frames(tmp_path: Path, true_calibration) -> None:
-    from app.vision.synth import chessboard_poses, render_chessboard_pair
+    from app.simulation.synth import chessboard_poses, render_chessboard_pair
 
     folder = tmp_path / "frames"
     folder.mkdir()
@@ -161,8 +161,8 @@ def test_calibrate_errors(tmp_path: Path) -> None:
 
 
 def test_template_from_reference_image(tmp_path: Path, true_calibration) -> None:
+    from app.simulation.synth import bench_scene, render_stereo
     from app.vision.localise import load_template, match_score
-    from app.vision.synth import bench_scene, render_stereo
 
     scene, imaging = bench_scene("lab", 60.0, 600.0, seed=4)
     ref = tmp_path / "ref.png"

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from app.simulation.synth import Bobbin, Imaging, Scene, bobbin_roi, render_stereo
 from app.vision.limb import OFFSETS_PX, edge_spread, fit_limb_edge, limb_dip
 from app.vision.localise import Roi
 from app.vision.measure import BobbinMeasurement, measure_rois
-from app.vision.synth import Bobbin, Imaging, Scene, bobbin_roi, render_stereo
 from tests import tolerances as tol
 
 FINE = 0.01

@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 
+from app.simulation.synth import Bobbin, Imaging, Scene, bobbin_roi, render_stereo, rotation_xyz
 from app.vision.errors import VisionError
 from app.vision.localise import Roi
 from app.vision.measure import BobbinMeasurement, measure_rois
@@ -23,7 +24,6 @@ from app.vision.shape import (
     frustum_volume_mm3,
     yarn_volume_mm3,
 )
-from app.vision.synth import Bobbin, Imaging, Scene, bobbin_roi, render_stereo, rotation_xyz
 from tests import tolerances as tol
 from tests.geometry_truth import cone_edges, rectified_rig
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from app.simulation.synth import rotation_xyz
 from app.vision.solver import SOLVERS, EdgeLine, fit_circle, propagate
-from app.vision.synth import rotation_xyz
 from tests.geometry_truth import exact_edges, rectified_rig
 from tests.tolerances import SOLVER_EXACT_MM, SOLVER_NOISY_Z
 

@@ -268,7 +268,7 @@ def test_hung_camera_is_killed_and_restarted(tmp_path: Path) -> None:
 
 def test_example_patrol_plan_is_valid_and_current() -> None:
     from app.layout import load_layout
-    from app.vision.synth import hbvcam_truth
+    from app.simulation.synth import hbvcam_truth
     from worker.simulated import example_plan
 
     plan = load_plan(ROOT / "examples" / "patrol.yaml")

@@ -4,7 +4,7 @@
 SOLVER_EXACT_MM = 1e-6
 # The same with 0.02 px of edge noise: the propagated sigma must describe the scatter (z-score check).
 SOLVER_NOISY_Z = 3.5
-# Rendered scenes (app/vision/synth.py, sRGB tone curve since issue 10), measured with a calibration estimated from
+# Rendered scenes (app/simulation/synth.py, sRGB tone curve since issue 10), measured with a calibration estimated from
 # rendered chessboards (so calibration error is included). Measured errors, run of 2026-12-15: lab -0.010 mm,
 # tilted camera -0.005 mm, workshop -0.025 / -0.008 mm, the ROI spindle -0.008 mm, a bobbin at 800 mm -0.024 mm,
 # the lsq solver -0.025 mm (propagated sigma 0.026-0.044 mm). Each tolerance is 2-3x the worst of its group or

@@ -19,7 +19,7 @@ from app.vision.localise import Roi
 from app.yamlfile import parse_yaml_model, read_text
 from worker.watchdog import Policy
 
-# The calibration of the simulated camera is the renderer's own (app.vision.synth.hbvcam_truth).
+# The calibration of the simulated camera is the renderer's own (app.simulation.synth.hbvcam_truth).
 SIMULATED_CALIBRATION = "simulated"
 
 
@@ -185,7 +185,7 @@ class PatrolPlan:
 
     def calibrations(self) -> dict[str, StereoCalibration]:
         """Each station's calibration, each file read once; a missing or bad file names the station."""
-        from app.vision.synth import hbvcam_truth
+        from app.simulation.synth import hbvcam_truth
 
         cache: dict[str, StereoCalibration] = {}
         out: dict[str, StereoCalibration] = {}

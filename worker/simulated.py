@@ -17,8 +17,8 @@ import yaml
 from numpy.typing import NDArray
 
 from app.layout import Layout
+from app.simulation.synth import Bobbin, Imaging, Scene, bobbin_roi, render_stereo
 from app.vision.camera import StereoCalibration
-from app.vision.synth import Bobbin, Imaging, Scene, bobbin_roi, render_stereo
 
 EPOCH_S = 1_767_225_600.0  # 2026-01-01T00:00:00Z: phases count from here
 CORE_STUB_MM = 20.0  # core tube showing above and below the package
@@ -142,7 +142,7 @@ def main() -> None:
     import argparse
 
     from app.layout import load_layout
-    from app.vision.synth import hbvcam_truth
+    from app.simulation.synth import hbvcam_truth
 
     parser = argparse.ArgumentParser(description="write the example patrol plan for the simulated camera")
     parser.add_argument("--layout", default="examples/layout.yaml")

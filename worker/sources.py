@@ -168,7 +168,7 @@ class SimulatedSource:
 
     def __init__(self, plan: PatrolPlan) -> None:
         from app.layout import load_layout
-        from app.vision.synth import hbvcam_truth
+        from app.simulation.synth import hbvcam_truth
         from worker.simulated import shop_spindles
 
         sim = plan.camera.simulated
