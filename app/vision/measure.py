@@ -757,7 +757,7 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
             m = _whole_frame_one(cand, right_pairs, pairs, prep, options, reasons, trace, "sides")
             try:
                 if m is not None:
-                    _side_pair_stands(m)
+                    _side_pair_stands(m, options)
                     results.append(m)
             except NoBobbinError as exc:
                 reasons.append(f"side pair at {','.join(map(str, cand.bbox))}: {exc}")
@@ -773,11 +773,14 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
     return MeasureResult(results, options.method, (time.perf_counter() - t0) * 1000.0)
 
 
-def _side_pair_stands(m: BobbinMeasurement) -> None:
-    """Raise ``NoBobbinError`` unless a reading from a side pair can stand: both eyes agree on its radius
-    and its outline is a clean cylinder or cone. A side pair is weaker evidence than a closed cell; where
-    the geometry does not hold together it is far more often the wrong outline (a neighbour's side, a
-    shadow edge, the core) than a damaged package, and no reading is better than a wrong one."""
+def _side_pair_stands(m: BobbinMeasurement, options: MeasureOptions) -> None:
+    """Raise ``NoBobbinError`` unless a reading from a side pair can stand: a plausible bobbin, both eyes
+    agree on its radius and its outline is a clean cylinder or cone. A side pair is weaker evidence than a
+    closed cell; where the geometry does not hold together it is far more often the wrong outline (a
+    neighbour's side, a shadow edge, the core) than a damaged package, and no reading is better than a
+    wrong one."""
+    if not _plausible(m, options):
+        raise NoBobbinError(f"outline at {m.distance_mm:.0f} mm with radius {m.radius_mm:.1f} mm is not a bobbin")
     if "left_right_disagree" in m.flags:
         raise NoBobbinError(f"the two eyes' tangent pairs disagree on the radius (solved {m.radius_mm:.2f} mm, "
                             "left_right_disagree)")
@@ -874,18 +877,11 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
                                  min_score=0.5 * options.min_match_score)
     cands = locate_bobbins(left, prep.template, roi=roi)
     where = ','.join(map(str, roi.as_list()))
-    errors = []
+    errors: list[str] = []
     for cand in cands[:3]:  # best score first; fall back when the best cannot be measured
-        try:
-            m = _measure_one(cand, right_cands, prep.gray_l, prep.gray_r, prep.calib, options, roi, prep.sgbm, trace)
-            if trace is not None:
-                trace.box("left", cand.bbox, f"cell {cand.score:.2f}", "chosen")
-            return _continued(m, cand, cands)
-        except VisionError as exc:
-            errors.append(f"cell {','.join(map(str, cand.bbox))} (score {cand.score:.2f}): {exc}")
-            if trace is not None:
-                trace.box("left", cand.bbox, f"cell {cand.score:.2f}", "rejected")
-                trace.note(f"cell {cand.score:.2f} at {','.join(map(str, cand.bbox))}: {exc}")
+        m = _try_in_roi("cell", cand, right_cands, cands, prep, options, roi, trace, errors)
+        if m is not None:
+            return m
     if not cands:
         errors.append("no closed bobbin outline")
     # Issue 10: where no closed cell can be measured (photographed backgrounds, shadows, a neighbour in the
@@ -893,28 +889,35 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     pairs = locate_pairs(left, roi=roi)
     for cand in pairs[:ROI_PAIR_TRIES]:
         band, span = _rectified_band(cand.bbox, prep.calib, options)
-        right_pairs = locate_pairs(right, roi=band, distinct=False, span=span)
         if trace is not None:
             trace.box("right", (band.x, band.y, band.w, band.h), "search band", "band")
-        try:
-            m = _measure_one(cand, right_pairs, prep.gray_l, prep.gray_r, prep.calib, options, roi, prep.sgbm, trace)
-            # A side pair is weaker evidence than a closed cell: its reading stands only where it is a
-            # plausible bobbin and both eyes agree on it; otherwise no reading is better than a wrong one.
-            if not _plausible(m, options):
-                raise NoBobbinError(f"outline at {m.distance_mm:.0f} mm with radius {m.radius_mm:.1f} mm is not a "
-                                    "bobbin")
-            _side_pair_stands(m)
-            if trace is not None:
-                trace.box("left", cand.bbox, f"sides {cand.score:.2f}", "chosen")
-            return _continued(m, cand, pairs)
-        except VisionError as exc:
-            errors.append(f"side pair {','.join(map(str, cand.bbox))} (score {cand.score:.2f}): {exc}")
-            if trace is not None:
-                trace.box("left", cand.bbox, f"sides {cand.score:.2f}", "rejected")
-                trace.note(f"side pair {cand.score:.2f} at {','.join(map(str, cand.bbox))}: {exc}")
+        right_pairs = locate_pairs(right, roi=band, distinct=False, span=span)
+        m = _try_in_roi("side pair", cand, right_pairs, pairs, prep, options, roi, trace, errors, _side_pair_stands)
+        if m is not None:
+            return m
     if not pairs:
         errors.append("no pair of straight package sides")
     raise NoBobbinError(f"no measurable bobbin in ROI {where}: {'; '.join(errors)}")
+
+
+def _try_in_roi(what: str, cand: Candidate, right_cands: list[Candidate], cands: list[Candidate], prep: _Prepared,
+                options: MeasureOptions, roi: Roi, trace: Trace | None, errors: list[str],
+                stands: Callable[[BobbinMeasurement, MeasureOptions], None] | None = None) -> BobbinMeasurement | None:
+    """One candidate of an ROI measured (and held to ``stands``), or None with the reason in ``errors``."""
+    label = f"{what} {cand.score:.2f}"
+    try:
+        m = _measure_one(cand, right_cands, prep.gray_l, prep.gray_r, prep.calib, options, roi, prep.sgbm, trace)
+        if stands is not None:
+            stands(m, options)
+    except VisionError as exc:
+        errors.append(f"{what} {','.join(map(str, cand.bbox))} (score {cand.score:.2f}): {exc}")
+        if trace is not None:
+            trace.box("left", cand.bbox, label, "rejected")
+            trace.note(f"{label} at {','.join(map(str, cand.bbox))}: {exc}")
+        return None
+    if trace is not None:
+        trace.box("left", cand.bbox, label, "chosen")
+    return _continued(m, cand, cands)
 
 
 def _dedupe(results: list[BobbinMeasurement]) -> list[BobbinMeasurement]:
