@@ -189,7 +189,7 @@ class Candidate:
     the solved axis: see ``measure``.)"""
 
     package: Region
-    score: float  # centroid-distance NCC with the template, in [-1, 1]
+    score: float  # a cell: centroid-distance NCC with the template, in [-1, 1]; a side pair: Evidence.score
     outline_px: int | None = None  # how far the outline may be off the silhouette; None: a cell's (edges.SCAN_IN_PX)
 
     @property

@@ -534,9 +534,9 @@ def _line_in_raw(line: EdgeLine, rows: NDArray[np.int64], M: FloatArray, D: Floa
     """Raw-image column of a rectified-image line on each raw row: points along the line are taken back
     through the rectifying rotation and the lens distortion, then interpolated by row."""
     y_rect = np.arange(float(rows.min()) - 80.0, float(rows.max()) + 80.0, 2.0)
-    pts = np.column_stack([line.slope * (y_rect - line.y_ref) + line.x_ref, y_rect, np.ones_like(y_rect)])
-    rays = np.linalg.solve(P[:, :3], pts.T).T @ R  # rectified camera frame -> raw camera frame (R^T r)
-    return _columns_on_rows(rays, np.zeros(3), np.zeros(3), M, D, rows)
+    ux, uy = _unrectify_points(line.slope * (y_rect - line.y_ref) + line.x_ref, y_rect, M, D, R, P)
+    order = np.argsort(uy)
+    return np.interp(rows.astype(float), uy[order], ux[order])
 
 
 def _straightness_px(gray: Planes, package: Region, sil: Silhouette, M: FloatArray, D: FloatArray, R: FloatArray,
@@ -741,26 +741,20 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
     reasons: list[str] = []
     results = []
     for cand in cands:
-        m = _whole_frame_one(cand, lambda _c: right_cands, cands, prep, options, reasons, trace, "cell")
+        m = _try_candidate("cell", cand, right_cands, cands, prep, options, None, trace, reasons, _plausible_stands)
         if m is not None:
             results.append(m)
     if not results:
         # Issue 10: no cell gave a bobbin; look for packages as pairs of straight sides. Such a candidate is
-        # weaker evidence than a closed cell, so only readings on which both eyes agree are kept.
+        # weaker evidence than a closed cell, so its reading is held to ``_side_pair_stands``.
         pairs = locate_pairs(left, min_score=WHOLE_FRAME_PAIR_SCORE)[:WHOLE_FRAME_PAIRS]
-
-        def right_pairs(c: Candidate) -> list[Candidate]:
-            band, span = _rectified_band(c.bbox, prep.calib, options)
-            return locate_pairs(right, roi=band, distinct=False, span=span)
-
         for cand in pairs:
-            m = _whole_frame_one(cand, right_pairs, pairs, prep, options, reasons, trace, "sides")
-            try:
-                if m is not None:
-                    _side_pair_stands(m, options)
-                    results.append(m)
-            except NoBobbinError as exc:
-                reasons.append(f"side pair at {','.join(map(str, cand.bbox))}: {exc}")
+            band, span = _rectified_band(cand.bbox, prep.calib, options)
+            right_pairs = locate_pairs(right, roi=band, distinct=False, span=span)
+            m = _try_candidate("side pair", cand, right_pairs, pairs, prep, options, None, trace, reasons,
+                               _side_pair_stands)
+            if m is not None:
+                results.append(m)
     if not results:
         detail = f"; {len(reasons)} candidate outline(s): {reasons[0]}" if reasons else ""
         if trace is not None:
@@ -773,14 +767,19 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
     return MeasureResult(results, options.method, (time.perf_counter() - t0) * 1000.0)
 
 
+def _plausible_stands(m: BobbinMeasurement, options: MeasureOptions) -> None:
+    """Raise ``NoBobbinError`` unless the reading is at a bobbin's distance with a bobbin's radius."""
+    if not _plausible(m, options):
+        raise NoBobbinError(f"outline at {m.distance_mm:.0f} mm with radius {m.radius_mm:.1f} mm is not a bobbin")
+
+
 def _side_pair_stands(m: BobbinMeasurement, options: MeasureOptions) -> None:
     """Raise ``NoBobbinError`` unless a reading from a side pair can stand: a plausible bobbin, both eyes
     agree on its radius and its outline is a clean cylinder or cone. A side pair is weaker evidence than a
     closed cell; where the geometry does not hold together it is far more often the wrong outline (a
     neighbour's side, a shadow edge, the core) than a damaged package, and no reading is better than a
     wrong one."""
-    if not _plausible(m, options):
-        raise NoBobbinError(f"outline at {m.distance_mm:.0f} mm with radius {m.radius_mm:.1f} mm is not a bobbin")
+    _plausible_stands(m, options)
     if "left_right_disagree" in m.flags:
         raise NoBobbinError(f"the two eyes' tangent pairs disagree on the radius (solved {m.radius_mm:.2f} mm, "
                             "left_right_disagree)")
@@ -790,28 +789,6 @@ def _side_pair_stands(m: BobbinMeasurement, options: MeasureOptions) -> None:
 
 WHOLE_FRAME_PAIRS = 12  # side pairs measured at most in a whole frame, best score first
 WHOLE_FRAME_PAIR_SCORE = 0.45  # ... and at least this score (a clean package without a visible core: 0.7)
-
-
-def _whole_frame_one(cand: Candidate, right_of: Callable[[Candidate], list[Candidate]], cands: list[Candidate],
-                     prep: _Prepared, options: MeasureOptions, reasons: list[str], trace: Trace | None,
-                     what: str) -> BobbinMeasurement | None:
-    """One candidate of a whole frame measured, or None with the reason appended to ``reasons``."""
-    try:
-        m = _continued(_measure_one(cand, right_of(cand), prep.gray_l, prep.gray_r, prep.calib, options, None,
-                                    prep.sgbm, trace), cand, cands)
-    except VisionError as exc:
-        reasons.append(f"{what} at {','.join(map(str, cand.bbox))}: {exc}")
-        if trace is not None:
-            trace.box("left", cand.bbox, f"{what} {cand.score:.2f}", "rejected")
-        return None
-    if not _plausible(m, options):
-        reasons.append(f"outline at {m.distance_mm:.0f} mm with radius {m.radius_mm:.1f} mm is not a bobbin")
-        if trace is not None:
-            trace.box("left", cand.bbox, f"{what} {cand.score:.2f}: not a bobbin", "rejected")
-        return None
-    if trace is not None:
-        trace.box("left", cand.bbox, f"{what} {cand.score:.2f}", "chosen")
-    return m
 
 
 def measure_rois(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCalibration, rois: list[Roi],
@@ -879,7 +856,7 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     where = ','.join(map(str, roi.as_list()))
     errors: list[str] = []
     for cand in cands[:3]:  # best score first; fall back when the best cannot be measured
-        m = _try_in_roi("cell", cand, right_cands, cands, prep, options, roi, trace, errors)
+        m = _try_candidate("cell", cand, right_cands, cands, prep, options, roi, trace, errors)
         if m is not None:
             return m
     if not cands:
@@ -892,7 +869,7 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
         if trace is not None:
             trace.box("right", (band.x, band.y, band.w, band.h), "search band", "band")
         right_pairs = locate_pairs(right, roi=band, distinct=False, span=span)
-        m = _try_in_roi("side pair", cand, right_pairs, pairs, prep, options, roi, trace, errors, _side_pair_stands)
+        m = _try_candidate("side pair", cand, right_pairs, pairs, prep, options, roi, trace, errors, _side_pair_stands)
         if m is not None:
             return m
     if not pairs:
@@ -900,15 +877,18 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     raise NoBobbinError(f"no measurable bobbin in ROI {where}: {'; '.join(errors)}")
 
 
-def _try_in_roi(what: str, cand: Candidate, right_cands: list[Candidate], cands: list[Candidate], prep: _Prepared,
-                options: MeasureOptions, roi: Roi, trace: Trace | None, errors: list[str],
-                stands: Callable[[BobbinMeasurement, MeasureOptions], None] | None = None) -> BobbinMeasurement | None:
-    """One candidate of an ROI measured (and held to ``stands``), or None with the reason in ``errors``."""
+def _try_candidate(what: str, cand: Candidate, right_cands: list[Candidate], cands: list[Candidate],
+                   prep: _Prepared, options: MeasureOptions, roi: Roi | None, trace: Trace | None, errors: list[str],
+                   stands: Callable[[BobbinMeasurement, MeasureOptions], None] | None = None
+                   ) -> BobbinMeasurement | None:
+    """One candidate of an ROI (or, ``roi`` None, of the whole frame) measured and held to ``stands``, or
+    None with the reason appended to ``errors`` and the candidate marked rejected in ``trace``."""
     label = f"{what} {cand.score:.2f}"
     try:
-        m = _measure_one(cand, right_cands, prep.gray_l, prep.gray_r, prep.calib, options, roi, prep.sgbm, trace)
+        m = _continued(_measure_one(cand, right_cands, prep.gray_l, prep.gray_r, prep.calib, options, roi,
+                                    prep.sgbm, trace), cand, cands)
         if stands is not None:
-            stands(m, options)
+            stands(m, options)  # after _continued: an outline that continues into another part is not clean
     except VisionError as exc:
         errors.append(f"{what} {','.join(map(str, cand.bbox))} (score {cand.score:.2f}): {exc}")
         if trace is not None:
@@ -917,7 +897,7 @@ def _try_in_roi(what: str, cand: Candidate, right_cands: list[Candidate], cands:
         return None
     if trace is not None:
         trace.box("left", cand.bbox, label, "chosen")
-    return _continued(m, cand, cands)
+    return m
 
 
 def _dedupe(results: list[BobbinMeasurement]) -> list[BobbinMeasurement]:

@@ -54,24 +54,21 @@ class _Pair:
         return float(self.right.x_at(y) - self.left.x_at(y))
 
 
-
 @dataclass(frozen=True)
 class SideMaps:
     """The reduced image's step maps, across rows (for sides) and across columns (for end faces)."""
 
     scale: float
     across: NDArray[np.float32]  # step ratio across each row (H, W)
-    signed: NDArray[np.float32]
     along: NDArray[np.float32]  # step ratio across each column (H, W)
 
     @classmethod
     def of(cls, image: NDArray[np.uint8], scale: float = WORK_SCALE) -> SideMaps:
         small = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA).astype(np.float32)
-        magnitude, signed = step_response(small)
-        across = step_ratio(magnitude)
+        across = step_ratio(step_response(small))
         turned = np.ascontiguousarray(np.swapaxes(small, 0, 1))
-        along = step_ratio(step_response(turned)[0]).T
-        return cls(scale, across, signed, np.ascontiguousarray(along))
+        along = step_ratio(step_response(turned)).T
+        return cls(scale, across, np.ascontiguousarray(along))
 
 
 def _end_closure(maps: SideMaps, pair_left: Side, pair_right: Side, y_end: int, outward: int) -> float:
@@ -107,9 +104,8 @@ def _end_closure(maps: SideMaps, pair_left: Side, pair_right: Side, y_end: int, 
 
 
 def _pairs(sides: list[Side], maps: SideMaps, min_rows: int) -> list[_Pair]:
-    """Every pair of sides that can be one package's silhouette: the first to the left, overlapping rows,
-    axis and taper within bounds, wide enough; with its evidence, best first."""
-    min_width = MIN_PACKAGE_WIDTH_PX * maps.scale
+    """Every pair of sides that can be one package's silhouette on the rows they share (at least
+    ``MIN_OVERLAP`` of the shorter side's and ``min_rows``)."""
     pairs = []
     for a in sides:
         for b in sides:
@@ -118,16 +114,9 @@ def _pairs(sides: list[Side], maps: SideMaps, min_rows: int) -> list[_Pair]:
             y0, y1 = max(a.y0, b.y0), min(a.y1, b.y1)
             if y1 - y0 + 1 < max(min_rows, MIN_OVERLAP * min(a.length, b.length)):
                 continue
-            if abs(0.5 * (a.slope + b.slope)) > MAX_AXIS_SLOPE or abs(a.slope - b.slope) > MAX_TAPER:
-                continue
-            mid = 0.5 * (y0 + y1)
-            if float(b.x_at(mid) - a.x_at(mid)) < min_width:
-                continue
-            if _crossed(a, b, y0, y1, sides):
-                continue
-            ends = max(_end_closure(maps, a, b, y0, -1), _end_closure(maps, a, b, y1, 1))
-            coverage = (y1 - y0 + 1) / max(a.length, b.length)
-            pairs.append(_Pair(a, b, y0, y1, Evidence(0.5 * (a.support + b.support), coverage, ends, 0.0)))
+            pair = _pair(a, b, y0, y1, (y1 - y0 + 1) / max(a.length, b.length), sides, maps)
+            if pair is not None:
+                pairs.append(pair)
     return pairs
 
 
@@ -137,7 +126,6 @@ def _span_pairs(sides: list[Side], maps: SideMaps, span: tuple[int, int]) -> lis
     background changes), and the pair takes the whole span."""
     y0, y1 = span
     n = y1 - y0 + 1
-    min_width = MIN_PACKAGE_WIDTH_PX * maps.scale
     cover = {id(s): max(0, min(s.y1, y1) - max(s.y0, y0) + 1) / n for s in sides}
     usable = [s for s in sides if cover[id(s)] >= MIN_SPAN_COVER]
     pairs = []
@@ -145,15 +133,22 @@ def _span_pairs(sides: list[Side], maps: SideMaps, span: tuple[int, int]) -> lis
         for b in usable:
             if b.x_mid <= a.x_mid:
                 continue
-            if abs(0.5 * (a.slope + b.slope)) > MAX_AXIS_SLOPE or abs(a.slope - b.slope) > MAX_TAPER:
-                continue
-            mid = 0.5 * (y0 + y1)
-            if float(b.x_at(mid) - a.x_at(mid)) < min_width or _crossed(a, b, y0, y1, sides):
-                continue
-            coverage = 0.5 * (cover[id(a)] + cover[id(b)])
-            ends = max(_end_closure(maps, a, b, y0, -1), _end_closure(maps, a, b, y1, 1))
-            pairs.append(_Pair(a, b, y0, y1, Evidence(0.5 * (a.support + b.support), coverage, ends, 0.0)))
+            pair = _pair(a, b, y0, y1, 0.5 * (cover[id(a)] + cover[id(b)]), sides, maps)
+            if pair is not None:
+                pairs.append(pair)
     return pairs
+
+
+def _pair(a: Side, b: Side, y0: int, y1: int, coverage: float, sides: list[Side], maps: SideMaps) -> _Pair | None:
+    """Sides ``a`` (left) and ``b`` as one package on rows ``y0 .. y1``, with its evidence, or None where the
+    axis leans or the sides taper too much, the pair is too narrow, or another side runs between them."""
+    if abs(0.5 * (a.slope + b.slope)) > MAX_AXIS_SLOPE or abs(a.slope - b.slope) > MAX_TAPER:
+        return None
+    mid = 0.5 * (y0 + y1)
+    if float(b.x_at(mid) - a.x_at(mid)) < MIN_PACKAGE_WIDTH_PX * maps.scale or _crossed(a, b, y0, y1, sides):
+        return None
+    ends = max(_end_closure(maps, a, b, y0, -1), _end_closure(maps, a, b, y1, 1))
+    return _Pair(a, b, y0, y1, Evidence(0.5 * (a.support + b.support), coverage, ends, 0.0))
 
 
 def _crossed(a: Side, b: Side, y0: int, y1: int, sides: list[Side]) -> bool:
@@ -258,16 +253,14 @@ def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px
         offset = (x0, y0)
     maps = SideMaps.of(image)
     min_rows = max(int(min_height_px * maps.scale), 8)
-    sides = find_sides(maps.across, maps.signed, min_length=min_rows)
+    sides = find_sides(maps.across, min_length=min_rows)
     if span is None:
-        pairs = _pairs(sides, maps, min_rows)
-    else:
+        pairs = _with_cores(_pairs(sides, maps, min_rows))
+    else:  # with the rows fixed by the other eye there is no stub to tell from a package
         h_small = maps.across.shape[0]
         lo = int(np.clip(round((span[0] - offset[1]) * maps.scale), 0, h_small - 1))
         hi = int(np.clip(round((span[1] - offset[1]) * maps.scale), lo, h_small - 1))
         pairs = _span_pairs(sides, maps, (lo, hi))
-    if span is None:  # with the rows fixed by the other eye there is no stub to tell from a package
-        pairs = _with_cores(pairs)
     found = []
     pair_of: dict[int, _Pair] = {}
     for pair in pairs:

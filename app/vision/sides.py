@@ -14,7 +14,7 @@ the *same* line through a hundred rows and more. So, on a reduced image:
    out; short gaps bridged. No contour has to close, so a side that fades for a few rows, a neighbour touching the box
    or a background edge crossing the silhouette breaks nothing.
 
-``app.vision.localise`` pairs the sides into package outlines. Everything here is in the reduced image's
+``app.vision.side_pairs`` pairs the sides into package outlines. Everything here is in the reduced image's
 pixels; the caller scales.
 """
 
@@ -41,8 +41,7 @@ TEXTURE_FACTOR = 2.5  # a step point must stand this far above the median step o
 class Side:
     """One straight side: ``x = x_mid + slope (y - y_mid)`` on rows ``y0 .. y1`` (reduced pixels).
 
-    ``support`` is the fraction of those rows that hold a step point on the line; ``sign`` the mean sign
-    of the grey step (+1: brighter to the right).
+    ``support`` is the fraction of those rows that hold a step point on the line.
     """
 
     slope: float
@@ -50,7 +49,6 @@ class Side:
     y0: int
     y1: int
     support: float
-    sign: float
 
     @property
     def y_mid(self) -> float:
@@ -64,9 +62,8 @@ class Side:
         return np.asarray(self.x_mid + self.slope * (np.asarray(y, float) - self.y_mid), float)
 
 
-def step_response(image: NDArray[np.float32], half_width: int = 2, along_sigma: float = 3.0
-                  ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-    """(magnitude (H, W), signed grey step (H, W)) of the step across each row.
+def step_response(image: NDArray[np.float32], half_width: int = 2, along_sigma: float = 3.0) -> NDArray[np.float32]:
+    """(H, W) magnitude of the step across each row.
 
     ``image``: (H, W, C) or (H, W) float32. The step at x is the mean over x+1 .. x+half_width minus the
     mean over x-half_width .. x-1, smoothed along the column with a Gaussian of ``along_sigma`` rows;
@@ -78,12 +75,8 @@ def step_response(image: NDArray[np.float32], half_width: int = 2, along_sigma: 
     radius = int(np.ceil(3 * along_sigma))
     along = cv2.getGaussianKernel(2 * radius + 1, along_sigma).astype(np.float32)
     step = cv2.sepFilter2D(image, cv2.CV_32F, across.ravel(), along.ravel())
-    if step.ndim == 3:
-        magnitude = np.sqrt((step * step).sum(axis=2))
-        signed = step.mean(axis=2)
-    else:
-        magnitude, signed = np.abs(step), step
-    return magnitude.astype(np.float32), signed.astype(np.float32)
+    magnitude = np.sqrt((step * step).sum(axis=2)) if step.ndim == 3 else np.abs(step)
+    return np.asarray(magnitude, np.float32)
 
 
 def step_ratio(magnitude: NDArray[np.float32], texture_window: int = 31) -> NDArray[np.float32]:
@@ -125,8 +118,7 @@ def _longest_runs(filled: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray
     return best, end
 
 
-def find_sides(ratio: NDArray[np.float32], signed: NDArray[np.float32], min_length: int,
-               max_sides: int = 60) -> list[Side]:
+def find_sides(ratio: NDArray[np.float32], min_length: int, max_sides: int = 60) -> list[Side]:
     """Long straight near-vertical sides through the step points (H, W), longest first.
 
     For every slope in ``SLOPES`` the point map is sheared so that lines of that slope become columns
@@ -177,9 +169,8 @@ def find_sides(ratio: NDArray[np.float32], signed: NDArray[np.float32], min_leng
             continue
         if any(_coincide(s, slope, x_c, yc, y0, y1) for s in sides):
             continue
-        sign = float(np.sign(signed[rows[inside], xi[inside]]).mean())
         x_mid = float(x_c + slope * (0.5 * (y0 + y1) - yc))
-        sides.append(Side(slope, x_mid, y0, y1, support, sign))
+        sides.append(Side(slope, x_mid, y0, y1, support))
     return sides
 
 
