@@ -35,6 +35,10 @@ LIMB_FIT_PX = 0.05
 # A bobbin far off-axis (x = +250 mm at 640 mm) whose limbs lie on the light's terminator, rendered, with the
 # true calibration: the located edges were 1.3-2 px inside there and the radius 0.59 mm small.
 OFFAXIS_MM = 0.15
+# A side that differs from the wall in hue only, drawn in linear light with a texture stripe 6 px inside
+# (tests/test_separate.py): the alternative on the silhouette was measured within 0.017 px of it over four noise
+# seeds; pinned at 3x.
+SIDE_ALTERNATIVE_PX = 0.05
 # The foreign stereo sample (issue 10; ../shared/data/foreign-stereo, bench/foreign.py), true calibration, run of
 # 2026-12-15 after the linear-light edge model. A side pair's reading stands only where both eyes agree and its
 # outline is a clean cylinder or cone, so frames that give a reading, of 16: 9 with the tight box (all sound: no

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.vision.limb import dark_limb_shift
+from app.vision.separate import MIN_SEPARATION, separating_plane, separation
 from app.vision.solver import EdgeLine
 from app.vision.tone import linear_light
 
@@ -138,13 +139,15 @@ def _nearest_step(grad: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.bool_
     return peak.astype(np.int64), np.isfinite(dist[np.arange(n), peak])
 
 
+BEYOND_PX = 2.0  # a line outside another lies at least this far beyond it (RANSAC_INLIER_PX)
 RANSAC_TRIALS = 300
 RANSAC_INLIER_PX = 2.0  # raw silhouettes bend by about a pixel over their length with the lens distortion
 CANDIDATES_PER_ROW = 4
 
 
 def _coherent_steps(grad: FloatArray, rows: NDArray[np.int64], origin: FloatArray, direction: int,
-                    seed: int = 0) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+                    seed: int = 0, allowed: NDArray[np.bool_] | None = None
+                    ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
     """Per row, the step that lies on the straight line through the most rows.
 
     ``grad``: (rows, window) absolute gradients in scan order; window index i of row k lies at image
@@ -152,9 +155,12 @@ def _coherent_steps(grad: FloatArray, rows: NDArray[np.int64], origin: FloatArra
     image columns, never in window indices). Every row offers its strongest local maxima; the
     silhouette is the one straight line that runs through nearly all rows, while texture, the limb's
     shading and fibres give steps at scattered places (RANSAC over pairs of candidates).
+    ``allowed`` (same shape as ``grad``) restricts the candidates, e.g. to beyond a line already found.
     Returns (index in the window, found) per row.
     """
     n, _length = grad.shape
+    if allowed is not None:
+        grad = np.where(allowed, grad, 0.0)
     threshold = max(MIN_GRADIENT, 0.25 * float(np.median(grad.max(axis=1))))
     is_max = np.zeros_like(grad, dtype=bool)
     is_max[:, 1:-1] = (grad[:, 1:-1] >= grad[:, :-2]) & (grad[:, 1:-1] > grad[:, 2:]) & (grad[:, 1:-1] >= threshold)
@@ -193,14 +199,16 @@ def _coherent_steps(grad: FloatArray, rows: NDArray[np.int64], origin: FloatArra
 
 
 def find_edge_points(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_x: FloatArray, side: str,
-                     scan_out_px: int | None = None, refine_px: int = 0, scan_in_px: int = SCAN_IN_PX) -> RawEdge:
+                     scan_out_px: int | None = None, refine_px: int = 0, scan_in_px: int = SCAN_IN_PX,
+                     beyond_x: FloatArray | None = None) -> RawEdge:
     """Sub-pixel silhouette positions on each row, searched from ``guess_x``.
 
     ``side``: "left" (background at smaller x) or "right".
     With ``scan_out_px`` (first pass) each row is searched from ``scan_in_px`` inside the guess to
     ``scan_out_px`` outside it, and the step on the line through most rows wins (``_coherent_steps``).
     Without it (second pass, aimed by the first) the clear step nearest the guess within ``REFINE_PX``
-    (or ``refine_px``, when given) wins.
+    (or ``refine_px``, when given) wins. ``beyond_x`` (first pass only): per row, a column the step must
+    lie more than ``BEYOND_PX`` outside of (the search for a line outside one already found).
     """
     outward = -1 if side == "left" else 1
     guess = np.round(guess_x).astype(np.int64)
@@ -220,7 +228,11 @@ def find_edge_points(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_x
     if scan_out_px is not None:
         # Column of window index 0 (after the level padding), in scan order.
         origin = (start + pad).astype(float) if outward > 0 else (start + length - 1 - pad).astype(float)
-        peak, found = _coherent_steps(inner, rows, origin, outward)
+        allowed = None
+        if beyond_x is not None:
+            cols = origin[:, None] + outward * np.arange(inner.shape[1])[None, :]
+            allowed = outward * (cols - beyond_x[:, None]) > BEYOND_PX
+        peak, found = _coherent_steps(inner, rows, origin, outward, allowed=allowed)
     else:
         peak, found = _nearest_step(inner)
     pos, contrast = _level_crossings(prof, peak + pad)
@@ -351,23 +363,49 @@ class Silhouette:
     raw_x_span: tuple[float, float]  # raw-image x extent of the edge points, for the border check
     # The located raw-image edge points (x, y) of the left and the right side, for the debug picture.
     raw_points: tuple[tuple[FloatArray, FloatArray], ...] = field(default=(), compare=False)
+    # The plane each side was located on (grey, a colour channel, or a ``separate`` plane), for the probes
+    # that look at the same sides again (straightness).
+    planes: tuple[NDArray[np.float32], ...] = field(default=(), compare=False)
+    # Per side, every line it may be (the first is ``left`` / ``right``): see ``measure_silhouette``.
+    alternatives: tuple[tuple[SideFit, ...], tuple[SideFit, ...]] = field(default=((), ()), compare=False)
+
+    @staticmethod
+    def of(left: Sequence[SideFit], right: Sequence[SideFit], pick: tuple[int, int] = (0, 0)) -> Silhouette:
+        """The silhouette of side fits, taking alternative ``pick[0]`` on the left and ``pick[1]`` on the
+        right; every fit stays among the alternatives."""
+        a, b = left[pick[0]], right[pick[1]]
+        xs = np.concatenate([a.x, b.x])
+        return Silhouette(a.line, b.line, (float(xs.min()), float(xs.max())), ((a.x, a.y), (b.x, b.y)),
+                          (a.plane, b.plane), (tuple(left), tuple(right)))
+
+    def picks(self) -> list[tuple[int, int]]:
+        """Every (left, right) choice among the alternatives, the located one (0, 0) first."""
+        return [(i, j) for i in range(len(self.alternatives[0])) for j in range(len(self.alternatives[1]))]
+
+    def choose(self, pick: tuple[int, int]) -> Silhouette:
+        if not self.alternatives[0]:
+            return self
+        return Silhouette.of(self.alternatives[0], self.alternatives[1], pick)
 
 
 def _aim(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess: FloatArray, side: str,
-         min_points: int, scan_in_px: int = SCAN_IN_PX, scan_out_px: int = SCAN_OUT_PX) -> tuple[int, EdgeLine] | None:
+         min_points: int, scan_in_px: int = SCAN_IN_PX, scan_out_px: int = SCAN_OUT_PX,
+         beyond: EdgeLine | None = None) -> tuple[NDArray[np.float32], EdgeLine] | None:
     """First pass on grey, and on the colour channels where grey shows no clear silhouette.
 
     A dark limb can be the same grey as the wall behind it and still differ in colour. Each channel is
     scored by (rows found) x (median step height); grey is kept unless a colour channel scores twice as
     high, because grey is JPEG's full-resolution luma while colour is subsampled (4:2:0), which blurs and
-    shifts colour edges. Returns (channel index, loose raw-image line).
+    shifts colour edges. Returns (the channel, loose raw-image line).
     """
     best: tuple[float, int, EdgeLine] | None = None
     for k, channel in enumerate(channels):
         if k > 0 and best is not None and best[1] == 0 and best[2].n_points >= 0.8 * len(rows) and \
                 best[0] / best[2].n_points >= CLEAR_STEP:
             break  # grey is clear: no need to look at colour
-        first = find_edge_points(channel, rows, guess, side, scan_out_px=scan_out_px, scan_in_px=scan_in_px)
+        beyond_x = None if beyond is None else np.asarray(beyond.slope * (rows - beyond.y_ref) + beyond.x_ref, float)
+        first = find_edge_points(channel, rows, guess, side, scan_out_px=scan_out_px, scan_in_px=scan_in_px,
+                                 beyond_x=beyond_x)
         if len(first.x) < min_points:
             continue
         # Raw silhouettes bend a little with the lens distortion: a loose fit only aims the second pass.
@@ -377,7 +415,106 @@ def _aim(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess
         score = fit_raw.n_points * float(np.median(np.abs(first.contrast)))
         if best is None or score > (2.0 if best[1] == 0 else 1.0) * best[0]:
             best = (score, k, fit_raw)
-    return None if best is None else (best[1], best[2])
+    return None if best is None else (channels[best[1]], best[2])
+
+
+PLANE_MARGIN_PX = 48  # a separating plane covers this much beyond the guesses: the scans, the straightness
+# probe (``measure._straightness_px``, 30 px) and the edge model's level samples all look inside it
+ALTERNATIVE_APART_PX = 1.0  # a side's alternative lies at least this far from every other one (rectified px)
+MAX_OUTER_LINES = 2  # lines looked for outside the located one, each outside the last
+OUTER_SUPPORT = 0.5  # ... each on at least this fraction of the rows: a silhouette runs the package's length
+
+
+def _apart_px(a: EdgeLine, b: EdgeLine) -> float:
+    """How far two near-vertical lines lie apart at the first one's reference row (px)."""
+    return abs(a.x_ref - (b.x_ref + b.slope * (a.y_ref - b.y_ref)))
+
+
+def _separating(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess: FloatArray, side: str,
+                aim: slice) -> NDArray[np.float32] | None:
+    """The plane that separates the yarn from the wall beside one side best (``separate``), where it
+    separates them at all; None for a grey image."""
+    if len(channels) < 4:
+        return None
+    sep = separation(channels[0], channels[1:4], rows[aim], guess[aim], side)
+    if sep is None or sep.colour_snr < MIN_SEPARATION:
+        return None
+    columns = (int(np.floor(guess.min())) - PLANE_MARGIN_PX, int(np.ceil(guess.max())) + PLANE_MARGIN_PX)
+    # Rows too: the straightness probe looks at the package's whole outline, beyond the straight rows.
+    reach = int(0.25 * (rows.max() - rows.min())) + 4
+    return separating_plane(channels[1:4], sep, (int(rows.min()) - reach, int(rows.max()) + reach), columns)
+
+
+@dataclass(frozen=True)
+class SideFit:
+    """One located silhouette side: its rectified line, raw edge points and the plane it was aimed on (where
+    it stands out most: the probes that look at the side again use it)."""
+
+    line: EdgeLine
+    x: FloatArray
+    y: FloatArray
+    plane: NDArray[np.float32] = field(compare=False)
+
+
+def _locate_side(plane: NDArray[np.float32], refine_on: Sequence[NDArray[np.float32]], fit_raw: EdgeLine,
+                 rows: NDArray[np.int64], side: str, M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray,
+                 min_points: int) -> SideFit | None:
+    """Second pass around the aimed line ``fit_raw``: the clear step nearest it on every row, on the first
+    plane of ``refine_on`` that shows it on most rows (grey's full resolution before a colour plane's 4:2:0
+    chroma), then the dark-limb correction and the rectified line fit."""
+    predicted = np.asarray(fit_raw.slope * (rows - fit_raw.y_ref) + fit_raw.x_ref, np.float64)
+    second, refined = None, plane
+    for candidate in refine_on:
+        second = find_edge_points(candidate, rows, predicted, side)
+        refined = candidate
+        if len(second.x) >= 0.6 * len(rows):
+            break
+    if second is None or len(second.x) < min_points:
+        return None
+    outward = -1 if side == "left" else 1
+    shift = dark_limb_shift(refined, second.x, second.y, outward)
+    x = second.x + outward * shift
+    rx, ry = rectify_points(x, second.y, M, D, R, P)
+    line = fit_edge_line(rx, ry, min_points, contrast=second.contrast)
+    if line is None:
+        return None
+    cov = line.cov.copy()
+    cov[1, 1] += EDGE_BIAS_PX**2 + (LIMB_MODEL_PX**2 if shift else 0.0)
+    return SideFit(replace(line, cov=cov), x, second.y, plane)
+
+
+def _side_fits(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess: FloatArray, side: str,
+               scan: tuple[int, int], M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray, min_points: int
+               ) -> list[SideFit]:
+    """Every line one side may be, the located one first (``measure_silhouette``)."""
+    aim = slice(None, None, AIM_ROW_STEP)  # the first pass only aims the second: every third row is enough
+    aim_points = max(min_points // AIM_ROW_STEP, 6)
+    fits: list[SideFit] = []
+
+    def add(aimed: tuple[NDArray[np.float32], EdgeLine] | None, refine_on: Sequence[NDArray[np.float32]]) -> None:
+        if aimed is None:
+            return
+        fit = _locate_side(aimed[0], refine_on or [aimed[0]], aimed[1], rows, side, M, D, R, P, min_points)
+        if fit is not None and all(_apart_px(fit.line, other.line) > ALTERNATIVE_APART_PX for other in fits):
+            fits.append(fit)
+
+    aimed = _aim(channels, rows[aim], guess[aim], side, aim_points, *scan)
+    add(aimed, [])
+    # Lines outside the located one: the texture of a package near its limb is squeezed into stripes
+    # parallel to the silhouette (the surface turns away from the camera), and one of them can step more
+    # than a faint silhouette does; the silhouette is never *inside* a texture stripe.
+    beyond = aimed[1] if aimed is not None else None
+    outer_points = max(aim_points, int(OUTER_SUPPORT * len(rows[aim])))
+    for _ in range(MAX_OUTER_LINES):
+        if beyond is None:
+            break
+        outer = _aim(channels, rows[aim], guess[aim], side, outer_points, *scan, beyond=beyond)
+        add(outer, [])
+        beyond = outer[1] if outer is not None else None
+    separating = _separating(channels, rows, guess, side, aim)
+    if separating is not None:
+        add(_aim([separating], rows[aim], guess[aim], side, aim_points, *scan), [channels[0], separating])
+    return fits
 
 
 def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess_left: FloatArray,
@@ -391,34 +528,19 @@ def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np
     narrower search keeps a straight texture line inside a dark limb from taking the place of the side.
     Two passes: a wide, coherent search seeded by the coarse outline on every channel, then a narrow one
     on the clearest channel around the first fit, which discards rows where clutter won the wide search.
+
+    Each side is also aimed on the plane that best separates the yarn from the wall in colour
+    (``separate``); where that finds another line, it is kept as the side's alternative
+    (``Silhouette.alternatives``): which of them is the silhouette only the other eye can tell.
     """
-    lines = []
-    xs: list[float] = []
-    points: list[tuple[FloatArray, FloatArray]] = []
-    # The first pass only aims the second: every third row is enough for it.
-    aim = slice(None, None, AIM_ROW_STEP)
+    found: list[list[SideFit]] = []
+    scan = (SCAN_IN_PX, SCAN_OUT_PX) if outline_px is None else (outline_px, outline_px + 4)
     for side, guess in (("left", guess_left), ("right", guess_right)):
-        scan = (SCAN_IN_PX, SCAN_OUT_PX) if outline_px is None else (outline_px, outline_px + 4)
-        aimed = _aim(channels, rows[aim], guess[aim], side, max(min_points // AIM_ROW_STEP, 6), *scan)
-        if aimed is None:
+        fits = _side_fits(channels, rows, guess, side, scan, M, D, R, P, min_points)
+        if not fits:
             return None
-        k, fit_raw = aimed
-        predicted = np.asarray(fit_raw.slope * (rows - fit_raw.y_ref) + fit_raw.x_ref, np.float64)
-        second = find_edge_points(channels[k], rows, predicted, side)
-        if len(second.x) < min_points:
-            return None
-        outward = -1 if side == "left" else 1
-        shift = dark_limb_shift(channels[k], second.x, second.y, outward)
-        points.append((second.x + outward * shift, second.y))
-        rx, ry = rectify_points(second.x + outward * shift, second.y, M, D, R, P)
-        line = fit_edge_line(rx, ry, min_points, contrast=second.contrast)
-        if line is None:
-            return None
-        cov = line.cov.copy()
-        cov[1, 1] += EDGE_BIAS_PX**2 + (LIMB_MODEL_PX**2 if shift else 0.0)
-        lines.append(replace(line, cov=cov))
-        xs.extend([float(second.x.min()), float(second.x.max())])
-    return Silhouette(lines[0], lines[1], (min(xs), max(xs)), tuple(points))
+        found.append(fits)
+    return Silhouette.of(found[0], found[1])
 
 
 def bend_px(x: FloatArray, y: FloatArray, line: EdgeLine, parts: int = 4) -> float:

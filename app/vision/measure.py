@@ -12,6 +12,7 @@ rectified rows must overlap and the disparity must fall in the search range.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -27,7 +28,15 @@ from app.vision.camera import StereoCalibration, check_pair
 from app.vision.edges import Silhouette, bend_px, find_edge_points, first_steps, measure_silhouette, rectify_points
 from app.vision.errors import InputError, NoBobbinError, VisionError
 from app.vision.localise import Candidate, Region, Roi, load_template, locate_bobbins
-from app.vision.shape import ConeFit, ShapeVerdict, classify, fit_cone, fit_cone_with_covariance, yarn_volume_mm3
+from app.vision.shape import (
+    ConeFit,
+    ShapeRules,
+    ShapeVerdict,
+    classify,
+    fit_cone,
+    fit_cone_with_covariance,
+    yarn_volume_mm3,
+)
 from app.vision.side_pairs import locate_pairs
 from app.vision.solver import (
     CircleFit,
@@ -224,6 +233,57 @@ def _solve(calib: StereoCalibration, left: Silhouette, right: Silhouette, solver
     return _Solved(fit, float(np.sqrt(cov[0, 0])), float(np.sqrt(cov[1, 1])))
 
 
+LR_AGREE_SIGMA = 4.0  # the two eyes' radii agree within this many sigmas of their difference
+
+
+def _consistent_sides(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, solver: str,
+                      straight: Callable[[int, int, int], bool]
+                      ) -> tuple[float, Silhouette, Silhouette, _Solved] | None:
+    """The four tangent lines that one circle fits: (disagreement in sigmas, left, right, solution).
+
+    The located sides stand where the two eyes' radii agree and every side is straight. Otherwise the
+    sides' alternatives (``edges.measure_silhouette``: lines outside the located one, and the one aimed on
+    the colour plane that best separates yarn from wall) are tried: only straight ones (``straight(eye,
+    side, alternative)``, eye 0 left), outermost first, because texture stripes lie inside a silhouette
+    and never outside it. Four tangents over-determine the circle (paper Sec. 3: three unknowns), so a
+    texture line or a shadow edge taken for a side shows as the two eyes' radii disagreeing. Where no
+    straight combination agrees, the located sides are returned, to be flagged.
+    """
+    def solve(pick_l: tuple[int, int], pick_r: tuple[int, int]) -> tuple[float, Silhouette, Silhouette, _Solved] | None:
+        left, right = sil_l.choose(pick_l), sil_r.choose(pick_r)
+        try:
+            solved = _solve(calib, left, right, solver)
+        except VisionError:
+            return None
+        disagreement = abs(solved.fit.radius_left_mm - solved.fit.radius_right_mm) / max(solved.sigma_lr_mm, 1e-6)
+        return disagreement, left, right, solved
+
+    located = solve((0, 0), (0, 0))
+    if located is not None and located[0] < LR_AGREE_SIGMA and all(straight(e, k, 0) for e in (0, 1) for k in (0, 1)):
+        return located
+    # Per eye and side, the straight alternatives, outermost first (left sides: smallest x).
+    ranked = []
+    for e, sil in enumerate((sil_l, sil_r)):
+        for k, alts in enumerate(sil.alternatives or ((), ())):
+            outward = -1.0 if k == 0 else 1.0
+            position = [outward * a.line.x_ref for a in alts]
+            order = sorted(range(len(alts)), key=position.__getitem__, reverse=True)
+            ranked.append([(rank, i) for rank, i in enumerate(order) if straight(e, k, i)])
+    if len(ranked) != 4 or not all(ranked):
+        return located
+    combos = sorted(itertools.product(*ranked), key=lambda c: sum(rank for rank, _ in c))
+    for (_, ll), (_, lr), (_, rl), (_, rr) in combos[:MAX_SIDE_COMBINATIONS]:
+        if (ll, lr, rl, rr) == (0, 0, 0, 0):
+            continue
+        tried = solve((ll, lr), (rl, rr))
+        if tried is not None and tried[0] < LR_AGREE_SIGMA:
+            return tried
+    return located
+
+
+MAX_SIDE_COMBINATIONS = 36  # side alternatives solved at most per right-eye candidate
+
+
 def _axis_columns(fit: CircleFit, calib: StereoCalibration, eye: str, rows: NDArray[np.int64]) -> FloatArray:
     """Raw-image column of the solved axis on each raw row of one eye."""
     rect = calib.rect
@@ -362,23 +422,22 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
     solver = _SOLVER_OF.get(options.method, "bisector")
     # The best-ranked right candidate normally is the bobbin; where neighbours look alike, the one whose
     # tangents agree with the left eye's is.
-    tried: list[tuple[float, Candidate, Silhouette, _Solved]] = []
+    tried: list[tuple[float, Candidate, Silhouette, Silhouette, _Solved]] = []
     for other in matches[:MAX_RIGHT_TRIES]:
         sil_r = _silhouette(gray_r, [other.package], calib.M2, calib.D2, rect.R2, rect.P2, outline_px=other.outline_px)
         if sil_r is None:
             continue
-        try:
-            solved = _solve(calib, sil_l, sil_r, solver)
-        except VisionError:
+        straight = _straight_sides(calib, (cand.package, other.package), (gray_l, gray_r), (sil_l, sil_r))
+        best = _consistent_sides(calib, sil_l, sil_r, solver, straight)
+        if best is None:
             continue
-        disagreement = abs(solved.fit.radius_left_mm - solved.fit.radius_right_mm) / max(solved.sigma_lr_mm, 1e-6)
-        tried.append((disagreement, other, sil_r, solved))
-        if disagreement < 4.0:
+        tried.append((best[0], other, *best[1:]))
+        if best[0] < LR_AGREE_SIGMA:
             break
     if not tried:
         raise NoBobbinError("right eye: too few rows of clean silhouette edge in any of "
-                            f"{len(matches[:MAX_RIGHT_TRIES])} matched outlines")
-    _, other, sil_r, pkg = min(tried, key=lambda item: item[0])
+                        f"{len(matches[:MAX_RIGHT_TRIES])} matched outlines")
+    _, other, sil_l, sil_r, pkg = min(tried, key=lambda item: item[0])
     if trace is not None:
         _trace_package(trace, calib, sil_l, sil_r, other, pkg.fit)
     flags: list[str] = []
@@ -546,27 +605,72 @@ def _straightness_px(gray: Planes, package: Region, sil: Silhouette, M: FloatArr
     rows, so a narrower part (the smaller of two merged packages, a sloughed layer) never reaches it;
     here every row is searched for the clear edge nearest the fitted line: the straight side of a sound
     cylinder or cone stays within about a tenth of a pixel of it, a step shows its height."""
+    rows = _probe_rows(package)
+    if rows is None:
+        return 0.0
+    planes = sil.planes or (gray[0], gray[0])
+    return max(_plane_bend_px(gray, planes[k], rows, side, line, M, D, R, P)
+               for k, (side, line) in enumerate((("left", sil.left), ("right", sil.right))))
+
+
+def _probe_rows(package: Region) -> NDArray[np.int64] | None:
+    """The middle 80 % of a package's rows, or None where it is too short to probe."""
     rows, _, _ = package.row_extent()
     n = len(rows)
-    if n < 40:
-        return 0.0
-    rows = rows[int(0.1 * n):int(0.9 * n)]
-    worst = 0.0
-    for side, line in (("left", sil.left), ("right", sil.right)):
-        guess = _line_in_raw(line, rows, M, D, R, P)
-        found = find_edge_points(gray[0], rows, guess, side, refine_px=STRAIGHTNESS_SEARCH_PX)
-        if len(found.x) < 20:
-            return float("inf")  # most rows show no edge near the line: not a clean silhouette
-        # A package edge has the silhouette's polarity and about its contrast; a background edge that
-        # won a row where the silhouette is faint has neither as a rule, and is not evidence of a step.
-        on_line = np.abs(found.x - np.interp(found.y, rows.astype(float), guess)) < 1.0
-        typical = float(np.median(found.contrast[on_line])) if on_line.sum() >= 10 else float(np.median(found.contrast))
-        alike = (np.sign(found.contrast) == np.sign(typical)) & (np.abs(found.contrast) >= 0.5 * abs(typical))
-        if alike.sum() < 20:
-            return float("inf")
-        rx, ry = rectify_points(found.x[alike], found.y[alike], M, D, R, P)
-        worst = max(worst, bend_px(rx, ry, line))
-    return worst
+    return None if n < 40 else rows[int(0.1 * n):int(0.9 * n)]
+
+
+def _plane_bend_px(gray: Planes, plane: NDArray[np.float32], rows: NDArray[np.int64], side: str, line: EdgeLine,
+                   M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray) -> float:
+    """One side's bend on grey and on the plane it was aimed on where that is another (``edges``: where the
+    wall differs from the yarn in hue, grey shows the yarn's texture more clearly than the silhouette, and
+    a colour plane's 4:2:0 chroma can bend by a pixel where the wall's colour changes). A real step or
+    bulge shows on every plane that shows the side: the straighter counts."""
+    guess = _line_in_raw(line, rows, M, D, R, P)
+    planes = [gray[0]] + ([plane] if plane is not gray[0] else [])
+    return min(_side_bend_px(p, rows, guess, side, line, M, D, R, P) for p in planes)
+
+
+def _straight_sides(calib: StereoCalibration, packages: tuple[Region, Region], grays: tuple[Planes, Planes],
+                    sils: tuple[Silhouette, Silhouette]) -> Callable[[int, int, int], bool]:
+    """``straight(eye, side, alternative)`` for ``_consistent_sides``: the alternative's bend is within the
+    shape rules' limit (computed once per alternative)."""
+    rect = calib.rect
+    eyes = ((calib.M1, calib.D1, rect.R1, rect.P1), (calib.M2, calib.D2, rect.R2, rect.P2))
+    limit = ShapeRules().max_bend_px
+    cache: dict[tuple[int, int, int], bool] = {}
+
+    def straight(eye: int, side: int, alt: int) -> bool:
+        key = (eye, side, alt)
+        if key not in cache:
+            rows = _probe_rows(packages[eye])
+            alts = sils[eye].alternatives[side]
+            if rows is None or not alts:
+                cache[key] = True
+            else:
+                fit = alts[alt]
+                cache[key] = _plane_bend_px(grays[eye], fit.plane, rows, ("left", "right")[side], fit.line,
+                                            *eyes[eye]) <= limit
+        return cache[key]
+
+    return straight
+
+
+def _side_bend_px(plane: NDArray[np.float32], rows: NDArray[np.int64], guess: FloatArray, side: str, line: EdgeLine,
+                  M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray) -> float:
+    """``_straightness_px`` of one side on one plane: inf where most rows show no edge near the line."""
+    found = find_edge_points(plane, rows, guess, side, refine_px=STRAIGHTNESS_SEARCH_PX)
+    if len(found.x) < 20:
+        return float("inf")  # most rows show no edge near the line: not a clean silhouette
+    # A package edge has the silhouette's polarity and about its contrast; a background edge that
+    # won a row where the silhouette is faint has neither as a rule, and is not evidence of a step.
+    on_line = np.abs(found.x - np.interp(found.y, rows.astype(float), guess)) < 1.0
+    typical = float(np.median(found.contrast[on_line])) if on_line.sum() >= 10 else float(np.median(found.contrast))
+    alike = (np.sign(found.contrast) == np.sign(typical)) & (np.abs(found.contrast) >= 0.5 * abs(typical))
+    if alike.sum() < 20:
+        return float("inf")
+    rx, ry = rectify_points(found.x[alike], found.y[alike], M, D, R, P)
+    return bend_px(rx, ry, line)
 
 
 def _profile_px(package: Region, parts: int = 4) -> float:

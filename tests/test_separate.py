@@ -1,0 +1,76 @@
+"""Sides that differ from the wall in hue, not brightness (app/vision/separate.py, edges' side alternatives),
+against an analytic silhouette drawn in linear light.
+
+Cream yarn on a grey wall of about the same grey level, with the yarn's texture squeezed into a stripe
+parallel to each silhouette a few pixels inside it (as near a package's limb): on grey the stripe steps
+more than the silhouette does. The discriminant plane must show the silhouette, and one of each side's
+alternatives must lie on it.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from app.vision.edges import measure_silhouette
+from app.vision.measure import Planes
+from app.vision.separate import separation
+from app.vision.tone import linear_light, srgb_levels
+from tests import tolerances as tol
+
+H, W = 240, 200
+EDGES_PX = (50.3, 150.6)  # left and right silhouette, raw columns
+STRIPE_IN_PX = 6.0  # the texture stripe lies this far inside each silhouette
+WALL_BGR = (150.0, 150.0, 150.0)
+YARN_BGR = (105.0, 162.0, 178.0)  # cream: about the wall's grey level (0.114 B + 0.587 G + 0.299 R = 160)
+
+
+def _coverage(x0: float, x1: float) -> np.ndarray:
+    """(W,) fraction of each pixel column between x0 and x1 (pixel centres at integers)."""
+    left = np.arange(W) - 0.5
+    return np.clip(np.minimum(left + 1.0, x1) - np.maximum(left, x0), 0.0, 1.0)
+
+
+def _image(seed: int = 3) -> np.ndarray:
+    inside = _coverage(*EDGES_PX)
+    stripes = _coverage(EDGES_PX[0] + STRIPE_IN_PX, EDGES_PX[0] + STRIPE_IN_PX + 2.0) + \
+        _coverage(EDGES_PX[1] - STRIPE_IN_PX - 2.0, EDGES_PX[1] - STRIPE_IN_PX)
+    planes = []
+    for wall, yarn in zip(WALL_BGR, YARN_BGR, strict=True):
+        lw, ly = linear_light(np.array(wall)), linear_light(np.array(yarn))
+        row = lw * (1.0 - inside) + ly * inside * (1.0 - 0.45 * stripes)  # a dark stripe in the yarn
+        planes.append(np.tile(row, (H, 1)))
+    lin = np.stack(planes, axis=2).astype(np.float32)
+    lin = cv2.GaussianBlur(lin, (0, 0), 0.8)  # the optics blur linear light
+    noise = np.random.default_rng(seed).normal(0.0, 0.8, lin.shape)
+    return np.clip(np.round(srgb_levels(lin) + noise), 0, 255).astype(np.uint8)
+
+
+def _offsets(x: np.ndarray, truth: float) -> float:
+    return float(np.median(x - truth))
+
+
+def test_the_discriminant_separates_a_hue_edge_that_grey_barely_shows() -> None:
+    planes = Planes(_image())
+    rows = np.arange(20, H - 20, dtype=np.int64)
+    guess = np.full(len(rows), EDGES_PX[1] - 3.0)
+    sep = separation(planes[0], planes[1:4], rows, guess, "right")
+    assert sep is not None
+    assert sep.colour_snr > 3.0 * sep.grey_snr, sep
+    assert sep.colour_snr > 5.0, sep
+
+
+def test_one_alternative_of_each_side_lies_on_the_silhouette() -> None:
+    """On grey the stripe wins each side; an alternative (outside it, or on the discriminant) is the
+    silhouette, to the tolerance of located sides."""
+    planes = Planes(_image())
+    rows = np.arange(20, H - 20, dtype=np.int64)
+    M = np.array([[1500.0, 0.0, W / 2], [0.0, 1500.0, H / 2], [0.0, 0.0, 1.0]])
+    P = np.hstack([M, np.zeros((3, 1))])
+    guess_l, guess_r = np.full(len(rows), EDGES_PX[0] + 3.0), np.full(len(rows), EDGES_PX[1] - 3.0)
+    sil = measure_silhouette(planes, rows, guess_l, guess_r, M, np.zeros(5), np.eye(3), P, outline_px=8)
+    assert sil is not None
+    for k, truth in enumerate(EDGES_PX):
+        offsets = [_offsets(fit.x, truth) for fit in sil.alternatives[k]]
+        assert abs(abs(offsets[0]) - STRIPE_IN_PX) < 1.5, offsets  # grey located the stripe: the case at issue
+        assert min(abs(o) for o in offsets) < tol.SIDE_ALTERNATIVE_PX, (k, offsets)
