@@ -202,3 +202,6 @@ def test_an_outline_that_continues_into_another_part_is_not_a_package() -> None:
     end_face = cand(800, 482, 340, 40, score=0.3)
     stacked = cand(800, 590, 330, 360)
     assert _continued(m, upper, [upper, end_face, stacked]) is m
+    # Another outline of the same part (a side pair nested in it, on most of its rows) is not a next part.
+    nested = cand(806, 330, 328, 170)
+    assert _continued(m, upper, [upper, nested]) is m

@@ -40,15 +40,16 @@ OFFAXIS_MM = 0.15
 # seeds; pinned at 3x.
 SIDE_ALTERNATIVE_PX = 0.05
 # The foreign stereo sample (issue 10; ../shared/data/foreign-stereo, bench/foreign.py), true calibration, run of
-# 2026-12-15 after the linear-light edge model. A side pair's reading stands only where both eyes agree and its
-# outline is a clean cylinder or cone, so frames that give a reading, of 16: 9 with the tight box (all sound: no
-# shape_inconsistent, no left_right_disagree) and 6 with the box grown by 15 % (all sound). Pinned at those counts,
-# so that losing one fails.
-FOREIGN_MIN_MEASURED_TIGHT = 9
-FOREIGN_MIN_MEASURED_PATROL = 6
-FOREIGN_MIN_SOUND_TIGHT = 9
-FOREIGN_MIN_SOUND_PATROL = 6
-# Every sound reading: worst |error| measured 0.35 mm (c015, a side 0.5 px out), pinned at 2.5x that.
+# 2026-12-15 after the side alternatives and the nested side pairs in an ROI. A side pair's reading stands only where
+# both eyes agree and its outline is a clean cylinder or cone, so frames that give a reading, of 16: 13 with the
+# tight box (all sound: no shape_inconsistent, no left_right_disagree) and 10 with the box grown by 15 % (all
+# sound). Pinned at those counts, so that losing one fails.
+FOREIGN_MIN_MEASURED_TIGHT = 13
+FOREIGN_MIN_MEASURED_PATROL = 10
+FOREIGN_MIN_SOUND_TIGHT = 13
+FOREIGN_MIN_SOUND_PATROL = 10
+# Every sound reading: worst |error| measured 0.36 mm (c004: a side 0.7 px inside where the bobbin's shadow meets
+# it; c015: 0.35 mm, two sides 0.2-0.3 px out), pinned at 2.5x that.
 FOREIGN_SOUND_MM = 0.9
 # The median error of the sound readings: measured +0.006 mm (tight) and +0.007 mm (patrol), pinned at 0.05 mm,
 # so that adding 0.1 mm to every radius fails (checked by doing it).

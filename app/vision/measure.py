@@ -707,6 +707,8 @@ def _continued(m: BobbinMeasurement, cand: Candidate, cands: list[Candidate]) ->
         ox, oy, ow, oh = other.bbox
         overlap = min(x + w, ox + ow) - max(x, ox)
         gap = max(oy - (y + h), y - (oy + oh))
+        if -gap > 0.3 * min(h, oh):
+            continue  # mostly the same rows: another outline of this part (a nested side pair), not a next part
         # An end face seen at an angle is a flat ellipse of the package's width: too short, and no
         # package outline (low template score), so it does not count as a second part.
         if (overlap >= 0.6 * min(w, ow) and 0.6 <= ow / w <= 1.67 and gap < CONTINUE_GAP_PX

@@ -227,6 +227,7 @@ def _mask_region(pair: _Pair, scale: float, offset: tuple[int, int], shape: tupl
 # A side's line is good to about a reduced pixel (4 px) plus its slope quantisation over its length.
 OUTLINE_PX = 8
 ROI_PAD_PX = 32  # the step maps reach this far beyond an ROI, so that a side on its very border is found
+NEAR_DUPLICATE = 0.8  # two pairs each covering this much of the other are one outline
 
 
 def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px: int = 80,
@@ -239,7 +240,8 @@ def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px
     ``min_score``. An ROI is a hint: the maps reach ``ROI_PAD_PX`` beyond it, a pair must lie mostly
     inside it, and inside it the larger of two pairs of similar score comes first (the box was drawn
     around one bobbin; texture pairs and a neighbour's part are smaller). With ``distinct`` (the
-    default) a pair lying mostly inside a better one is dropped. ``span``: (first, last) raw rows the
+    default) a pair lying mostly inside a better one is dropped in a whole image, and inside an ROI only a
+    near-duplicate of a better one (``NEAR_DUPLICATE``). ``span``: (first, last) raw rows the
     package occupies where the other eye has fixed them (the right eye's search): sides then need to hold
     only part of those rows, and every pair takes all of them.
     """
@@ -279,9 +281,15 @@ def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px
     # line paired with a silhouette, a side cut short).
     if not distinct:
         return found
+    # Inside an ROI, which holds one bobbin, the pairs nested in a better one stay: where the best pairs one
+    # of the package's sides with a neighbour's or a post's, the package is a pair inside it (issue 10: this
+    # took the boxes grown by 15 % from 6 to 10 frames of 16 measured); only near-duplicates go.
     kept: list[Candidate] = []
     for cand in found:
-        if all(_overlap_of(cand.bbox, k.bbox) < 0.3 for k in kept):
+        if roi is not None:
+            if all(min(_overlap_of(cand.bbox, k.bbox), _overlap_of(k.bbox, cand.bbox)) < NEAR_DUPLICATE for k in kept):
+                kept.append(cand)
+        elif all(_overlap_of(cand.bbox, k.bbox) < 0.3 for k in kept):
             kept.append(cand)
     # A side may run on past its package's end along a collinear edge of the wall or the core; the
     # package ends where an end face closes the pair best.
