@@ -7,7 +7,9 @@ What is pinned (tolerances in ``tests/tolerances.py``, chosen from ``bench/forei
 - every sound reading is within ``FOREIGN_SOUND_MM`` of the truth: a wrong radius never goes out without
   a flag;
 - the median error of the sound readings is within ``FOREIGN_SOUND_MEDIAN_MM``: adding 0.1 mm to every
-  radius fails this.
+  radius fails this;
+- the core tube, with the tight box: how many readings measure it, each within ``FOREIGN_CORE_MM``, the
+  median within ``FOREIGN_CORE_MEDIAN_MM``.
 """
 
 from __future__ import annotations
@@ -21,6 +23,9 @@ import pytest
 
 from tests.conftest import SHARED
 from tests.tolerances import (
+    FOREIGN_CORE_MEDIAN_MM,
+    FOREIGN_CORE_MM,
+    FOREIGN_MIN_CORES_TIGHT,
     FOREIGN_MIN_MEASURED_PATROL,
     FOREIGN_MIN_MEASURED_TIGHT,
     FOREIGN_MIN_SOUND_PATROL,
@@ -87,6 +92,20 @@ def _check(outcomes: dict[str, Any], minimum: int, minimum_sound: int) -> None:
 
 def test_foreign_sample_tight_roi(tight: dict[str, Any]) -> None:
     _check(tight, FOREIGN_MIN_MEASURED_TIGHT, FOREIGN_MIN_SOUND_TIGHT)
+
+
+def test_foreign_sample_cores_tight_roi(tight: dict[str, Any]) -> None:
+    """The core tube shows in every frame: measured in most readings, each near the truth."""
+    from app.vision.errors import VisionError
+
+    truth = {c["id"]: c for c in _cases()}
+    cores = {k: m.core_radius_mm - truth[k]["core_radius_mm"] for k, m in tight.items()
+             if not isinstance(m, VisionError) and m.core_source == "measured" and m.core_radius_mm is not None}
+    assert len(cores) >= FOREIGN_MIN_CORES_TIGHT, cores
+    wrong = {k: round(err, 3) for k, err in cores.items() if abs(err) > FOREIGN_CORE_MM}
+    assert not wrong, f"cores off by more than {FOREIGN_CORE_MM} mm: {wrong}"
+    median = float(np.median(list(cores.values())))
+    assert abs(median) <= FOREIGN_CORE_MEDIAN_MM, f"median core error {median:+.3f} mm: {cores}"
 
 
 def test_foreign_sample_patrol_roi(patrol: dict[str, Any]) -> None:

@@ -15,8 +15,10 @@ PIPELINE_LAB_MM = 0.05
 PIPELINE_WORKSHOP_MM = 0.075
 # Tilted camera (3 degrees pitch and roll): the axis-direction estimate must remove the bias.
 PIPELINE_TILT_MM = 0.05
-# Core tube radius measured the same way, on a much narrower target.
-CORE_MM = 0.5
+# Core tube radius (app/vision/core_tube.py: one radius about the package's axis on all four tube lines), on the
+# renders of bench_scene, lab and workshop, seeds 11-16: all 12 cores measured, within 0.04 mm; pinned at 2.25x (so
+# that adding 0.1 mm to every core fails the lab test, -0.005 mm off: checked by doing it).
+CORE_MM = 0.09
 # Distance from the left camera to the axis.
 DISTANCE_MM = 6.0
 # Cones (issue 6), rendered and measured with the chessboard-estimated calibration: the issue's targets.
@@ -51,6 +53,12 @@ FOREIGN_MIN_SOUND_PATROL = 10
 # Every sound reading: worst |error| measured 0.36 mm (c004: a side 0.7 px inside where the bobbin's shadow meets
 # it; c015: 0.35 mm, two sides 0.2-0.3 px out), pinned at 2.5x that.
 FOREIGN_SOUND_MM = 0.9
+# Cores on the foreign sample, tight box: 10 of the 13 readings measure the core (it shows in all 16 frames), errors
+# -0.06 ... +0.39 mm (median +0.016 mm). Pinned: the count, each within 2.5x the worst, the median within 0.05 mm
+# (adding 0.1 mm to every core fails it).
+FOREIGN_MIN_CORES_TIGHT = 10
+FOREIGN_CORE_MM = 1.0
+FOREIGN_CORE_MEDIAN_MM = 0.05
 # The median error of the sound readings: measured +0.006 mm (tight) and +0.007 mm (patrol), pinned at 0.05 mm,
 # so that adding 0.1 mm to every radius fails (checked by doing it).
 FOREIGN_SOUND_MEDIAN_MM = 0.05

@@ -246,28 +246,6 @@ def find_edge_points(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_x
     return RawEdge(x[ok], rows[ok].astype(np.float64), contrast[ok])
 
 
-def first_steps(gray: NDArray[np.float32], rows: NDArray[np.int64], start_x: FloatArray, direction: int,
-                length: int) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """Per row, the column of the first clear step met walking from ``start_x`` in ``direction`` (+1 right,
-    -1 left) for up to ``length`` px; (x (N,), found (N,)). Whole pixels: the caller refines.
-
-    Used from a known axis outwards: between the axis and a core tube's silhouette there is only the
-    tube's own surface, so the first step is the silhouette.
-    """
-    pad = 2
-    start = np.round(start_x).astype(np.int64) - (pad if direction > 0 else length + pad)
-    prof = _profiles(gray, rows, start, length + 2 * pad)
-    if direction < 0:
-        prof = prof[:, ::-1]
-    grad = _gradient(prof)[:, pad:pad + length]
-    threshold = np.maximum(MIN_GRADIENT, 0.35 * grad.max(axis=1, keepdims=True))
-    above = grad >= threshold
-    first = np.argmax(above, axis=1)
-    found = above[np.arange(len(rows)), first] & (first > 1)
-    x = start_x + direction * first
-    return x.astype(np.float64), found
-
-
 def rectify_points(x: FloatArray, y: FloatArray, M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray
                    ) -> tuple[FloatArray, FloatArray]:
     """Map raw pixel points to rectified pixel coordinates (exact, iterated to convergence)."""

@@ -4,10 +4,12 @@ left image -> candidate cells scored by the centroid-distance template (``locali
            -> package rows and coarse silhouette (the cell's outline)
            -> sub-pixel silhouette lines in both eyes, rectified (``edges``)
            -> four tangent planes -> axis and radius (``solver``), with propagated uncertainty
-           -> the core tube the same way, sharing the package's axis
+           -> the core tube: one radius about the package's axis that fits all four of its lines (``core_tube``)
            -> quality flags.
 The same bobbin is found in the right image among its own candidates, along the epipolar band: the
-rectified rows must overlap and the disparity must fall in the search range.
+rectified rows must overlap and the disparity must fall in the search range. Where no closed cell can be
+measured, the package is looked for as a pair of straight sides (``side_pairs``), the right eye along its
+rectified rows.
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ from numpy.typing import NDArray
 
 from app.vision import baselines
 from app.vision.camera import StereoCalibration, check_pair
-from app.vision.edges import Silhouette, bend_px, find_edge_points, first_steps, measure_silhouette, rectify_points
+from app.vision.core_tube import find_core_tube
+from app.vision.edges import Silhouette, bend_px, find_edge_points, measure_silhouette, rectify_points
 from app.vision.errors import InputError, NoBobbinError, VisionError
 from app.vision.localise import Candidate, Region, Roi, load_template, locate_bobbins
 from app.vision.shape import (
@@ -57,7 +60,12 @@ _SOLVER_OF = {"geometric": "bisector", "lsq": "eq6"}
 SIDE_WIDTH_FRACTION = 0.9
 # Rows trimmed off each end of the straight sides (the end faces curve into them).
 END_TRIM_PX, END_TRIM_FRACTION = 4, 0.04
-MIN_CORE_ROWS = 16
+# How far the two eyes' core radii may differ (at least): the stubs are short (30-80 rows), so each eye's pair
+# of lines carries more of the texture's and the chroma's bias than its sigma says; the tube search
+# (``core_tube``) already demands one radius that puts a step on all four lines, which is what rejects a
+# texture edge taken for a side (those differ by millimetres). Foreign sample, tight box: the eyes of the
+# cores found within 0.4 mm of the truth differed by 0.04-0.56 mm.
+CORE_AGREE_MM = 0.6
 MAX_RIGHT_TRIES = 3
 
 
@@ -308,76 +316,6 @@ def _columns_on_rows(pts: FloatArray, rvec: FloatArray, tvec: FloatArray, M: Flo
     return np.interp(rows.astype(float), uv[order, 1], uv[order, 0])
 
 
-def _core_silhouette(gray: Planes, package: Region, fit: CircleFit, calib: StereoCalibration, eye: str
-                     ) -> Silhouette | None:
-    """The core tube's silhouette lines in one eye, found from the solved package axis.
-
-    On the rows just above and below the package, walking outwards from the projected axis, the first
-    clear step on each side is the tube's silhouette. Rows where both sides agree on a steady width form
-    the stubs; both stubs together are fitted as one pair of lines (the tube is one straight cylinder).
-    """
-    rect = calib.rect
-    M, D, R, P = (calib.M1, calib.D1, rect.R1, rect.P1) if eye == "left" else (calib.M2, calib.D2, rect.R2, rect.P2)
-    _, y, w, h = package.bbox
-    img_h = gray[0].shape[0]
-    reach = int(0.5 * h)
-    stubs = [np.arange(max(y - reach, 1), y, dtype=np.int64)[::-1],
-             np.arange(y + h, min(y + h + reach, img_h - 1), dtype=np.int64)]
-    rows_all, left_all, right_all = [], [], []
-    for rows in stubs:
-        if len(rows) < MIN_CORE_ROWS:
-            continue
-        axis_x = _axis_columns(fit, calib, eye, rows)
-        length = int(0.45 * w)
-        xl, fl = first_steps(gray[0], rows, axis_x, -1, length)
-        xr, fr = first_steps(gray[0], rows, axis_x, 1, length)
-        both = fl & fr
-        if both.sum() < MIN_CORE_ROWS:
-            continue
-        keep = _stub_rows(axis_x - xl, xr - axis_x, both)
-        trim = np.flatnonzero(keep)
-        if len(trim) < MIN_CORE_ROWS + 8:
-            continue
-        keep[trim[-4:]] = False  # the tube's own end face curves into the last rows
-        keep[trim[:4]] = False  # and the package's end face into the first
-        rows_all.append(rows[keep])
-        left_all.append(xl[keep])
-        right_all.append(xr[keep])
-    if not rows_all:
-        return None
-    rows_cat = np.concatenate(rows_all)
-    order = np.argsort(rows_cat)
-    return measure_silhouette(gray, rows_cat[order], np.concatenate(left_all)[order],
-                              np.concatenate(right_all)[order], M, D, R, P, min_points=MIN_CORE_ROWS)
-
-
-def _stub_rows(half_l: FloatArray, half_r: FloatArray, both: NDArray[np.bool_], settle: int = 12,
-               tolerance_px: float = 3.0) -> NDArray[np.bool_]:
-    """The rows of a core stub, walking outwards from the package (index 0 next to it).
-
-    The stub starts within ``settle`` rows of the package (its end face may hide the first ones) and
-    runs while both half-widths stay within ``tolerance_px`` of the run's median; it ends where the tube
-    ends, or where something else (the next bobbin, the creel) takes over.
-    """
-    keep = np.zeros(len(both), bool)
-    start = next((i for i in range(min(settle, len(both) - 5))
-                  if both[i:i + 5].all() and np.ptp(half_l[i:i + 5]) <= tolerance_px
-                  and np.ptp(half_r[i:i + 5]) <= tolerance_px), None)
-    if start is None:
-        return keep
-    ml, mr = float(np.median(half_l[start:start + 5])), float(np.median(half_r[start:start + 5]))
-    misses = 0
-    for i in range(start, len(both)):
-        if both[i] and abs(half_l[i] - ml) <= tolerance_px and abs(half_r[i] - mr) <= tolerance_px:
-            keep[i] = True
-            misses = 0
-        else:
-            misses += 1
-            if misses > 2:
-                break
-    return keep
-
-
 def _near_border(regions: list[Region | None], size: tuple[int, int], margin: int) -> bool:
     w, h = size
     for r in regions:
@@ -448,8 +386,12 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
 
     # The core tube shares the package's axis; both stubs together give the longest lines.
     core_radius, core_source = None, None
-    c_l = _core_silhouette(gray_l, cand.package, axis_fit, calib, "left")
-    c_r = _core_silhouette(gray_r, other.package, axis_fit, calib, "right")
+    # (``core_tube``: one radius about the axis that puts a step on all four of the tube's lines.)
+    tube = find_core_tube((gray_l, gray_r), (cand.package.bbox, other.package.bbox), calib,
+                          rect.R1.T @ axis_fit.axis_point_mm, rect.R1.T @ axis_fit.axis_dir, pkg.fit.radius_mm)
+    c_l, c_r = tube.silhouettes if tube.silhouettes is not None else (None, None)
+    if trace is not None:
+        trace.note(f"core tube: {tube.reason}")
     if trace is not None:
         for eye, core_sil in (("left", c_l), ("right", c_r)):
             for px, py in (core_sil.raw_points if core_sil is not None else ()):
@@ -459,7 +401,8 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
             core = _solve(calib, c_l, c_r, "bisector", axis=axis_fit.axis_dir)
             # Both eyes' tangent pairs must give the same tube, as for the package: a texture edge taken
             # for a stub's side gives each eye another radius (issue 10).
-            core_agrees = abs(core.fit.radius_left_mm - core.fit.radius_right_mm) <= max(4.0 * core.sigma_lr_mm, 0.3)
+            core_agrees = abs(core.fit.radius_left_mm - core.fit.radius_right_mm) <= max(4.0 * core.sigma_lr_mm,
+                                                                                     CORE_AGREE_MM)
             if 0 < core.fit.radius_mm < pkg.fit.radius_mm and core_agrees:
                 core_radius, core_source = core.fit.radius_mm, "measured"
         except VisionError:

@@ -105,17 +105,15 @@ def _bridge(hits: NDArray[np.bool_], gap: int) -> NDArray[np.bool_]:
 
 
 def _longest_runs(filled: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Per column of ``filled`` (H, W): (length, last row) of the longest run of True."""
-    h, w = filled.shape
-    run = np.zeros(w, np.int64)
-    best = np.zeros(w, np.int64)
-    end = np.zeros(w, np.int64)
-    for y in range(h):
-        run = np.where(filled[y], run + 1, 0)
-        better = run > best
-        best = np.where(better, run, best)
-        end = np.where(better, y, end)
-    return best, end
+    """Per column of ``filled`` (H, W): (length, last row) of the longest run of True (the first such run
+    where several are as long). Vectorised: at each row, the run so far is the distance to the last
+    False row above it."""
+    h, _w = filled.shape
+    rows = np.arange(h)[:, None]
+    last_false = np.maximum.accumulate(np.where(filled, -1, rows), axis=0)
+    run = np.where(filled, rows - last_false, 0)
+    end = np.argmax(run, axis=0)
+    return run.max(axis=0).astype(np.int64), end.astype(np.int64)
 
 
 def find_sides(ratio: NDArray[np.float32], min_length: int, max_sides: int = 60) -> list[Side]:
@@ -154,6 +152,7 @@ def find_sides(ratio: NDArray[np.float32], min_length: int, max_sides: int = 60)
                 found.append((int(length[x]), float(slope), float(x), y1 - int(length[x]) + 1, y1))
     found.sort(key=lambda f: -f[0])
     sides: list[Side] = []
+    kept: list[tuple[float, float, float, int, int]] = []  # the sides' (slope, x_mid, y_mid, y0, y1)
     for _length, slope, x_c, y0, y1 in found:
         if len(sides) >= max_sides:
             break
@@ -167,16 +166,21 @@ def find_sides(ratio: NDArray[np.float32], min_length: int, max_sides: int = 60)
         support = float(on.mean())
         if support < 0.6:
             continue
-        if any(_coincide(s, slope, x_c, yc, y0, y1) for s in sides):
+        if kept and _coincides_any(np.array(kept), slope, x_c, yc, y0, y1):
             continue
         x_mid = float(x_c + slope * (0.5 * (y0 + y1) - yc))
         sides.append(Side(slope, x_mid, y0, y1, support))
+        kept.append((slope, x_mid, 0.5 * (y0 + y1), y0, y1))
     return sides
 
 
-def _coincide(s: Side, slope: float, x_c: float, yc: float, y0: int, y1: int) -> bool:
-    lo, hi = max(s.y0, y0), min(s.y1, y1)
-    if hi - lo < 0.5 * min(s.length, y1 - y0 + 1):
-        return False
-    ys = np.array([lo, hi], float)
-    return bool(np.all(np.abs(s.x_at(ys) - (x_c + slope * (ys - yc))) <= 2.0))
+def _coincides_any(kept: FloatArray, slope: float, x_c: float, yc: float, y0: int, y1: int) -> bool:
+    """Whether the line ``x = x_c + slope (y - yc)`` on rows y0 .. y1 nearly coincides with one of the kept
+    sides (rows of (slope, x_mid, y_mid, y0, y1)): within 2 px at both ends of their common rows, which
+    cover at least half of the shorter."""
+    k_slope, k_x, k_ymid, k_y0, k_y1 = kept.T
+    lo, hi = np.maximum(k_y0, y0), np.minimum(k_y1, y1)
+    shared = hi - lo >= 0.5 * np.minimum(k_y1 - k_y0 + 1, y1 - y0 + 1)
+    near_lo = np.abs(k_x + k_slope * (lo - k_ymid) - (x_c + slope * (lo - yc))) <= 2.0
+    near_hi = np.abs(k_x + k_slope * (hi - k_ymid) - (x_c + slope * (hi - yc))) <= 2.0
+    return bool(np.any(shared & near_lo & near_hi))

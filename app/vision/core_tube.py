@@ -1,0 +1,239 @@
+"""The core tube's silhouette in both eyes, searched as one radius about the package's solved axis (issue 10).
+
+Why: the tube shows only as short stubs above and below the package (often 20-80 rows), and its surface
+is textured (a photographed card or plastic tube in the foreign sample). Walking outwards from the axis
+and taking the first clear step on each row (the method before issue 10's work) takes a
+texture line for a side wherever there is one; the two eyes then rarely agree and the core was measured
+in 0-1 of 16 foreign frames.
+
+What is known once the package is solved: the tube is a cylinder *on the package's axis* (paper Sec. 3:
+the core shares the package's axis). Its only unknown is its radius. For each candidate radius the four
+silhouette lines (two per eye) are predicted exactly: the generator lines where the tangent planes from
+each optical centre touch the cylinder (shared/reference/geometry.md Sec. 2), projected through each eye's
+lens. A texture line fits one of the four at some radius; only the tube's silhouette fits all four at
+the same radius. So:
+
+1. per eye, the stub rows just above and below the package (``STUB_REACH`` of its height);
+2. for every candidate radius (``RADIUS_RANGE`` of the package's, in steps of about half a pixel), on each
+   of the four predicted lines, the rows where a step stands out of the texture around it, within 1 px
+   of the line (``STEP_RATIO``), and the longest run of such rows that both lines of an eye share;
+3. the radius whose *weakest* line has the longest run wins, if that run is long enough to fit;
+4. the lines are then located to a fraction of a pixel by the ordinary silhouette fit (``edges``), aimed
+   within ``AIM_PX`` of the prediction, on the rows of the runs; ``measure`` solves them with the axis
+   fixed, as before, and keeps the core only where both eyes agree on its radius.
+
+Pure numpy and OpenCV; arrays (H, W) float32 planes, points in the left camera frame (mm).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from app.vision.camera import StereoCalibration
+from app.vision.edges import Silhouette, measure_silhouette
+
+FloatArray = NDArray[np.float64]
+
+RADIUS_RANGE = (0.12, 0.75)  # the tube's radius as a fraction of the package's
+STUB_REACH = 0.45  # stub rows: this fraction of the package's height above and below it
+INSET = 0.08  # ... starting this fraction inside it: a side pair's rows stop short of the package's end faces
+GAP_ROWS = 3  # a run may miss the step on this many rows in a row
+STEP_RATIO = 2.0  # a step stands out where it is this many times the mean step within +-TEXTURE_PX
+TEXTURE_PX = 14
+MIN_STEP = 4.0  # grey levels per pixel: below this no step counts
+MIN_RUN_ROWS = 16  # the weakest of the four lines must hold a run this long
+AIM_PX = 3  # the silhouette fit searches this far either side of the predicted line
+
+
+@dataclass(frozen=True)
+class Eye:
+    """One eye of the rig as the tube search needs it: intrinsics, distortion, pose of the left camera
+    frame in this eye (``rvec``, ``tvec``) and its rectification (``R``, ``P``)."""
+
+    M: FloatArray
+    D: FloatArray
+    rvec: FloatArray
+    tvec: FloatArray
+    R: FloatArray
+    P: FloatArray
+
+    @property
+    def centre_mm(self) -> FloatArray:
+        """The optical centre in the left camera frame."""
+        rot = cv2.Rodrigues(self.rvec)[0]
+        return np.asarray(-rot.T @ self.tvec, np.float64)
+
+    @classmethod
+    def both(cls, calib: StereoCalibration) -> tuple[Eye, Eye]:
+        rect = calib.rect
+        left = cls(calib.M1, calib.D1, np.zeros(3), np.zeros(3), rect.R1, rect.P1)
+        right = cls(calib.M2, calib.D2, cv2.Rodrigues(calib.R)[0].ravel(), calib.T.astype(np.float64).ravel(),
+                    rect.R2, rect.P2)
+        return left, right
+
+
+@dataclass(frozen=True)
+class TubeSearch:
+    """What the search found: the radius it predicted the lines for, and the weakest line's run."""
+
+    radius_mm: float
+    weakest_run_rows: int
+    silhouettes: tuple[Silhouette, Silhouette] | None  # left eye, right eye; None where a fit failed
+    reason: str
+
+
+def tangent_generators(point: FloatArray, direction: FloatArray, radius_mm: float, centre: FloatArray,
+                       half_length_mm: float, n: int = 64) -> tuple[FloatArray, FloatArray] | None:
+    """The two generator lines of a cylinder (axis ``point`` + t ``direction``) that the tangent planes
+    from ``centre`` touch, as (n, 3) points each over +-``half_length_mm``; None when the centre is
+    inside the cylinder."""
+    a = direction / np.linalg.norm(direction)
+    v = centre - point
+    v = v - (v @ a) * a
+    dist = float(np.linalg.norm(v))
+    if dist <= radius_mm:
+        return None
+    vh = v / dist
+    wh = np.cross(a, vh)
+    cos_phi = radius_mm / dist
+    sin_phi = float(np.sqrt(1.0 - cos_phi**2))
+    t = np.linspace(-half_length_mm, half_length_mm, n)
+    lines = []
+    for sign in (-1.0, 1.0):
+        q = point + radius_mm * (cos_phi * vh + sign * sin_phi * wh)
+        lines.append(q[None, :] + t[:, None] * a[None, :])
+    return lines[0], lines[1]
+
+
+def _columns(pts: FloatArray, eye: Eye, rows: NDArray[np.int64]) -> FloatArray:
+    """Raw column on each raw row of the curve that 3-D points (n, 3) project to in ``eye``."""
+    uv = cv2.projectPoints(pts.reshape(-1, 1, 3), eye.rvec, eye.tvec, eye.M, eye.D)[0].reshape(-1, 2)
+    order = np.argsort(uv[:, 1])
+    return np.interp(rows.astype(float), uv[order, 1], uv[order, 0])
+
+
+def _gradient_band(planes: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], x0: int, x1: int) -> FloatArray:
+    """(len(rows), x1 - x0) strongest absolute horizontal gradient over the planes, on ``rows`` (the
+    [1, 2, 1] mean of three rows) and columns x0 .. x1 - 1."""
+    h, w = planes[0].shape
+    cols = np.clip(np.arange(x0 - 1, x1 + 1), 0, w - 1)
+    up, dn = np.clip(rows - 1, 0, h - 1), np.clip(rows + 1, 0, h - 1)
+    best = np.zeros((len(rows), x1 - x0))
+    for plane in planes:
+        prof = (plane[up][:, cols] + 2.0 * plane[rows][:, cols] + plane[dn][:, cols]).astype(np.float64) / 4.0
+        best = np.maximum(best, np.abs(0.5 * (prof[:, 2:] - prof[:, :-2])))
+    return best
+
+
+def _texture_level(grad: FloatArray) -> FloatArray:
+    """(rows, cols) the mean of ``grad`` within +-TEXTURE_PX columns: the texture's own step level. (A mean,
+    not a median: one silhouette among 29 columns raises it by a few percent, and it is a box filter.)"""
+    return np.asarray(cv2.blur(grad, (2 * TEXTURE_PX + 1, 1), borderType=cv2.BORDER_REPLICATE), np.float64)
+
+
+def _hits(grad: FloatArray, level: FloatArray, x0: int, cols: FloatArray) -> NDArray[np.bool_]:
+    """(len(cols),) rows of ``grad`` (band from column x0) where a step within 1 px of ``cols`` stands out of
+    the texture around it (``level``)."""
+    n, width = grad.shape
+    c = np.round(cols).astype(np.int64) - x0
+    idx = np.arange(n)
+    cc = np.clip(c, 1, width - 2)
+    near = np.maximum(np.maximum(grad[idx, cc - 1], grad[idx, cc]), grad[idx, cc + 1])
+    inside = (c - 1 >= 0) & (c + 1 < width)
+    return inside & (near >= np.maximum(MIN_STEP, STEP_RATIO * level[idx, cc]))
+
+
+def _longest_run(hits: NDArray[np.bool_]) -> tuple[int, int]:
+    """(start, length) of the longest run of hits, gaps of up to GAP_ROWS bridged; (0, 0) where none."""
+    best, start, last, misses = (0, 0), None, -1, 0
+    for i, hit in enumerate(np.append(hits, [False] * (GAP_ROWS + 1))):
+        if hit:
+            if start is None:
+                start = i
+            last, misses = i, 0
+        elif start is not None:
+            misses += 1
+            if misses > GAP_ROWS:
+                if last - start + 1 > best[1]:
+                    best = (start, last - start + 1)
+                start, misses = None, 0
+    return best
+
+
+def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray[np.float32]]],
+                   packages: tuple[tuple[int, int, int, int], tuple[int, int, int, int]], calib: StereoCalibration,
+                   axis_point_mm: FloatArray, axis_dir: FloatArray, package_radius_mm: float) -> TubeSearch:
+    """Search the tube's radius about the package's axis (left camera frame) and fit its silhouette lines.
+
+    ``planes``: each eye's float32 planes (grey first); ``packages``: each eye's raw package box (x, y, w, h).
+    """
+    eyes = Eye.both(calib)
+    distance = float(np.linalg.norm(axis_point_mm))
+    step_mm = 0.5 * distance / calib.rect.focal_px  # half a pixel of radius at the axis's distance
+    radii = np.arange(RADIUS_RANGE[0] * package_radius_mm, RADIUS_RANGE[1] * package_radius_mm, step_mm)
+    # Per eye and stub: the rows (walking outwards from the package), the gradient band and the axis.
+    stubs = []
+    for e, (x, y, w, h) in enumerate(packages):
+        img_h = planes[e][0].shape[0]
+        reach, inset = int(STUB_REACH * h), int(INSET * h)
+        for rows in (np.arange(y + inset, max(y - reach, 1), -1, dtype=np.int64),
+                     np.arange(y + h - inset, min(y + h + reach, img_h - 1), dtype=np.int64)):
+            if len(rows) < MIN_RUN_ROWS:
+                continue
+            x0, x1 = max(x - 16, 1), min(x + w + 16, planes[e][0].shape[1] - 1)
+            stubs.append((e, rows, x0, _gradient_band(planes[e], rows, x0, x1)))
+    if not stubs:
+        return TubeSearch(0.0, 0, None, "no rows above or below the package in either eye")
+    half = 2.0 * package_radius_mm + distance * 0.25  # generator lines long enough to cover the stub rows
+    levels = [_texture_level(grad) for _, _, _, grad in stubs]
+
+    def score(radius: float) -> tuple[int, list[tuple[int, NDArray[np.int64], FloatArray, FloatArray]]]:
+        """The weakest line's run at ``radius``, and per eye its best stub's rows and predicted columns.
+        A stub may be hidden (the creel, the next bobbin): per eye the better stub counts."""
+        per_eye: dict[int, tuple[int, tuple[int, NDArray[np.int64], FloatArray, FloatArray]]] = {}
+        for (e, rows, x0, grad), level in zip(stubs, levels, strict=True):
+            gens = tangent_generators(axis_point_mm, axis_dir, radius, eyes[e].centre_mm, half)
+            if gens is None:
+                continue
+            left_c, right_c = sorted((_columns(g, eyes[e], rows) for g in gens), key=lambda c: float(np.mean(c)))
+            runs = [_longest_run(_hits(grad, level, x0, c)) for c in (left_c, right_c)]
+            first, last = max(r[0] for r in runs), min(r[0] + r[1] for r in runs)
+            if last - first > per_eye.get(e, (0,))[0]:
+                per_eye[e] = (last - first, (e, rows[first:last], left_c[first:last], right_c[first:last]))
+        if len(per_eye) < 2:
+            return 0, []
+        return min(per_eye[0][0], per_eye[1][0]), [per_eye[0][1], per_eye[1][1]]
+
+    # Coarse to fine: every 2 px of radius, then every half pixel around the best.
+    best: tuple[int, float, list[tuple[int, NDArray[np.int64], FloatArray, FloatArray]]] | None = None
+    for radius in radii[::4]:
+        run, picked = score(float(radius))
+        if best is None or run > best[0]:
+            best = (run, float(radius), picked)
+    if best is not None and best[0] > 0:
+        for radius in best[1] + step_mm * np.arange(-4, 5):
+            run, picked = score(float(radius))
+            if run > best[0]:
+                best = (run, float(radius), picked)
+    if best is None or best[0] < MIN_RUN_ROWS:
+        run = 0 if best is None else best[0]
+        return TubeSearch(0.0 if best is None else best[1], run, None,
+                          f"no radius about the axis puts a step on all four tube lines for {MIN_RUN_ROWS} rows "
+                          f"(best {run} rows)")
+    rows_held, radius, picked = best
+    sils: list[Silhouette] = []
+    for e, rows, left_c, right_c in picked:
+        order = np.argsort(rows)
+        eye = eyes[e]
+        sil = measure_silhouette(planes[e], rows[order], left_c[order], right_c[order], eye.M, eye.D, eye.R, eye.P,
+                                 min_points=min(MIN_RUN_ROWS, len(rows)), outline_px=AIM_PX)
+        if sil is None:
+            return TubeSearch(radius, rows_held, None, f"{('left', 'right')[e]} eye: the tube's lines do not fit")
+        sils.append(sil)
+    return TubeSearch(radius, rows_held, (sils[0], sils[1]),
+                      f"tube lines fit at about {radius:.1f} mm on {rows_held} rows")
