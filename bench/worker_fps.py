@@ -47,6 +47,8 @@ def _write(folder: Path, frames: int) -> tuple[Path, list[list[int]]]:
     for _ in range(frames):
         writer.write(np.clip(base + rng.normal(0, 2.0, base.shape), 0, 255).astype(np.uint8))
     writer.release()
+    # Every frame is the one station's (the replay's station manifest, worker.sources.read_manifest).
+    path.with_name(path.name + ".stations.json").write_text(json.dumps({"frames": ["S1"] * frames}))
     rois = [list(bobbin_roi(b, cal, margin_px=30, radius_mm=b.package_radius_mm + 15)) for b in bobbins]
     save_calibration(cal, folder / "calib.yaml")
     return path, rois

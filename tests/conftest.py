@@ -50,7 +50,9 @@ def demo_render(true_calibration):
 # The service: databases and a real uvicorn process on loopback
 # --------------------------------------------------------------------------------------------------
 
+import contextlib  # noqa: E402
 import os  # noqa: E402
+import signal  # noqa: E402
 import socket  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -169,3 +171,57 @@ def server(request, tmp_path_factory) -> Iterator[Server]:
             yield srv
         finally:
             stop_server(srv)
+
+
+# --------------------------------------------------------------------------------------------------
+# No test leaves a process behind (issue 13: kill -9 of a worker left its capture child, and the
+# multiprocessing resource tracker with it, running for minutes after the suite ended).
+
+_LEFTOVER_MARKS = ("multiprocessing", "app.cli", "uvicorn", "yarn-margin")
+
+
+def _proc_stat(pid: str) -> tuple[int, int] | None:
+    """(parent pid, start time in clock ticks since boot) of a process, from /proc."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return int(fields[1]), int(fields[19])
+
+
+def _leftovers(since_ticks: int) -> list[tuple[int, str]]:
+    """Processes of ours started during the session that are orphaned (adopted by init) and still run."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        stat = _proc_stat(entry.name)
+        if stat is None or stat[0] != 1 or stat[1] < since_ticks:
+            continue
+        try:
+            cmd = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if any(mark in cmd for mark in _LEFTOVER_MARKS):
+            out.append((int(entry.name), cmd.strip()))
+    return out
+
+
+_SESSION_START = _proc_stat("self")
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    if _SESSION_START is None or not Path("/proc").is_dir():
+        return
+    deadline = time.monotonic() + 10.0  # children of the last test may still be on their way out
+    left = _leftovers(_SESSION_START[1])
+    while left and time.monotonic() < deadline:
+        time.sleep(0.5)
+        left = _leftovers(_SESSION_START[1])
+    if left:
+        for pid, _cmd in left:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+        listing = "\n".join(f"  {pid}: {cmd[:200]}" for pid, cmd in left)
+        print(f"\nERROR: the tests left {len(left)} process(es) running (killed now):\n{listing}", file=sys.stderr)
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED

@@ -20,7 +20,7 @@ import pytest
 import yaml
 
 from tests.conftest import ROOT, WRITER_KEY, Server, free_port, start_server, stop_server
-from tests.worker_scenes import STATIONS, TRUTH, Recording, make_recording, write_plan
+from tests.worker_scenes import STATIONS, TRUTH, Recording, make_recording, write_manifest, write_plan
 from worker.capture import Capture
 from worker.plan import load_plan
 from worker.queue import DurableQueue
@@ -48,6 +48,28 @@ def _worker(plan: Path, api: str, folder: Path, *extra: str, name: str = "worker
     return subprocess.Popen([sys.executable, "-m", "app.cli", "worker", "--plan", str(plan), "--api", api,
                              "--queue", str(folder / "queue.db"), "--worker-id", "robot-1", *extra],
                             env=env, cwd=str(ROOT), stdout=log, stderr=subprocess.STDOUT)
+
+
+def _children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (Linux /proc)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, dead but not reaped by its new parent, counts as gone)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
 
 
 def _history(server: Server, spindle: str) -> list[dict]:
@@ -147,9 +169,13 @@ def test_worker_killed_mid_queue_loses_nothing(avi: Path, tmp_path: Path) -> Non
 
     try:
         _wait(lambda: queued() >= SPINDLES, 120, "a patrol's readings in the queue")
+        children = _children(proc.pid)
+        assert children, "the worker runs its camera in a child process"
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()
+    # Issue 13: the capture child dies with its worker, even by kill -9 (it would keep the camera open).
+    _wait(lambda: not any(_alive(pid) for pid in children), 15, f"the worker's children {children} to exit")
     waiting = queued()
     assert waiting >= SPINDLES
     server = start_server(f"sqlite:///{tmp_path / 'yarn.db'}", tmp_path, port=port)
@@ -217,6 +243,7 @@ def test_source_that_fails_then_recovers_and_bad_frames_are_skipped(recording: R
     empty, folder, link = tmp_path / "empty", tmp_path / "frames", tmp_path / "camera"
     empty.mkdir()
     folder.mkdir()
+    write_manifest(empty / "stations.json", [])
     link.symlink_to(empty)  # the "device": swapped atomically to the full folder below
     plan_path = write_plan(tmp_path, link, camera={"settle_frames": 0, "replay_loop": False})
     capture = Capture(load_plan(plan_path), Policy(frame_timeout_s=5, startup_grace_s=5, backoff_base_s=0.5,
@@ -232,6 +259,7 @@ def test_source_that_fails_then_recovers_and_bad_frames_are_skipped(recording: R
         cv2.imwrite(str(folder / "f2.png"), good[0])
         shutil.copy(folder / "f2.png", folder / "f3.png")  # frozen: the same frame again
         cv2.imwrite(str(folder / "f4.png"), good[1])
+        write_manifest(folder / "stations.json", ["M1-A"] * 5)
         (tmp_path / "camera.new").symlink_to(folder)
         os.replace(tmp_path / "camera.new", link)  # the camera is plugged in
         frames = _take_all(capture, "M1-A", 2, 30)
@@ -246,11 +274,90 @@ def test_source_that_fails_then_recovers_and_bad_frames_are_skipped(recording: R
         capture.stop()
 
 
+def _folder_replay(tmp_path: Path, frames: list[np.ndarray | bytes], stations: list[str | None],
+                   loop: bool = True) -> Capture:
+    """A capture replaying a folder of frames (arrays as PNG, bytes as a JPEG file) with its manifest."""
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for i, frame in enumerate(frames):
+        if isinstance(frame, bytes):
+            (folder / f"f{i:02d}.jpg").write_bytes(frame)
+        else:
+            cv2.imwrite(str(folder / f"f{i:02d}.png"), frame)
+    write_manifest(folder / "stations.json", stations)
+    plan_path = write_plan(tmp_path, folder, camera={"settle_frames": 0, "replay_loop": loop})
+    return Capture(load_plan(plan_path), Policy(frame_timeout_s=5, startup_grace_s=5, backoff_base_s=0.2,
+                                                backoff_max_s=0.5))
+
+
+def _kill_child(capture: Capture) -> None:
+    """kill -9 of the capture process, as a crash of the driver would do it."""
+    proc = capture._proc
+    assert proc is not None and proc.pid is not None
+    os.kill(proc.pid, signal.SIGKILL)
+
+
+def test_a_replay_hands_out_frames_by_station_never_by_position(recording: Recording, tmp_path: Path) -> None:
+    """Corrupt frames inside a station's frames, stations asked out of recorded order, and a capture killed
+    and restarted: every frame handed over is one recorded at the station asked for (issue 13: handed out
+    by position, two corrupt frames among 18 put 79 of 90 stored readings under another spindle)."""
+    a, b = recording.frames["M1-A"][1:4], recording.frames["M1-B"][1:4]
+    _ok, jpeg = cv2.imencode(".jpg", a[0])
+    corrupt = jpeg.tobytes()[: len(jpeg) // 3]
+    capture = _folder_replay(tmp_path, [a[0], corrupt, a[1], a[2], b[0], corrupt, b[1], b[2]],
+                             ["M1-A"] * 4 + ["M1-B"] * 4)
+    capture.start()
+    try:
+        got = _take_all(capture, "M1-B", 3, 30)
+        assert [f.station for f in got] == ["M1-B"] * 3
+        assert all(np.array_equal(f.frame, e) for f, e in zip(got, b, strict=True))
+        got = _take_all(capture, "M1-A", 3, 30)
+        assert all(np.array_equal(f.frame, e) for f, e in zip(got, a, strict=True)) and len(got) == 3
+        generation = capture._generation
+        _kill_child(capture)  # the replay resumes after the last frame handed over: M1-B's first
+        got = _take_all(capture, "M1-B", 2, 30)
+        assert capture._generation > generation, "the capture was not restarted"
+        assert all(np.array_equal(f.frame, e) for f, e in zip(got, b[:2], strict=True)) and len(got) == 2
+    finally:
+        capture.stop()
+
+
+def test_a_replay_without_frames_of_the_station_gives_none(recording: Recording, tmp_path: Path) -> None:
+    """A station the recording never visited: no frame at all, and the reason names it; never another
+    station's frame."""
+    capture = _folder_replay(tmp_path, recording.frames["M1-A"][1:3], ["M1-A", "M1-A"])
+    capture.start()
+    try:
+        assert _take_all(capture, "M1-B", 1, 6) == []
+        _wait(lambda: "no frame of station M1-B" in (capture.last_problem or ""), 30, "the reason")
+    finally:
+        capture.stop()
+
+
+def test_a_frozen_camera_stays_frozen_across_restarts(recording: Recording, tmp_path: Path) -> None:
+    """The same image over and over, and the capture process killed: the frame the new process reads first
+    is the one handed over last, and it is skipped as frozen (issue 13: each restart let one through, and
+    ten identical images gave six stored readings)."""
+    frame = recording.frames["M1-A"][1]
+    capture = _folder_replay(tmp_path, [frame] * 6, ["M1-A"] * 6)
+    capture.start()
+    try:
+        assert len(_take_all(capture, "M1-A", 1, 30)) == 1
+        generation = capture._generation
+        _kill_child(capture)
+        _wait(lambda: capture._generation > generation, 30, "the capture to be restarted")
+        assert _take_all(capture, "M1-A", 2, 8) == []
+        _wait(lambda: capture.skipped.get("frozen", 0) >= 1, 30, f"a frozen skip, got {capture.skipped}")
+    finally:
+        capture.stop()
+
+
 def test_hung_camera_is_killed_and_restarted(tmp_path: Path) -> None:
     """Opening a FIFO that nobody writes blocks inside OpenCV, like a driver after an unplug: the watchdog
     kills the capture process after the start-up grace and starts another; the parent never blocks."""
     fifo = tmp_path / "stuck.avi"
     os.mkfifo(fifo)
+    write_manifest(tmp_path / "stuck.avi.stations.json", ["M1-A"])
     plan_path = write_plan(tmp_path, fifo)
     capture = Capture(load_plan(plan_path), Policy(frame_timeout_s=1.5, startup_grace_s=1.5, backoff_base_s=0.2))
     capture.start()
@@ -308,12 +415,33 @@ def test_bad_patrol_plan_names_the_line(tmp_path: Path, edit, message: str) -> N
         assert f"line {line}: stations[0].speed: Extra inputs are not permitted" in result.stderr
 
 
+@pytest.mark.parametrize(("content", "message"), [
+    ("{", "not JSON (line 1"),
+    ('{"frames": "M1-A"}', 'expected {"frames": [station id or null, ...]}'),
+    ('{"frames": ["M1-A", 3]}', 'expected {"frames": [station id or null, ...]}'),
+    ('{"frames": ["M1-A", null]}', "names 2 frames; the recording has 3"),
+])
+def test_a_bad_replay_manifest_names_the_file_and_the_fault(tmp_path: Path, content: str, message: str) -> None:
+    from worker.sources import SourceError, read_manifest
+
+    path = tmp_path / "rec.avi.stations.json"
+    path.write_text(content)
+    with pytest.raises(SourceError) as err:
+        read_manifest(path, 3)
+    assert str(path) in str(err.value) and message in str(err.value), str(err.value)
+
+
 def test_worker_without_plan_and_with_missing_calibration(tmp_path: Path) -> None:
     env = {k: v for k, v in os.environ.items() if not k.startswith("YARN_")}
     r = subprocess.run([sys.executable, "-m", "app.cli", "worker"], cwd=str(ROOT), env=env, capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 1 and "no patrol plan" in r.stderr
     plan = write_plan(tmp_path, tmp_path)
+    # A replay without its station manifest: refused, naming the setting (issue 13).
+    r = subprocess.run([sys.executable, "-m", "app.cli", "worker", "--plan", str(plan)], cwd=str(ROOT), env=env,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and "camera.replay_manifest: not found" in r.stderr and "Traceback" not in r.stderr
+    write_manifest(tmp_path / "stations.json", [])
     (tmp_path / "calib.yaml").unlink()
     r = subprocess.run([sys.executable, "-m", "app.cli", "worker", "--plan", str(plan)], cwd=str(ROOT), env=env,
                        capture_output=True, text=True, timeout=60)

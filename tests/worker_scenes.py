@@ -3,6 +3,7 @@ real MJPG AVI (cv2.VideoWriter) and a matching patrol plan."""
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,23 +33,30 @@ class Recording:
     frames: dict[str, list[np.ndarray]]  # station -> settle + FRAMES camera frames
 
     def write_avi(self, path: Path, frozen_in: str | None = "M1-A") -> int:
-        """The patrol as an MJPG AVI, stations in plan order; ``frozen_in`` repeats one frame of that station
-        (a stuck stream), which the worker must skip. Returns the number of frames written."""
+        """The patrol as an MJPG AVI, stations in plan order, and its station manifest beside it
+        (``<path>.stations.json``); ``frozen_in`` repeats one frame of that station (a stuck stream), which
+        the worker must skip. Returns the number of frames written."""
         # OpenCV's own MJPEG encoder (fixed quality): a repeated frame is byte-identical in the file, as the
         # driver's repeated buffer is; FFmpeg's rate control would re-encode it differently.
         writer = cv2.VideoWriter(str(path), cv2.CAP_OPENCV_MJPEG, cv2.VideoWriter.fourcc(*"MJPG"), 30.0,
                                  (3840, 1080))
         assert writer.isOpened(), "OpenCV cannot write MJPG AVI here"
-        n = 0
+        stations: list[str] = []
         for station, frames in self.frames.items():
             for i, frame in enumerate(frames):
                 writer.write(frame)
-                n += 1
+                stations.append(station)
                 if station == frozen_in and i == SETTLE:
                     writer.write(frame)
-                    n += 1
+                    stations.append(station)
         writer.release()
-        return n
+        write_manifest(path.with_name(path.name + ".stations.json"), stations)
+        return len(stations)
+
+
+def write_manifest(path: Path, stations: list[str | None]) -> None:
+    """A replay's station manifest: the station of every frame, in order (worker.sources.read_manifest)."""
+    path.write_text(json.dumps({"frames": stations}))
 
 
 def make_recording(seed: int = 7) -> Recording:

@@ -12,11 +12,14 @@ opened again, with exponential backoff after failed starts. The worker never exi
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import logging
 import multiprocessing as mp
 import queue
+import signal
 import threading
 import time
+from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from multiprocessing.context import SpawnProcess
@@ -36,21 +39,38 @@ MAX_READ_FAILURES = 30  # consecutive failed reads: the device is gone, start ag
 FRAME_QUEUE = 2  # frames in flight from the child: small, so a frame is never old when measured
 
 
+FROZEN_WINDOW = 2  # a frame identical to one of the last this many handed over is frozen, across restarts
+
+
 @dataclass(frozen=True)
 class CapturedFrame:
     request: int
-    station: str
+    station: str | None  # the source's station of this frame (``FrameSource.frame_station``)
     captured_at: float  # unix time
     frame: NDArray[np.uint8]
+    index: int = 0  # the source's position of this frame (a replay resumes after it)
+    digest: bytes = b""  # ``frames.digest`` of the frame, for the frozen check across restarts
 
 
-def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock: Any) -> None:
-    """Entry point of the capture process. ``clock`` (shared double) gets the time of every good frame."""
+def _die_with_parent() -> None:
+    """Linux: this process gets SIGKILL when the worker that started it dies, even by SIGKILL (issue 13: a
+    capture child outliving its worker keeps the camera device open)."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+
+
+PR_SET_PDEATHSIG = 1
+
+
+def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock: Any, start_at: int = 0) -> None:
+    """Entry point of the capture process. ``clock`` (shared double) gets the time of every good frame;
+    ``start_at``: the source position to resume at (a replay after a restart)."""
+    _die_with_parent()
     from worker.sources import EndOfRecording, SourceError, make_source
 
     cam = plan.camera
     try:
-        source = make_source(plan)
+        source = make_source(plan, start_at)
         source.open()
     except SourceError as exc:
         status.put(("failed", str(exc)))
@@ -106,7 +126,16 @@ def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock
             previous, failures = previous_new, 0
             now = time.time()
             clock.value = now
-            _put_fresh(frames, CapturedFrame(request, station or "", now, frame), clock)
+            if source.frame_station != station:
+                # Not this station's frame (a replay ran into the next station's frames): never hand it over
+                # as this station's; seek to this station's next frames.
+                status.put(("skipped", f"station: the frame was taken at {source.frame_station or 'no station'}, "
+                                       f"not at {station}"))
+                if station is not None:
+                    source.set_station(station)
+                continue
+            _put_fresh(frames, CapturedFrame(request, station, now, frame, source.position - 1,
+                                             previous_new or b""), clock)
             wanted -= 1
     except EndOfRecording as exc:
         status.put(("ended", str(exc)))
@@ -150,6 +179,10 @@ class Capture:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._supervise, name="capture-supervisor", daemon=True)
         self._request = 0
+        # Kept here, not in the child, so that they survive its restarts (issue 13: each restart let one
+        # frozen frame through, and a replay started again at its first frame).
+        self._recent: deque[bytes] = deque(maxlen=FROZEN_WINDOW)
+        self._resume_at = 0
 
     # -- lifecycle --------------------------------------------------------------------------------
     def start(self) -> None:
@@ -172,7 +205,8 @@ class Capture:
         self._status = self._ctx.Queue()
         self._clock.value = 0.0
         proc = self._ctx.Process(target=capture_main, name="capture",
-                                 args=(self.plan, self._control, self._frames, self._status, self._clock),
+                                 args=(self.plan, self._control, self._frames, self._status, self._clock,
+                                       self._resume_at),
                                  daemon=True)
         proc.start()
         self._proc = proc
@@ -262,10 +296,7 @@ class Capture:
             if kind == "open":
                 log.info("camera %s opened: %s", self.plan.camera.id, text)
             elif kind == "skipped":
-                reason = text.split(":", 1)[0]
-                self.skipped[reason] = self.skipped.get(reason, 0) + 1
-                self.last_problem = f"skipped a frame: {text}"
-                log.warning("camera %s: skipped a frame: %s", self.plan.camera.id, text)
+                self._skip(text)
             elif kind == "failed":
                 self.last_problem = text
             elif kind == "ended":
@@ -273,6 +304,13 @@ class Capture:
                 self._state = CaptureState(False, None, self._state.last_frame_at, 0, None)
                 self._set_state("ended", text)
                 return True
+
+    def _skip(self, text: str) -> None:
+        """Count a skipped frame by its reason (the text before the colon) and say why."""
+        reason = text.split(":", 1)[0]
+        self.skipped[reason] = self.skipped.get(reason, 0) + 1
+        self.last_problem = f"skipped a frame: {text}"
+        log.warning("camera %s: skipped a frame: %s", self.plan.camera.id, text)
 
     # -- frames -----------------------------------------------------------------------------------
     def take(self, station: str, count: int, timeout_s: float, stop: threading.Event) -> Iterator[CapturedFrame]:
@@ -300,6 +338,17 @@ class Capture:
                 continue
             if item.request != request:
                 continue  # a frame asked for by an earlier station
+            self._resume_at = item.index + 1
+            if item.station != station:  # the child checks this too; a reading under the wrong spindle is the worst
+                with self._lock:
+                    self._skip(f"station: the frame was taken at {item.station or 'no station'}, not at {station}")
+                continue
+            if item.digest and item.digest in self._recent:
+                with self._lock:
+                    self._skip("frozen: identical to a frame handed over before the capture restarted")
+                continue
+            if item.digest:
+                self._recent.append(item.digest)
             remaining -= 1
             deadline = time.time() + timeout_s
             yield item

@@ -62,6 +62,9 @@ class Camera(_Strict):
     settle_frames: int = Field(default=5, ge=0, le=300, description="frames dropped after opening / a station change")
     replay_path: str | None = Field(default=None, description="video file or folder of frames (source: replay)")
     replay_loop: bool = Field(default=True, description="start the recording again at its end")
+    replay_manifest: str | None = Field(
+        default=None, description="JSON naming the station of every recorded frame (source: replay); default "
+                                  "<replay_path>.stations.json, or stations.json inside a folder of frames")
     simulated: SimulatedShop | None = None
     frame_timeout_s: float | None = Field(
         default=None, gt=0, le=3600,
@@ -204,6 +207,16 @@ class PatrolPlan:
         return out
 
 
+def replay_manifest_path(plan: PatrolPlan) -> Path:
+    """Where the replay's station manifest is: ``camera.replay_manifest``, else beside the recording."""
+    cam = plan.camera
+    assert cam.replay_path is not None
+    if cam.replay_manifest:
+        return plan.path(cam.replay_manifest)
+    recording = plan.path(cam.replay_path)
+    return recording / "stations.json" if recording.is_dir() else recording.with_name(recording.name + ".stations.json")
+
+
 def parse_plan(text: str, name: str = "patrol plan", base: Path | None = None) -> PatrolPlan:
     model = parse_yaml_model(text, PatrolFile, name, PlanError, "with camera, trigger and stations")
     return PatrolPlan(file=model, base=base or Path("."), name=name)
@@ -213,8 +226,16 @@ def load_plan(path: str | Path) -> PatrolPlan:
     path = Path(path)
     plan = parse_plan(read_text(path, PlanError, "patrol plan"), name=str(path), base=path.resolve().parent)
     cam = plan.camera
-    if cam.source == "replay" and cam.replay_path and not plan.path(cam.replay_path).exists():
-        raise PlanError(f"{path}: camera.replay_path: not found: {plan.path(cam.replay_path)}")
+    if cam.source == "replay" and cam.replay_path:
+        if not plan.path(cam.replay_path).exists():
+            raise PlanError(f"{path}: camera.replay_path: not found: {plan.path(cam.replay_path)}")
+        manifest = replay_manifest_path(plan)
+        if not manifest.is_file():
+            # Issue 13: frames handed out by position put another spindle's reading under a spindle as soon
+            # as one frame is skipped or the capture restarts; without the station of every frame a replay
+            # cannot say which spindle it shows.
+            raise PlanError(f"{path}: camera.replay_manifest: not found: {manifest} (a replay needs the station "
+                            "of every frame: JSON {\"frames\": [\"<station id or null>\", ...]}, one per frame)")
     if cam.simulated is not None and not plan.path(cam.simulated.layout).is_file():
         raise PlanError(f"{path}: camera.simulated.layout: not found: {plan.path(cam.simulated.layout)}")
     return plan
