@@ -318,16 +318,6 @@ def _raise_terminated(_signum: int, _frame: object) -> None:
     raise _Terminated
 
 
-def _die_with_parent() -> None:  # pragma: no cover - runs in the forked child, before exec
-    """Linux: the worker is sent SIGTERM when `serve` dies, even by SIGKILL (prctl PR_SET_PDEATHSIG)."""
-    import contextlib
-    import ctypes
-    import signal
-
-    with contextlib.suppress(OSError, AttributeError):  # no prctl: cmd_serve's finally block still stops it
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)
-
-
 def cmd_serve(args: argparse.Namespace) -> int:
     import logging
     import signal
@@ -335,6 +325,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
     import uvicorn
 
+    from app.lifeline import die_with_parent_gently
     from app.main import create_app
     from app.settings import load_settings
 
@@ -355,7 +346,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         cmd = [sys.executable, "-m", "app.cli", "worker", "--plan", str(settings.patrol),
                "--api", f"http://{host}:{args.port}", "--log-level", args.log_level]
         # The environment (YARN_WORKER_KEY, ...) is inherited.
-        worker = subprocess.Popen(cmd, preexec_fn=_die_with_parent if sys.platform == "linux" else None)
+        worker = subprocess.Popen(cmd, preexec_fn=die_with_parent_gently if sys.platform == "linux" else None)
         print(f"worker started (pid {worker.pid}): {len(plan.stations)} stations, camera {plan.camera.source}",
               flush=True)
     if demo_key is not None:

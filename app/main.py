@@ -30,6 +30,7 @@ from app.api.routes import (
 from app.db.engine import make_engine, make_sessionmaker
 from app.db.migrate import check_at_head, upgrade
 from app.layout import load_layout
+from app.lifeline import die_with_parent
 from app.settings import Settings, load_settings
 from app.store import sync_layout
 
@@ -63,7 +64,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 sync_layout(session, layout)
                 session.commit()
         # spawn, not fork: the server process holds threads and sockets a forked child must not inherit.
-        app.state.measure_pool = ProcessPoolExecutor(settings.measure_workers, mp_context=get_context("spawn"))
+        # Each measurement process dies with the server, even when it is killed with SIGKILL (issue 13).
+        app.state.measure_pool = ProcessPoolExecutor(settings.measure_workers, mp_context=get_context("spawn"),
+                                                     initializer=die_with_parent)
         log.info("yarn-margin %s ready: database %s, layout %s (%d spindles), public read %s",
                  __version__, engine.url.render_as_string(hide_password=True), settings.layout,
                  len(layout.spindles) if layout else 0, settings.public_read)

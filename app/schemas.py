@@ -221,6 +221,11 @@ class WorkerHeartbeatCreate(_Model):
     last_station: str | None = Field(default=None, max_length=64)
     errors: list[Annotated[str, Field(max_length=500)]] = Field(default_factory=list, max_length=20,
                                                                 description="recent problems, newest last")
+    started_at: UtcInput | None = Field(default=None, description="when the worker started (its counters' origin)")
+    frames: int = Field(default=0, ge=0, description="good frames handed over for measuring since the start")
+    skipped: dict[Annotated[str, Field(min_length=1, max_length=32)], Annotated[int, Field(ge=0)]] = Field(
+        default_factory=dict, max_length=16, description="frames skipped since the start, by reason")
+    restarts: int = Field(default=0, ge=0, description="capture restarts by the watchdog since the start")
 
 
 class WorkerPublic(BaseModel):
@@ -231,6 +236,11 @@ class WorkerPublic(BaseModel):
     queue_length: int
     last_station: str | None
     errors: list[str]
+    started_at: UtcTime | None = None
+    frames: int = 0
+    skipped: dict[str, int] = Field(default_factory=dict)
+    restarts: int = 0
+    camera_problem: str | None = Field(default=None, description="what /health/ready says of this worker's camera")
 
 
 class DashboardMachine(BaseModel):

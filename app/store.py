@@ -15,6 +15,7 @@ from sqlalchemy.orm import Session
 
 from app import forecast as fc
 from app import schedule
+from app.camera_health import CameraReport
 from app.db.models import (
     READING_COLUMNS,
     Machine,
@@ -293,5 +294,28 @@ def record_heartbeat(session: Session, worker_id: str, beat: WorkerHeartbeatCrea
     row.queue_length = beat.queue_length
     row.last_station = beat.last_station
     row.errors = list(beat.errors)
+    row.started_at = beat.started_at
+    row.frames = beat.frames
+    row.skipped = dict(beat.skipped)
+    row.restarts = beat.restarts
     session.commit()
     return row
+
+
+def camera_report(row: WorkerHeartbeat) -> CameraReport:
+    """The fields of a stored heartbeat that ``app.camera_health`` judges."""
+    errors = list(row.errors or [])
+    last_frame = None if row.last_frame_at is None else as_utc(row.last_frame_at)
+    started = None if row.started_at is None else as_utc(row.started_at)
+    return CameraReport(row.worker_id, row.camera_state, last_frame, started, as_utc(row.reported_at),
+                        errors[-1] if errors else None)
+
+
+def retire_worker(session: Session, worker_id: str) -> bool:
+    """Remove a worker's record (it was taken out of service); False when there is none. Commits."""
+    row = session.get(WorkerHeartbeat, worker_id)
+    if row is None:
+        return False
+    session.delete(row)
+    session.commit()
+    return True

@@ -349,10 +349,51 @@ def test_worker_heartbeat(server: Server) -> None:
     assert dash["workers"][0]["errors"] == ["skipped a frame: frozen"]
     assert httpx.get(server.url + "/health/ready").status_code == 200
     old = (now - timedelta(hours=1)).isoformat()
-    assert httpx.post(url, json={**beat, "last_frame_at": old, "camera_state": "stalled"}, headers=W).status_code == 200
+    assert httpx.post(url, json={**beat, "last_frame_at": old, "camera_state": "running"}, headers=W).status_code == 200
     ready = _problem(httpx.get(server.url + "/health/ready"), 503)
-    assert "robot-7" in ready["detail"]
+    assert "robot-7" in ready["detail"] and "old" in ready["detail"] and ready["worker"] == "robot-7"
     httpx.post(url, json=beat, headers=W)  # leave the shared server ready
+
+
+def test_a_failing_or_frameless_camera_shows_at_once(server: Server) -> None:
+    """Issue 13: the heartbeat's counters are stored and listed; a camera the capture reports failed or
+    stalled fails /health/ready with its first report (not once a frame has aged), as does a worker that
+    has had no frame since it started; /metrics says the same per worker; an admin retires a worker."""
+    from datetime import UTC, datetime, timedelta
+
+    now = datetime.now(UTC)
+    url = f"{server.url}/workers/robot-9/heartbeat"
+    beat = {"last_frame_at": now.isoformat(), "camera_state": "running", "queue_length": 0, "errors": [],
+            "started_at": (now - timedelta(minutes=5)).isoformat(), "frames": 40,
+            "skipped": {"frozen": 2, "truncated": 1}, "restarts": 1}
+    r = httpx.post(url, json=beat, headers=W)
+    assert r.status_code == 200, r.text
+    assert r.json()["skipped"] == {"frozen": 2, "truncated": 1} and r.json()["camera_problem"] is None
+    assert httpx.get(server.url + "/health/ready").status_code == 200
+    text = httpx.get(server.url + "/metrics").text
+    assert 'yarn_worker_camera_ok{worker="robot-9"} 1.0' in text
+    assert 'yarn_worker_frames_skipped{reason="frozen",worker="robot-9"} 2.0' in text
+    assert 'yarn_worker_capture_restarts{worker="robot-9"} 1.0' in text
+    # Stalled (frames skipped as frozen): not ready at once, although the last frame is fresh.
+    httpx.post(url, json={**beat, "camera_state": "stalled", "errors": ["no frame for 10 s, restarting"]}, headers=W)
+    ready = _problem(httpx.get(server.url + "/health/ready"), 503)
+    assert "robot-9" in ready["detail"] and "stalled" in ready["detail"] and "no frame for 10 s" in ready["detail"]
+    assert 'yarn_worker_camera_ok{worker="robot-9"} 0.0' in httpx.get(server.url + "/metrics").text
+    # A worker that never had a frame, started long enough ago: not ready.
+    httpx.post(url, json={**beat, "last_frame_at": None, "camera_state": "starting", "frames": 0}, headers=W)
+    ready = _problem(httpx.get(server.url + "/health/ready"), 503)
+    assert "no good frame" in ready["detail"]
+    listed = {w["worker_id"]: w for w in httpx.get(server.url + "/workers", headers=W).json()}
+    assert "no good frame" in listed["robot-9"]["camera_problem"]
+    # A bad counter is a 422 naming it.
+    assert "skipped" in str(_problem(httpx.post(url, json={**beat, "skipped": {"frozen": -1}}, headers=W), 422))
+    # Retired: writers may not, admins may; then it is gone from health and metrics; unknown: 404.
+    assert httpx.delete(f"{server.url}/workers/robot-9", headers=W).status_code == 403
+    assert httpx.delete(f"{server.url}/workers/robot-9", headers=A).status_code == 204
+    assert httpx.get(server.url + "/health/ready").status_code == 200
+    assert "robot-9" not in httpx.get(server.url + "/metrics").text
+    missing = _problem(httpx.delete(f"{server.url}/workers/robot-9", headers=A), 404)
+    assert "robot-9" in missing["detail"]
 
 
 def test_shape_is_stored_and_a_mismatch_flagged(server: Server) -> None:

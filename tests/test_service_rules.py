@@ -100,3 +100,34 @@ def test_clock_ahead_rule() -> None:
               now + timedelta(hours=1)]
     assert ahead_of_clock(stamps, now, 300.0) == [3, 4]  # the allowance itself is still accepted
     assert ahead_of_clock([], now, 300.0) == []
+
+
+# -- the camera health rule (app/camera_health.py, issue 13) -----------------------------------------
+
+def _report(state: str = "running", frame_s: float | None = 1.0, started_s: float | None = 600.0):
+    from datetime import UTC, datetime, timedelta
+
+    from app.camera_health import CameraReport
+
+    now = datetime(2026, 12, 15, 12, 0, tzinfo=UTC)
+    ago = lambda s: None if s is None else now - timedelta(seconds=s)  # noqa: E731
+    return CameraReport("robot-1", state, ago(frame_s), ago(started_s), now, "no frame for 10 s"), now
+
+
+def test_camera_health_rule() -> None:
+    from app.camera_health import camera_problem
+
+    report, now = _report()
+    assert camera_problem(report, now, 60.0) is None
+    report, now = _report("stalled")
+    assert "stalled" in camera_problem(report, now, 60.0) and "no frame for 10 s" in camera_problem(report, now, 60.0)
+    report, now = _report("failed")
+    assert "cannot be opened" in camera_problem(report, now, 60.0)
+    report, now = _report(frame_s=61.0)
+    assert "61 s old" in camera_problem(report, now, 60.0)
+    report, now = _report(frame_s=None, started_s=59.0)  # still within its first minute: not yet a fault
+    assert camera_problem(report, now, 60.0) is None
+    report, now = _report("starting", frame_s=None, started_s=61.0)
+    assert "no good frame in the 61 s" in camera_problem(report, now, 60.0)
+    report, now = _report("stopped", frame_s=5.0)  # stopped on purpose, frames fresh: not a camera fault
+    assert camera_problem(report, now, 60.0) is None

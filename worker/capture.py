@@ -12,11 +12,9 @@ opened again, with exponential backoff after failed starts. The worker never exi
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import logging
 import multiprocessing as mp
 import queue
-import signal
 import threading
 import time
 from collections import deque
@@ -29,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from app.lifeline import die_with_parent
 from worker.frames import frame_problem
 from worker.plan import PatrolPlan
 from worker.watchdog import Action, CaptureState, Policy, backoff_s, decide
@@ -52,20 +51,10 @@ class CapturedFrame:
     digest: bytes = b""  # ``frames.digest`` of the frame, for the frozen check across restarts
 
 
-def _die_with_parent() -> None:
-    """Linux: this process gets SIGKILL when the worker that started it dies, even by SIGKILL (issue 13: a
-    capture child outliving its worker keeps the camera device open)."""
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-
-
-PR_SET_PDEATHSIG = 1
-
-
 def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock: Any, start_at: int = 0) -> None:
     """Entry point of the capture process. ``clock`` (shared double) gets the time of every good frame;
     ``start_at``: the source position to resume at (a replay after a restart)."""
-    _die_with_parent()
+    die_with_parent()  # issue 13: an orphaned capture would keep the camera device open
     from worker.sources import EndOfRecording, SourceError, make_source
 
     cam = plan.camera
@@ -176,6 +165,8 @@ class Capture:
         self.last_problem: str | None = None
         self.skipped: dict[str, int] = {}
         self.restarts = 0
+        self.frames = 0  # good frames handed over since the start
+        self._failure: str | None = None  # why the last start failed, without the retry schedule
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._supervise, name="capture-supervisor", daemon=True)
         self._request = 0
@@ -274,13 +265,15 @@ class Capture:
                 self._set_state("starting")
         elif action is Action.WAIT:
             wait = backoff_s(self._state.failures, self.policy) - (now - (self._state.last_attempt_at or now))
-            self._set_state("failed", f"{self.last_problem or 'camera failed'}; next attempt in {wait:.0f} s")
+            # Built from the failure itself each time: the problem text must not grow with every tick
+            # ("...; next attempt in 60 s; next attempt in 60 s", issue 13).
+            self._set_state("failed", f"{self._failure or 'camera failed'}; next attempt in {wait:.0f} s")
 
     def _mark_failed(self, now: float, problem: str) -> None:
         self._kill()
         failures = 0 if self._got_frame_since_start else self._state.failures + 1
         self._state = CaptureState(False, None, self._state.last_frame_at, max(failures, 1), now)
-        self.last_problem = problem
+        self.last_problem = self._failure = problem
         self._set_state("failed", problem)
 
     def _drain_status(self) -> bool:
@@ -349,6 +342,7 @@ class Capture:
                 continue
             if item.digest:
                 self._recent.append(item.digest)
+            self.frames += 1
             remaining -= 1
             deadline = time.time() + timeout_s
             yield item

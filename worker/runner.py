@@ -61,6 +61,7 @@ class Worker:
         self.errors: collections.deque[str] = collections.deque(maxlen=RECENT_ERRORS)
         self.stations_done = 0
         self.measurements_queued = 0
+        self.started_at = time.time()
         self._control: ThreadingHTTPServer | None = None
         self.options = MeasureOptions()
 
@@ -73,7 +74,9 @@ class Worker:
                 errors.append(problem)
         return {"last_frame_at": _iso(self.capture.last_frame_at()), "camera_state": state,
                 "queue_length": self.sender.queue_length, "last_station": self.last_station,
-                "errors": [e[:500] for e in errors[-20:]]}
+                "errors": [e[:500] for e in errors[-20:]], "started_at": _iso(self.started_at),
+                "frames": self.capture.frames, "skipped": dict(list(self.capture.skipped.items())[:16]),
+                "restarts": self.capture.restarts}
 
     def _error(self, text: str) -> None:
         log.warning("%s", text)

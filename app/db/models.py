@@ -106,6 +106,12 @@ class WorkerHeartbeat(Base):
     queue_length: Mapped[int] = mapped_column(Integer, default=0)
     last_station: Mapped[str | None] = mapped_column(String(64))
     errors: Mapped[list[str]] = mapped_column(JSON, default=list)
+    # Counters since the worker started (issue 13): a worker that never had a frame, frames skipped by
+    # reason, capture restarts.
+    started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    frames: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
+    skipped: Mapped[dict[str, int] | None] = mapped_column(JSON)
+    restarts: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
 
 
 class SpindleForecast(Base):

@@ -10,8 +10,9 @@ from sqlalchemy import text
 
 from app.api.deps import SettingsDep
 from app.api.errors import problem_response
+from app.camera_health import camera_problem
 from app.db.migrate import SchemaError, check_at_head
-from app.store import as_utc, workers
+from app.store import camera_report, workers
 
 router = APIRouter(tags=["health"])
 
@@ -24,7 +25,8 @@ def health() -> dict[str, str]:
 
 @router.get("/health/ready", response_model=None)
 def ready(request: Request, settings: SettingsDep) -> JSONResponse | dict[str, object]:
-    """Readiness: a real query, the schema at head, a layout, and a fresh camera frame once a worker reports."""
+    """Readiness: a real query, the schema at head, a layout, and every reporting worker's camera giving fresh
+    frames (``app.camera_health``: failed, stalled, a stale last frame, or none since the worker started)."""
     checks: dict[str, str] = {}
     engine = request.app.state.engine
     try:
@@ -47,12 +49,9 @@ def ready(request: Request, settings: SettingsDep) -> JSONResponse | dict[str, o
         beats = workers(session)
     now = datetime.now(UTC)
     for beat in beats:
-        if beat.last_frame_at is None:
-            continue
-        age = (now - as_utc(beat.last_frame_at)).total_seconds()
-        if age > settings.worker_frame_max_age_s:
-            return problem_response(
-                503, "Not ready", f"camera: worker {beat.worker_id}'s last frame is {age:.0f} s old "
-                f"(limit {settings.worker_frame_max_age_s:.0f} s)", kind="not-ready", extra={"failing": "camera"})
+        problem = camera_problem(camera_report(beat), now, settings.worker_frame_max_age_s)
+        if problem is not None:
+            return problem_response(503, "Not ready", f"camera: {problem}", kind="not-ready",
+                                    extra={"failing": "camera", "worker": beat.worker_id})
     checks["camera"] = "ok" if beats else "no worker has reported"
     return {"status": "ready", "checks": checks}

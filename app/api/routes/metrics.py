@@ -8,7 +8,8 @@ from datetime import UTC, datetime
 from fastapi import APIRouter, Request, Response
 from prometheus_client import CONTENT_TYPE_LATEST, CollectorRegistry, Counter, Gauge, Histogram, generate_latest
 
-from app.store import as_utc, workers
+from app.camera_health import camera_problem
+from app.store import camera_report, workers
 
 router = APIRouter(tags=["metrics"])
 
@@ -21,6 +22,10 @@ class Metrics:
     measurements_stored: Counter
     measure_failures: Counter
     frame_age: Gauge
+    camera_ok: Gauge
+    frames: Gauge
+    skipped: Gauge
+    restarts: Gauge
 
     @classmethod
     def create(cls) -> Metrics:
@@ -33,17 +38,37 @@ class Metrics:
             measurements_stored=Counter("yarn_measurements_stored_total", "measurements stored", registry=reg),
             measure_failures=Counter("yarn_measure_failures_total", "POST /measure failures", ["reason"],
                                      registry=reg),
-            frame_age=Gauge("yarn_camera_frame_age_seconds", "age of each worker's last camera frame", ["worker"],
-                            registry=reg),
+            frame_age=Gauge("yarn_camera_frame_age_seconds", "age of each worker's last good camera frame (since "
+                            "its start where it never had one)", ["worker"], registry=reg),
+            camera_ok=Gauge("yarn_worker_camera_ok", "1 where the worker's camera gives fresh frames (the rule of "
+                            "/health/ready), else 0", ["worker"], registry=reg),
+            frames=Gauge("yarn_worker_frames", "good frames the worker handed over since its start", ["worker"],
+                         registry=reg),
+            skipped=Gauge("yarn_worker_frames_skipped", "frames the worker skipped since its start, by reason",
+                          ["worker", "reason"], registry=reg),
+            restarts=Gauge("yarn_worker_capture_restarts", "capture restarts by the watchdog since the worker's start",
+                           ["worker"], registry=reg),
         )
 
 
 @router.get("/metrics", include_in_schema=False)
 def metrics(request: Request) -> Response:
     m: Metrics = request.app.state.metrics
+    settings = request.app.state.settings
     now = datetime.now(UTC)
     with request.app.state.sessionmaker() as session:
-        for beat in workers(session):
-            if beat.last_frame_at is not None:
-                m.frame_age.labels(beat.worker_id).set((now - as_utc(beat.last_frame_at)).total_seconds())
+        beats = workers(session)
+    # The gauges hold the workers that report now: a retired worker's series go.
+    for gauge in (m.frame_age, m.camera_ok, m.frames, m.skipped, m.restarts):
+        gauge.clear()
+    for beat in beats:
+        report = camera_report(beat)
+        since = report.last_frame_at or report.started_at or report.reported_at
+        m.frame_age.labels(beat.worker_id).set((now - since).total_seconds())
+        ok = camera_problem(report, now, settings.worker_frame_max_age_s) is None
+        m.camera_ok.labels(beat.worker_id).set(1.0 if ok else 0.0)
+        m.frames.labels(beat.worker_id).set(beat.frames or 0)
+        m.restarts.labels(beat.worker_id).set(beat.restarts or 0)
+        for reason, count in (beat.skipped or {}).items():
+            m.skipped.labels(beat.worker_id, reason).set(count)
     return Response(generate_latest(m.registry), media_type=CONTENT_TYPE_LATEST)

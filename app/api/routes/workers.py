@@ -8,9 +8,13 @@ from typing import Annotated
 from fastapi import APIRouter, Path
 from sqlalchemy.exc import IntegrityError
 
-from app.api.deps import Reader, SessionDep, SettingsDep, Writer, refuse_clock_ahead
+from app.api.deps import Admin, Reader, SessionDep, SettingsDep, Writer, refuse_clock_ahead
+from app.api.errors import Problem
+from app.camera_health import camera_problem
+from app.db.models import WorkerHeartbeat
 from app.schemas import WorkerHeartbeatCreate, WorkerPublic
-from app.store import record_heartbeat, workers
+from app.settings import Settings
+from app.store import camera_report, record_heartbeat, retire_worker, workers
 
 router = APIRouter(tags=["workers"])
 
@@ -29,9 +33,27 @@ def post_heartbeat(worker_id: WorkerId, beat: WorkerHeartbeatCreate, session: Se
     except IntegrityError:  # its first report raced another one: the row exists now
         session.rollback()
         row = record_heartbeat(session, worker_id, beat, now)
-    return WorkerPublic.model_validate(row, from_attributes=True)
+    return _public(row, settings, now)
+
+
+def _public(row: WorkerHeartbeat, settings: Settings, now: datetime) -> WorkerPublic:
+    out = WorkerPublic.model_validate(row, from_attributes=True)
+    return out.model_copy(update={"skipped": dict(row.skipped or {}),
+                                  "camera_problem": camera_problem(camera_report(row), now,
+                                                                   settings.worker_frame_max_age_s)})
 
 
 @router.get("/workers", response_model=list[WorkerPublic])
-def list_workers(session: SessionDep, _caller: Reader) -> list[WorkerPublic]:
-    return [WorkerPublic.model_validate(w, from_attributes=True) for w in workers(session)]
+def list_workers(session: SessionDep, settings: SettingsDep, _caller: Reader) -> list[WorkerPublic]:
+    """Every worker's last report, with what ``/health/ready`` says of its camera."""
+    now = datetime.now(UTC)
+    return [_public(w, settings, now) for w in workers(session)]
+
+
+@router.delete("/workers/{worker_id}", status_code=204)
+def delete_worker(worker_id: WorkerId, session: SessionDep, _caller: Admin) -> None:
+    """Retire a worker taken out of service: its record goes, and with it from ``/health/ready`` and
+    ``/metrics``. A worker that reports again is back. 404 for a worker that has no record."""
+    if not retire_worker(session, worker_id):
+        raise Problem(404, "Not found", f"worker {worker_id!r} has no record (GET /workers lists them)",
+                      field="worker_id", kind="unknown-worker")
