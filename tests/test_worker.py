@@ -371,6 +371,26 @@ def test_hung_camera_is_killed_and_restarted(tmp_path: Path) -> None:
         capture.stop()
 
 
+# -- the fault benchmark's scenarios as tests (bench/faults.py; kill -9 of the API and of the worker are the
+# tests above) -------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("scenario", ["corrupt_frames", "frozen_camera", "wrong_station", "missing_device",
+                                      "camera_lost"])
+def test_fault_scenario(scenario: str) -> None:
+    """Real API and worker processes under the fault: no reading under a wrong spindle, none lost, none
+    doubled, and where the camera is at fault, /health/ready says so within 15 s."""
+    from bench.faults import TRUTH as SHOP, run
+
+    out = run(scenario)
+    assert out.ok, out
+    if scenario == "corrupt_frames":
+        assert out.stored == 2 * len(SHOP), out  # the corrupt frames cost no spindle its reading
+    if scenario == "wrong_station":
+        assert out.stored == 2 * len(STATIONS["M1-B"]), out  # M1-A's spindles got nothing, M1-B's theirs
+    if scenario in ("frozen_camera", "missing_device"):
+        assert out.stored == 0 and out.health_s is not None, out
+
+
 # -- plans, commands and packaging ---------------------------------------------------------------------
 
 def test_example_patrol_plan_is_valid_and_current() -> None:

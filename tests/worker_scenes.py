@@ -4,6 +4,7 @@ real MJPG AVI (cv2.VideoWriter) and a matching patrol plan."""
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -54,7 +55,7 @@ class Recording:
         return len(stations)
 
 
-def write_manifest(path: Path, stations: list[str | None]) -> None:
+def write_manifest(path: Path, stations: Sequence[str | None]) -> None:
     """A replay's station manifest: the station of every frame, in order (worker.sources.read_manifest)."""
     path.write_text(json.dumps({"frames": stations}))
 

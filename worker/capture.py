@@ -174,6 +174,7 @@ class Capture:
         # frozen frame through, and a replay started again at its first frame).
         self._recent: deque[bytes] = deque(maxlen=FROZEN_WINDOW)
         self._resume_at = 0
+        self._handed_since_stall = True
 
     # -- lifecycle --------------------------------------------------------------------------------
     def start(self) -> None:
@@ -248,7 +249,9 @@ class Capture:
         if self._proc is not None and clock > 0:
             self._state = CaptureState(True, self._state.opened_at, clock, 0, self._state.last_attempt_at)
             self._got_frame_since_start = True
-            if self.camera_state != "running":
+            # A stalled camera is running again only once a good frame has been handed over: the clock also
+            # ticks while an on-demand source idles, and a frozen one would flap between the two states.
+            if self.camera_state != "running" and (self.camera_state != "stalled" or self._handed_since_stall):
                 self._set_state("running")
         if self._proc is not None and not self._proc.is_alive():
             self._mark_failed(now, self.last_problem or f"capture process exited ({self._proc.exitcode})")
@@ -260,8 +263,11 @@ class Capture:
                 self.restarts += 1
                 self._state = replace(self._state, failures=self._state.failures + 1)
                 self._set_state("stalled", f"no frame for {age:.0f} s, restarting the capture")
+                self._handed_since_stall = False
             self._spawn(now)
-            if self.camera_state != "running":
+            # After a fault the state stays stalled or failed until a good frame comes: a restart is not a
+            # recovery, and health must not see "starting" between two stalls (issue 13).
+            if self.camera_state not in ("running", "stalled", "failed"):
                 self._set_state("starting")
         elif action is Action.WAIT:
             wait = backoff_s(self._state.failures, self.policy) - (now - (self._state.last_attempt_at or now))
@@ -343,6 +349,7 @@ class Capture:
             if item.digest:
                 self._recent.append(item.digest)
             self.frames += 1
+            self._handed_since_stall = True
             remaining -= 1
             deadline = time.time() + timeout_s
             yield item
