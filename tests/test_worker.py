@@ -379,12 +379,12 @@ def test_hung_camera_is_killed_and_restarted(tmp_path: Path) -> None:
 def test_fault_scenario(scenario: str) -> None:
     """Real API and worker processes under the fault: no reading under a wrong spindle, none lost, none
     doubled, and where the camera is at fault, /health/ready says so within 15 s."""
-    from bench.faults import TRUTH as SHOP, run
+    from bench.faults import run
 
     out = run(scenario)
     assert out.ok, out
     if scenario == "corrupt_frames":
-        assert out.stored == 2 * len(SHOP), out  # the corrupt frames cost no spindle its reading
+        assert out.stored == 2 * len(TRUTH), out  # the corrupt frames cost no spindle its reading
     if scenario == "wrong_station":
         assert out.stored == 2 * len(STATIONS["M1-B"]), out  # M1-A's spindles got nothing, M1-B's theirs
     if scenario in ("frozen_camera", "missing_device"):
