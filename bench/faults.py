@@ -14,8 +14,9 @@ injects its fault and counts:
 - health_s: seconds from the worker's start (or from the fault) until ``/health/ready`` says ``camera``
   (for the faults that must show there; the target is 15 s).
 
-Scenarios: baseline, corrupt_frames, frozen_camera, wrong_station, missing_device, camera_lost,
-kill_worker, kill_api. ``tests/test_worker.py`` runs a few of them as tests.
+Scenarios: baseline, corrupt_frames, frozen_camera, wrong_station, missing_device, never_started, hung_read,
+camera_lost, kill_worker, kill_api. ``tests/test_worker.py`` runs them as tests (kill -9 of the API and of
+the worker as tests of their own there).
 """
 
 from __future__ import annotations
@@ -207,7 +208,7 @@ def frozen_camera(folder: Path) -> Outcome:
     """The stream sticks on one image while the robot drives on: every frame is the first one."""
     frames, stations = _patrol_frames()
     return _run_patrols("frozen_camera", folder, _write_folder(folder / "rec", [frames[0]] * len(frames), stations),
-                        camera={"frame_timeout_s": 5, "startup_grace_s": 5}, expect_health=True)
+                        patrols=1, expect_health=True)
 
 
 def wrong_station(folder: Path) -> Outcome:
@@ -223,6 +224,28 @@ def missing_device(folder: Path) -> Outcome:
     """A V4L2 device that is not there (unplugged, or the wrong /dev path); stopped once health shows it."""
     return _run_patrols("missing_device", folder, folder, patrols=None, expect_health=True,
                         camera={"source": "v4l2", "device": "/dev/video99", "replay_path": None},
+                        during=lambda _server, proc: proc.send_signal(signal.SIGTERM))
+
+
+def never_started(folder: Path) -> Outcome:
+    """A camera whose every frame is broken (an incomplete MJPEG frame with a flat grey tail): it never
+    gives a good frame, and is stopped once health shows it."""
+    frames, stations = _patrol_frames()
+    broken = []
+    for frame in frames:
+        bad = frame.copy()
+        bad[-200:] = 128
+        broken.append(bad)
+    return _run_patrols("never_started", folder, _write_folder(folder / "rec", broken, stations), patrols=None,
+                        expect_health=True, during=lambda _server, proc: proc.send_signal(signal.SIGTERM))
+
+
+def hung_read(folder: Path) -> Outcome:
+    """Opening the camera blocks inside OpenCV, as a driver after an unplug does (a FIFO nobody writes)."""
+    fifo = folder / "stuck.avi"
+    os.mkfifo(fifo)
+    write_manifest(folder / "stuck.avi.stations.json", ["M1-A"])
+    return _run_patrols("hung_read", folder, fifo, patrols=None, expect_health=True,
                         during=lambda _server, proc: proc.send_signal(signal.SIGTERM))
 
 
@@ -296,8 +319,8 @@ def kill_api(folder: Path) -> Outcome:
 
 
 SCENARIOS: dict[str, Callable[[Path], Outcome]] = {
-    f.__name__: f for f in (baseline, corrupt_frames, frozen_camera, wrong_station, missing_device, camera_lost,
-                            kill_worker, kill_api)
+    f.__name__: f for f in (baseline, corrupt_frames, frozen_camera, wrong_station, missing_device, never_started,
+                            hung_read, camera_lost, kill_worker, kill_api)
 }
 
 

@@ -375,7 +375,7 @@ def test_hung_camera_is_killed_and_restarted(tmp_path: Path) -> None:
 # tests above) -------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("scenario", ["corrupt_frames", "frozen_camera", "wrong_station", "missing_device",
-                                      "camera_lost"])
+                                      "never_started", "hung_read", "camera_lost"])
 def test_fault_scenario(scenario: str) -> None:
     """Real API and worker processes under the fault: no reading under a wrong spindle, none lost, none
     doubled, and where the camera is at fault, /health/ready says so within 15 s."""
@@ -387,7 +387,7 @@ def test_fault_scenario(scenario: str) -> None:
         assert out.stored == 2 * len(TRUTH), out  # the corrupt frames cost no spindle its reading
     if scenario == "wrong_station":
         assert out.stored == 2 * len(STATIONS["M1-B"]), out  # M1-A's spindles got nothing, M1-B's theirs
-    if scenario in ("frozen_camera", "missing_device"):
+    if scenario in ("frozen_camera", "missing_device", "never_started", "hung_read"):
         assert out.stored == 0 and out.health_s is not None, out
 
 

@@ -71,7 +71,7 @@ class Camera(_Strict):
         description="no frame for this long: kill and restart the capture (default 10 s; simulated 180 s)")
     startup_grace_s: float | None = Field(
         default=None, gt=0, le=3600,
-        description="a camera just opened may take this long for its first frame (default 15 s; simulated 180 s)")
+        description="a camera just opened may take this long for its first frame (default 10 s; simulated 180 s)")
 
     def watchdog_policy(self) -> Policy:
         """The capture watchdog's timeouts for this camera. The simulated camera renders each station
@@ -79,7 +79,7 @@ class Camera(_Strict):
         driver is what the short defaults are for."""
         slow = self.source == "simulated"
         return Policy(frame_timeout_s=self.frame_timeout_s or (180.0 if slow else 10.0),
-                      startup_grace_s=self.startup_grace_s or (180.0 if slow else 15.0))
+                      startup_grace_s=self.startup_grace_s or (180.0 if slow else 10.0))
 
     @model_validator(mode="after")
     def _source_needs(self) -> Camera:

@@ -19,7 +19,10 @@ class Action(StrEnum):
 @dataclass(frozen=True)
 class Policy:
     frame_timeout_s: float = 10.0  # no frame for this long: the capture is stuck (unplugged, hung read)
-    startup_grace_s: float = 15.0  # a camera just opened may take this long for its first frame
+    # A camera just opened may take this long for its first frame. A UVC camera gives its first MJPEG frame
+    # within a few seconds; 10 s keeps a camera that never starts (every frame corrupt, a hung open) within
+    # the 15 s in which /health/ready must show it (issue 13).
+    startup_grace_s: float = 10.0
     backoff_base_s: float = 1.0
     backoff_max_s: float = 60.0
     heartbeat_s: float = 30.0
