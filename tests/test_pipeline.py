@@ -49,6 +49,10 @@ def test_workshop_stacked_bobbins_top_to_bottom(demo_render, estimated_calibrati
     for b, t in zip(found, column, strict=True):
         assert abs(b.radius_mm - t.package_radius_mm) < PIPELINE_WORKSHOP_MM
         assert np.linalg.norm(np.array(b.center_mm) - t.centre_mm) < 10.0
+        # A stacked bobbin is coaxial with its neighbour: its package must never be taken for the core tube
+        # (Table 1 workshop scenes 3 and 5 once read "cores" 27 and 52 mm too large).
+        if b.core_source == "measured":
+            assert abs(b.core_radius_mm - t.core_radius_mm) < CORE_MM, (b.core_radius_mm, t.core_radius_mm)
     ys = [b.roi[1] for b in result.bobbins]
     assert ys == sorted(ys), "bobbins are reported top to bottom"
 

@@ -16,7 +16,9 @@ the same radius. So:
 1. per eye, the stub rows just above and below the package (``STUB_REACH`` of its height);
 2. for every candidate radius (``RADIUS_RANGE`` of the package's, in steps of about half a pixel), on each
    of the four predicted lines, the rows where a step stands out of the texture around it, within 1 px
-   of the line (``STEP_RATIO``), and the longest run of such rows that both lines of an eye share;
+   of the line (``STEP_RATIO``), and the longest run of such rows that both lines of an eye share and that
+   starts near the package's end (``START_WITHIN``, ``SETTLE_ROWS``: a stacked bobbin is coaxial too, but
+   beyond a gap);
 3. the radius whose *weakest* line has the longest run wins, if that run is long enough to fit;
 4. the lines are then located to a fraction of a pixel by the ordinary silhouette fit (``edges``), aimed
    within ``AIM_PX`` of the prediction, on the rows of the runs; ``measure`` solves them with the axis
@@ -42,6 +44,13 @@ FloatArray = NDArray[np.float64]
 RADIUS_RANGE = (0.12, 0.75)  # the tube's radius as a fraction of the package's
 STUB_REACH = 0.45  # stub rows: this fraction of the package's height above and below it
 INSET = 0.08  # ... starting this fraction inside it: a side pair's rows stop short of the package's end faces
+# The tube's run starts at the package's end (within this many rows past the inset): a stacked bobbin above or
+# below is coaxial too, and its package would fit all four lines at its own radius (Table 1, workshop scenes
+# 3 and 5: "cores" 27 and 52 mm off), but it starts only beyond a gap.
+SETTLE_ROWS = 24
+# ... counted from this fraction of the package's height into the band: the band starts INSET inside the box,
+# and a side pair's box stops short of the package's end faces by up to 6 % of its height on the foreign sample.
+START_WITHIN = 0.18
 GAP_ROWS = 3  # a run may miss the step on this many rows in a row
 STEP_RATIO = 2.0  # a step stands out where it is this many times the mean step within +-TEXTURE_PX
 TEXTURE_PX = 14
@@ -148,8 +157,9 @@ def _hits(grad: FloatArray, level: FloatArray, x0: int, cols: FloatArray) -> NDA
     return inside & (near >= np.maximum(MIN_STEP, STEP_RATIO * level[idx, cc]))
 
 
-def _longest_run(hits: NDArray[np.bool_]) -> tuple[int, int]:
-    """(start, length) of the longest run of hits, gaps of up to GAP_ROWS bridged; (0, 0) where none."""
+def _longest_run(hits: NDArray[np.bool_], start_within: int | None = None) -> tuple[int, int]:
+    """(start, length) of the longest run of hits, gaps of up to GAP_ROWS bridged, among the runs that
+    start within ``start_within`` rows of index 0 (any, where None); (0, 0) where there is none."""
     best, start, last, misses = (0, 0), None, -1, 0
     for i, hit in enumerate(np.append(hits, [False] * (GAP_ROWS + 1))):
         if hit:
@@ -159,7 +169,7 @@ def _longest_run(hits: NDArray[np.bool_]) -> tuple[int, int]:
         elif start is not None:
             misses += 1
             if misses > GAP_ROWS:
-                if last - start + 1 > best[1]:
+                if last - start + 1 > best[1] and (start_within is None or start <= start_within):
                     best = (start, last - start + 1)
                 start, misses = None, 0
     return best
@@ -186,22 +196,21 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
             if len(rows) < MIN_RUN_ROWS:
                 continue
             x0, x1 = max(x - 16, 1), min(x + w + 16, planes[e][0].shape[1] - 1)
-            stubs.append((e, rows, x0, _gradient_band(planes[e], rows, x0, x1)))
+            stubs.append((e, rows, x0, _gradient_band(planes[e], rows, x0, x1), int(START_WITHIN * h) + SETTLE_ROWS))
     if not stubs:
         return TubeSearch(0.0, 0, None, "no rows above or below the package in either eye")
     half = 2.0 * package_radius_mm + distance * 0.25  # generator lines long enough to cover the stub rows
-    levels = [_texture_level(grad) for _, _, _, grad in stubs]
-
+    levels = [_texture_level(stub[3]) for stub in stubs]
     def score(radius: float) -> tuple[int, list[tuple[int, NDArray[np.int64], FloatArray, FloatArray]]]:
         """The weakest line's run at ``radius``, and per eye its best stub's rows and predicted columns.
         A stub may be hidden (the creel, the next bobbin): per eye the better stub counts."""
         per_eye: dict[int, tuple[int, tuple[int, NDArray[np.int64], FloatArray, FloatArray]]] = {}
-        for (e, rows, x0, grad), level in zip(stubs, levels, strict=True):
+        for (e, rows, x0, grad, start_within), level in zip(stubs, levels, strict=True):
             gens = tangent_generators(axis_point_mm, axis_dir, radius, eyes[e].centre_mm, half)
             if gens is None:
                 continue
             left_c, right_c = sorted((_columns(g, eyes[e], rows) for g in gens), key=lambda c: float(np.mean(c)))
-            runs = [_longest_run(_hits(grad, level, x0, c)) for c in (left_c, right_c)]
+            runs = [_longest_run(_hits(grad, level, x0, c), start_within) for c in (left_c, right_c)]
             first, last = max(r[0] for r in runs), min(r[0] + r[1] for r in runs)
             if last - first > per_eye.get(e, (0,))[0]:
                 per_eye[e] = (last - first, (e, rows[first:last], left_c[first:last], right_c[first:last]))
