@@ -369,7 +369,11 @@ def test_a_failing_or_frameless_camera_shows_at_once(server: Server) -> None:
     r = httpx.post(url, json=beat, headers=W)
     assert r.status_code == 200, r.text
     assert r.json()["skipped"] == {"frozen": 2, "truncated": 1} and r.json()["camera_problem"] is None
-    assert httpx.get(server.url + "/health/ready").status_code == 200
+    ready = httpx.get(server.url + "/health/ready")
+    assert ready.status_code == 200
+    mine = next(w for w in ready.json()["workers"] if w["worker_id"] == "robot-9")
+    assert mine["skipped"] == {"frozen": 2, "truncated": 1} and mine["restarts"] == 1 and mine["problem"] is None
+    assert mine["frames"] == 40 and mine["last_frame_age_s"] < 60
     text = httpx.get(server.url + "/metrics").text
     assert 'yarn_worker_camera_ok{worker="robot-9"} 1.0' in text
     assert 'yarn_worker_frames_skipped{reason="frozen",worker="robot-9"} 2.0' in text
@@ -383,6 +387,8 @@ def test_a_failing_or_frameless_camera_shows_at_once(server: Server) -> None:
     httpx.post(url, json={**beat, "last_frame_at": None, "camera_state": "starting", "frames": 0}, headers=W)
     ready = _problem(httpx.get(server.url + "/health/ready"), 503)
     assert "no good frame" in ready["detail"]
+    mine = next(w for w in ready["workers"] if w["worker_id"] == "robot-9")
+    assert mine["last_frame_age_s"] is None and "no good frame" in mine["problem"]
     listed = {w["worker_id"]: w for w in httpx.get(server.url + "/workers", headers=W).json()}
     assert "no good frame" in listed["robot-9"]["camera_problem"]
     # A bad counter is a 422 naming it.

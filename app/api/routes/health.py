@@ -12,6 +12,7 @@ from app.api.deps import SettingsDep
 from app.api.errors import problem_response
 from app.camera_health import camera_problem
 from app.db.migrate import SchemaError, check_at_head
+from app.db.models import WorkerHeartbeat
 from app.store import camera_report, workers
 
 router = APIRouter(tags=["health"])
@@ -48,10 +49,20 @@ def ready(request: Request, settings: SettingsDep) -> JSONResponse | dict[str, o
     with request.app.state.sessionmaker() as session:
         beats = workers(session)
     now = datetime.now(UTC)
-    for beat in beats:
-        problem = camera_problem(camera_report(beat), now, settings.worker_frame_max_age_s)
-        if problem is not None:
-            return problem_response(503, "Not ready", f"camera: {problem}", kind="not-ready",
-                                    extra={"failing": "camera", "worker": beat.worker_id})
+    cameras = [_camera_summary(beat, now, settings.worker_frame_max_age_s) for beat in beats]
+    for beat, summary in zip(beats, cameras, strict=True):
+        if summary["problem"] is not None:
+            return problem_response(503, "Not ready", f"camera: {summary['problem']}", kind="not-ready",
+                                    extra={"failing": "camera", "worker": beat.worker_id, "workers": cameras})
     checks["camera"] = "ok" if beats else "no worker has reported"
-    return {"status": "ready", "checks": checks}
+    return {"status": "ready", "checks": checks, "workers": cameras}
+
+
+def _camera_summary(beat: WorkerHeartbeat, now: datetime, max_age_s: float) -> dict[str, object]:
+    """What readiness says of one worker's camera: its state, the age of its last good frame (None: it never
+    had one), its counters since the worker started, and the problem, if any (``app.camera_health``)."""
+    report = camera_report(beat)
+    age = None if report.last_frame_at is None else round((now - report.last_frame_at).total_seconds(), 1)
+    return {"worker_id": beat.worker_id, "camera_state": beat.camera_state, "last_frame_age_s": age,
+            "frames": beat.frames or 0, "skipped": dict(beat.skipped or {}), "restarts": beat.restarts or 0,
+            "problem": camera_problem(report, now, max_age_s)}
