@@ -403,10 +403,11 @@ def test_example_patrol_plan_is_valid_and_current() -> None:
     assert set(plan.spindle_ids()) == set(layout.spindles)
     assert (ROOT / "examples" / "patrol.yaml").read_text() == example_plan(layout, hbvcam_truth(), "layout.yaml")
     # The simulated camera renders a station before its first frame: its watchdog allows for that (on a
-    # loaded 2-core machine the 15 s of a real camera killed every render, and the demo never measured).
+    # loaded 2-core machine the 10-15 s of a real camera killed every render, and the demo never measured).
     assert plan.camera.source == "simulated" and plan.camera.watchdog_policy().startup_grace_s >= 120
     real = plan.camera.model_copy(update={"source": "v4l2"})
-    assert (real.watchdog_policy().frame_timeout_s, real.watchdog_policy().startup_grace_s) == (10.0, 15.0)
+    # A real camera: 10 s each, so that one that never starts shows on /health/ready within 15 s (issue 13).
+    assert (real.watchdog_policy().frame_timeout_s, real.watchdog_policy().startup_grace_s) == (10.0, 10.0)
     tuned = plan.camera.model_copy(update={"frame_timeout_s": 4.0, "startup_grace_s": 6.0})
     assert (tuned.watchdog_policy().frame_timeout_s, tuned.watchdog_policy().startup_grace_s) == (4.0, 6.0)
 
