@@ -212,6 +212,9 @@ class ReplacementPublic(BaseModel):
     created: bool
 
 
+COUNTER_MAX = 2**31 - 1  # the database's INTEGER: a larger count is a 422, never an overflow (a 500)
+
+
 class WorkerHeartbeatCreate(_Model):
     """What the capture worker reports, on every change of camera state and otherwise every heartbeat."""
 
@@ -222,10 +225,11 @@ class WorkerHeartbeatCreate(_Model):
     errors: list[Annotated[str, Field(max_length=500)]] = Field(default_factory=list, max_length=20,
                                                                 description="recent problems, newest last")
     started_at: UtcInput | None = Field(default=None, description="when the worker started (its counters' origin)")
-    frames: int = Field(default=0, ge=0, description="good frames handed over for measuring since the start")
-    skipped: dict[Annotated[str, Field(min_length=1, max_length=32)], Annotated[int, Field(ge=0)]] = Field(
+    frames: int = Field(default=0, ge=0, le=COUNTER_MAX, description="good frames handed over since the start")
+    skipped: dict[Annotated[str, Field(min_length=1, max_length=32, pattern=r"^[A-Za-z][A-Za-z0-9 _.-]*$")],
+                  Annotated[int, Field(ge=0, le=COUNTER_MAX)]] = Field(
         default_factory=dict, max_length=16, description="frames skipped since the start, by reason")
-    restarts: int = Field(default=0, ge=0, description="capture restarts by the watchdog since the start")
+    restarts: int = Field(default=0, ge=0, le=COUNTER_MAX, description="watchdog restarts since the start")
 
 
 class WorkerPublic(BaseModel):

@@ -391,8 +391,10 @@ def test_a_failing_or_frameless_camera_shows_at_once(server: Server) -> None:
     assert mine["last_frame_age_s"] is None and "no good frame" in mine["problem"]
     listed = {w["worker_id"]: w for w in httpx.get(server.url + "/workers", headers=W).json()}
     assert "no good frame" in listed["robot-9"]["camera_problem"]
-    # A bad counter is a 422 naming it.
+    # A bad counter is a 422 naming it: negative, beyond the database's integer, a reason that is no word.
     assert "skipped" in str(_problem(httpx.post(url, json={**beat, "skipped": {"frozen": -1}}, headers=W), 422))
+    assert "frames" in str(_problem(httpx.post(url, json={**beat, "frames": 2**70}, headers=W), 422))
+    assert "skipped" in str(_problem(httpx.post(url, json={**beat, "skipped": {"\u00b0Y:J": 1}}, headers=W), 422))
     # Retired: writers may not, admins may; then it is gone from health and metrics; unknown: 404.
     assert httpx.delete(f"{server.url}/workers/robot-9", headers=W).status_code == 403
     assert httpx.delete(f"{server.url}/workers/robot-9", headers=A).status_code == 204

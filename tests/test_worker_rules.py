@@ -91,7 +91,7 @@ def test_frame_problems() -> None:
     changed[0, 0, 0] ^= 1
     assert frame_problem(changed, 64, 48, d)[0] is None  # one pixel of sensor noise is a new frame
     assert frame_problem(None, 64, 48)[0].startswith("empty")  # type: ignore[union-attr]
-    assert "wrong size" in frame_problem(good, 128, 48)[0]  # type: ignore[operator]
+    assert frame_problem(good, 128, 48)[0].startswith("wrong size: ")  # type: ignore[union-attr]
     assert frame_problem(np.full_like(good, 128), 64, 48)[0].startswith("flat")  # type: ignore[union-attr]
     tail = good.copy()
     tail[-16:] = 128

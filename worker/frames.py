@@ -24,14 +24,14 @@ def digest(frame: NDArray[np.uint8]) -> bytes:
 
 def frame_problem(frame: NDArray[np.uint8] | None, width: int, height: int,
                   previous_digest: bytes | None = None) -> tuple[str | None, bytes | None]:
-    """(problem or None, this frame's digest). Problems: 'empty', 'wrong size ...', 'flat', 'truncated',
-    'frozen'."""
+    """(problem or None, this frame's digest). A problem reads "<reason>: <detail>", the reason one of
+    'empty', 'wrong size', 'wrong pixel type', 'flat', 'truncated', 'frozen' (the heartbeat counts by it)."""
     if frame is None or frame.size == 0:
         return "empty: the frame did not decode", None
     if frame.ndim not in (2, 3) or frame.shape[0] != height or frame.shape[1] != width:
-        return f"wrong size {frame.shape[1]}x{frame.shape[0]}, expected {width}x{height}", None
+        return f"wrong size: {frame.shape[1]}x{frame.shape[0]}, expected {width}x{height}", None
     if frame.dtype != np.uint8:
-        return f"wrong pixel type {frame.dtype}, expected uint8", None
+        return f"wrong pixel type: {frame.dtype}, expected uint8", None
     sample = frame[::8, ::8]
     if float(sample.std()) < FLAT_STD:
         return "flat: one colour over the whole frame (lens cap, dead sensor or broken stream)", None
