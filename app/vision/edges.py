@@ -16,7 +16,7 @@ Why this design (shared/reference/geometry.md Sec. 5):
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import cv2
@@ -344,26 +344,42 @@ class Silhouette:
     # The plane each side was located on (grey, a colour channel, or a ``separate`` plane), for the probes
     # that look at the same sides again (straightness).
     planes: tuple[NDArray[np.float32], ...] = field(default=(), compare=False)
-    # Per side, every line it may be (the first is ``left`` / ``right``): see ``measure_silhouette``.
-    alternatives: tuple[tuple[SideFit, ...], tuple[SideFit, ...]] = field(default=((), ()), compare=False)
+    # Per side, every line it may be (the first is ``left`` / ``right``): see ``measure_silhouette``. Found
+    # only when first asked for (``alternatives``): where the located sides agree, nobody asks.
+    more: _Alternatives = field(default_factory=lambda: _Alternatives(None, ((), ())), compare=False)
+
+    @property
+    def alternatives(self) -> tuple[tuple[SideFit, ...], tuple[SideFit, ...]]:
+        return self.more.get()
 
     @staticmethod
-    def of(left: Sequence[SideFit], right: Sequence[SideFit], pick: tuple[int, int] = (0, 0)) -> Silhouette:
+    def of(left: Sequence[SideFit], right: Sequence[SideFit], pick: tuple[int, int] = (0, 0),
+           more: _Alternatives | None = None) -> Silhouette:
         """The silhouette of side fits, taking alternative ``pick[0]`` on the left and ``pick[1]`` on the
-        right; every fit stays among the alternatives."""
+        right; every fit stays among the alternatives (or ``more`` finds them when asked)."""
         a, b = left[pick[0]], right[pick[1]]
         xs = np.concatenate([a.x, b.x])
         return Silhouette(a.line, b.line, (float(xs.min()), float(xs.max())), ((a.x, a.y), (b.x, b.y)),
-                          (a.plane, b.plane), (tuple(left), tuple(right)))
-
-    def picks(self) -> list[tuple[int, int]]:
-        """Every (left, right) choice among the alternatives, the located one (0, 0) first."""
-        return [(i, j) for i in range(len(self.alternatives[0])) for j in range(len(self.alternatives[1]))]
+                          (a.plane, b.plane), more or _Alternatives(None, (tuple(left), tuple(right))))
 
     def choose(self, pick: tuple[int, int]) -> Silhouette:
-        if not self.alternatives[0]:
+        if pick == (0, 0) or not self.alternatives[0]:
             return self
         return Silhouette.of(self.alternatives[0], self.alternatives[1], pick)
+
+
+@dataclass
+class _Alternatives:
+    """A silhouette's side alternatives, computed once when first asked for."""
+
+    compute: Callable[[], tuple[tuple[SideFit, ...], tuple[SideFit, ...]]] | None
+    value: tuple[tuple[SideFit, ...], tuple[SideFit, ...]] | None = None
+
+    def get(self) -> tuple[tuple[SideFit, ...], tuple[SideFit, ...]]:
+        if self.value is None:
+            assert self.compute is not None
+            self.value, self.compute = self.compute(), None
+        return self.value
 
 
 def _aim(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess: FloatArray, side: str,
@@ -463,8 +479,9 @@ def _locate_side(plane: NDArray[np.float32], refine_on: Sequence[NDArray[np.floa
 
 def _side_fits(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess: FloatArray, side: str,
                scan: tuple[int, int], M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray, min_points: int
-               ) -> list[SideFit]:
-    """Every line one side may be, the located one first (``measure_silhouette``)."""
+               ) -> tuple[list[SideFit], Callable[[], list[SideFit]]]:
+    """The located line of one side (in a list: empty where none), and a function that adds every other line
+    the side may be and returns them all, the located one first (``measure_silhouette``)."""
     aim = slice(None, None, AIM_ROW_STEP)  # the first pass only aims the second: every third row is enough
     aim_points = max(min_points // AIM_ROW_STEP, 6)
     fits: list[SideFit] = []
@@ -478,21 +495,25 @@ def _side_fits(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64],
 
     aimed = _aim(channels, rows[aim], guess[aim], side, aim_points, *scan)
     add(aimed, [])
-    # Lines outside the located one: the texture of a package near its limb is squeezed into stripes
-    # parallel to the silhouette (the surface turns away from the camera), and one of them can step more
-    # than a faint silhouette does; the silhouette is never *inside* a texture stripe.
-    beyond = aimed[1] if aimed is not None else None
-    outer_points = max(aim_points, int(OUTER_SUPPORT * len(rows[aim])))
-    for _ in range(MAX_OUTER_LINES):
-        if beyond is None:
-            break
-        outer = _aim(channels, rows[aim], guess[aim], side, outer_points, *scan, beyond=beyond)
-        add(outer, [])
-        beyond = outer[1] if outer is not None else None
-    separating = _separating(channels, rows, guess, side, aim)
-    if separating is not None:
-        add(_aim([separating], rows[aim], guess[aim], side, aim_points, *scan), [channels[0], separating])
-    return fits
+
+    def more() -> list[SideFit]:
+        # Lines outside the located one: the texture of a package near its limb is squeezed into stripes
+        # parallel to the silhouette (the surface turns away from the camera), and one of them can step more
+        # than a faint silhouette does; the silhouette is never *inside* a texture stripe.
+        beyond = aimed[1] if aimed is not None else None
+        outer_points = max(aim_points, int(OUTER_SUPPORT * len(rows[aim])))
+        for _ in range(MAX_OUTER_LINES):
+            if beyond is None:
+                break
+            outer = _aim(channels, rows[aim], guess[aim], side, outer_points, *scan, beyond=beyond)
+            add(outer, [])
+            beyond = outer[1] if outer is not None else None
+        separating = _separating(channels, rows, guess, side, aim)
+        if separating is not None:
+            add(_aim([separating], rows[aim], guess[aim], side, aim_points, *scan), [channels[0], separating])
+        return fits
+
+    return fits, more
 
 
 def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess_left: FloatArray,
@@ -512,13 +533,19 @@ def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np
     (``Silhouette.alternatives``): which of them is the silhouette only the other eye can tell.
     """
     found: list[list[SideFit]] = []
+    extend: list[Callable[[], list[SideFit]]] = []
     scan = (SCAN_IN_PX, SCAN_OUT_PX) if outline_px is None else (outline_px, outline_px + 4)
     for side, guess in (("left", guess_left), ("right", guess_right)):
-        fits = _side_fits(channels, rows, guess, side, scan, M, D, R, P, min_points)
-        if not fits:
-            return None
+        fits, more = _side_fits(channels, rows, guess, side, scan, M, D, R, P, min_points)
+        if not fits:  # nothing located on grey and colour: the alternatives are all there is
+            fits = more()
+            if not fits:
+                return None
         found.append(fits)
-    return Silhouette.of(found[0], found[1])
+        extend.append(more)
+    # The alternatives cost as much as the located sides again; they are found only when asked for.
+    lazy = _Alternatives(lambda: (tuple(extend[0]()), tuple(extend[1]())))
+    return Silhouette.of(found[0][:1], found[1][:1], more=lazy)
 
 
 def bend_px(x: FloatArray, y: FloatArray, line: EdgeLine, parts: int = 4) -> float:

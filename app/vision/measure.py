@@ -587,12 +587,15 @@ def _straight_sides(calib: StereoCalibration, packages: tuple[Region, Region], g
         key = (eye, side, alt)
         if key not in cache:
             rows = _probe_rows(packages[eye])
-            alts = sils[eye].alternatives[side]
-            if rows is None or not alts:
+            sil = sils[eye]
+            if rows is None:
                 cache[key] = True
             else:
-                fit = alts[alt]
-                cache[key] = _plane_bend_px(grays[eye], fit.plane, rows, ("left", "right")[side], fit.line,
+                if alt == 0:  # the located side: no need to find the alternatives
+                    line, plane = (sil.left, sil.right)[side], (sil.planes or (grays[eye][0],) * 2)[side]
+                else:
+                    line, plane = sil.alternatives[side][alt].line, sil.alternatives[side][alt].plane
+                cache[key] = _plane_bend_px(grays[eye], plane, rows, ("left", "right")[side], line,
                                             *eyes[eye]) <= limit
         return cache[key]
 
