@@ -393,11 +393,11 @@ def _aim(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess
     shifts colour edges. Returns (the channel, loose raw-image line).
     """
     best: tuple[float, int, EdgeLine] | None = None
+    beyond_x = None if beyond is None else np.asarray(beyond.slope * (rows - beyond.y_ref) + beyond.x_ref, float)
     for k, channel in enumerate(channels):
         if k > 0 and best is not None and best[1] == 0 and best[2].n_points >= 0.8 * len(rows) and \
                 best[0] / best[2].n_points >= CLEAR_STEP:
             break  # grey is clear: no need to look at colour
-        beyond_x = None if beyond is None else np.asarray(beyond.slope * (rows - beyond.y_ref) + beyond.x_ref, float)
         first = find_edge_points(channel, rows, guess, side, scan_out_px=scan_out_px, scan_in_px=scan_in_px,
                                  beyond_x=beyond_x)
         if len(first.x) < min_points:
@@ -413,7 +413,7 @@ def _aim(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess
 
 
 PLANE_MARGIN_PX = 48  # a separating plane covers this much beyond the guesses: the scans, the straightness
-# probe (``measure._straightness_px``, 30 px) and the edge model's level samples all look inside it
+# probe (``measure._SideBends``, 30 px) and the edge model's level samples all look inside it
 ALTERNATIVE_APART_PX = 1.0  # a side's alternative lies at least this far from every other one (rectified px)
 MAX_OUTER_LINES = 2  # lines looked for outside the located one, each outside the last
 OUTER_SUPPORT = 0.5  # ... each on at least this fraction of the rows: a silhouette runs the package's length
@@ -528,9 +528,10 @@ def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np
     Two passes: a wide, coherent search seeded by the coarse outline on every channel, then a narrow one
     on the clearest channel around the first fit, which discards rows where clutter won the wide search.
 
-    Each side is also aimed on the plane that best separates the yarn from the wall in colour
-    (``separate``); where that finds another line, it is kept as the side's alternative
-    (``Silhouette.alternatives``): which of them is the silhouette only the other eye can tell.
+    Each side may also be another line than the one located: a coherent line outside it, or the one aimed
+    on the plane that best separates the yarn from the wall in colour (``separate``). These are the side's
+    alternatives (``Silhouette.alternatives``), found only when first asked for; which line is the
+    silhouette only the other eye can tell (``measure._consistent_sides``).
     """
     found: list[list[SideFit]] = []
     extend: list[Callable[[], list[SideFit]]] = []
@@ -541,6 +542,7 @@ def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np
             fits = more()
             if not fits:
                 return None
+            more = fits.copy  # found already: not again when asked
         found.append(fits)
         extend.append(more)
     # The alternatives cost as much as the located sides again; they are found only when asked for.

@@ -244,46 +244,49 @@ def _solve(calib: StereoCalibration, left: Silhouette, right: Silhouette, solver
 LR_AGREE_SIGMA = 4.0  # the two eyes' radii agree within this many sigmas of their difference
 
 
+Picks = tuple[tuple[int, int], tuple[int, int]]  # per eye, the left and the right side's alternative
+
+
 def _consistent_sides(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, solver: str,
-                      straight: Callable[[int, int, int], bool]
-                      ) -> tuple[float, Silhouette, Silhouette, _Solved] | None:
-    """The four tangent lines that one circle fits: (disagreement in sigmas, left, right, solution).
+                      bends: _SideBends) -> tuple[float, Silhouette, Silhouette, _Solved, Picks] | None:
+    """The four tangent lines that one circle fits: (disagreement in sigmas, left, right, solution, picks).
 
     The located sides stand where the two eyes' radii agree and every side is straight. Otherwise the
     sides' alternatives (``edges.measure_silhouette``: lines outside the located one, and the one aimed on
-    the colour plane that best separates yarn from wall) are tried: only straight ones (``straight(eye,
-    side, alternative)``, eye 0 left), outermost first, because texture stripes lie inside a silhouette
-    and never outside it. Four tangents over-determine the circle (paper Sec. 3: three unknowns), so a
-    texture line or a shadow edge taken for a side shows as the two eyes' radii disagreeing. Where no
-    straight combination agrees, the located sides are returned, to be flagged.
+    the colour plane that best separates yarn from wall) are tried: only straight ones
+    (``_SideBends.straight``), outermost first, because texture stripes lie inside a silhouette and never
+    outside it. Four tangents over-determine the circle (paper Sec. 3: three unknowns), so a texture line
+    or a shadow edge taken for a side shows as the two eyes' radii disagreeing. Where no straight
+    combination agrees, the located sides are returned, to be flagged.
     """
-    def solve(pick_l: tuple[int, int], pick_r: tuple[int, int]) -> tuple[float, Silhouette, Silhouette, _Solved] | None:
-        left, right = sil_l.choose(pick_l), sil_r.choose(pick_r)
+    def solve(picks: Picks) -> tuple[float, Silhouette, Silhouette, _Solved, Picks] | None:
+        left, right = sil_l.choose(picks[0]), sil_r.choose(picks[1])
         try:
             solved = _solve(calib, left, right, solver)
         except VisionError:
             return None
         disagreement = abs(solved.fit.radius_left_mm - solved.fit.radius_right_mm) / max(solved.sigma_lr_mm, 1e-6)
-        return disagreement, left, right, solved
+        return disagreement, left, right, solved, picks
 
-    located = solve((0, 0), (0, 0))
-    if located is not None and located[0] < LR_AGREE_SIGMA and all(straight(e, k, 0) for e in (0, 1) for k in (0, 1)):
+    located = solve(((0, 0), (0, 0)))
+    if located is not None and located[0] < LR_AGREE_SIGMA and all(
+            bends.straight(e, k, 0) for e in (0, 1) for k in (0, 1)):
         return located
     # Per eye and side, the straight alternatives, outermost first (left sides: smallest x).
     ranked = []
     for e, sil in enumerate((sil_l, sil_r)):
-        for k, alts in enumerate(sil.alternatives or ((), ())):
+        for k, alts in enumerate(sil.alternatives):
             outward = -1.0 if k == 0 else 1.0
             position = [outward * a.line.x_ref for a in alts]
             order = sorted(range(len(alts)), key=position.__getitem__, reverse=True)
-            ranked.append([(rank, i) for rank, i in enumerate(order) if straight(e, k, i)])
-    if len(ranked) != 4 or not all(ranked):
+            ranked.append([(rank, i) for rank, i in enumerate(order) if bends.straight(e, k, i)])
+    if not all(ranked):
         return located
     combos = sorted(itertools.product(*ranked), key=lambda c: sum(rank for rank, _ in c))
     for (_, ll), (_, lr), (_, rl), (_, rr) in combos[:MAX_SIDE_COMBINATIONS]:
         if (ll, lr, rl, rr) == (0, 0, 0, 0):
             continue
-        tried = solve((ll, lr), (rl, rr))
+        tried = solve(((ll, lr), (rl, rr)))
         if tried is not None and tried[0] < LR_AGREE_SIGMA:
             return tried
     return located
@@ -360,26 +363,26 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
     solver = _SOLVER_OF.get(options.method, "bisector")
     # The best-ranked right candidate normally is the bobbin; where neighbours look alike, the one whose
     # tangents agree with the left eye's is.
-    tried: list[tuple[float, Candidate, Silhouette, Silhouette, _Solved]] = []
+    tried: list[tuple[float, Candidate, Silhouette, Silhouette, _Solved, Picks, _SideBends]] = []
     for other in matches[:MAX_RIGHT_TRIES]:
         sil_r = _silhouette(gray_r, [other.package], calib.M2, calib.D2, rect.R2, rect.P2, outline_px=other.outline_px)
         if sil_r is None:
             continue
-        straight = _straight_sides(calib, (cand.package, other.package), (gray_l, gray_r), (sil_l, sil_r))
-        best = _consistent_sides(calib, sil_l, sil_r, solver, straight)
+        bends = _SideBends(calib, (cand.package, other.package), (gray_l, gray_r), (sil_l, sil_r))
+        best = _consistent_sides(calib, sil_l, sil_r, solver, bends)
         if best is None:
             continue
-        tried.append((best[0], other, *best[1:]))
+        tried.append((best[0], other, *best[1:], bends))
         if best[0] < LR_AGREE_SIGMA:
             break
     if not tried:
         raise NoBobbinError("right eye: too few rows of clean silhouette edge in any of "
-                        f"{len(matches[:MAX_RIGHT_TRIES])} matched outlines")
-    _, other, sil_l, sil_r, pkg = min(tried, key=lambda item: item[0])
+                            f"{len(matches[:MAX_RIGHT_TRIES])} matched outlines")
+    _, other, sil_l, sil_r, pkg, picks, bends = min(tried, key=lambda item: item[0])
     if trace is not None:
         _trace_package(trace, calib, sil_l, sil_r, other, pkg.fit)
     flags: list[str] = []
-    shape = _shape(calib, sil_l, sil_r, pkg, cand.package, gray_l, other.package, gray_r)
+    shape = _shape(calib, sil_l, sil_r, pkg, cand.package, bends.worst(picks))
     # A cone's silhouette planes do not share the cylinder fit's axis; the core tube shares the cone's.
     axis_fit = pkg.fit if shape.verdict.shape == "cylinder" else replace(
         pkg.fit, axis_point_mm=shape.cone.axis_point_mm, axis_dir=shape.cone.axis_dir)
@@ -392,7 +395,6 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
     c_l, c_r = tube.silhouettes if tube.silhouettes is not None else (None, None)
     if trace is not None:
         trace.note(f"core tube: {tube.reason}")
-    if trace is not None:
         for eye, core_sil in (("left", c_l), ("right", c_r)):
             for px, py in (core_sil.raw_points if core_sil is not None else ()):
                 trace.edge_points(eye, px, py, kind="core")
@@ -441,7 +443,7 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
     diff = pkg.fit.radius_left_mm - pkg.fit.radius_right_mm
     if shape.verdict.shape != "cylinder":
         diff = shape.cone.radius_left_mm - shape.cone.radius_right_mm
-    if abs(diff) > max(4.0 * pkg.sigma_lr_mm, 0.3):
+    if abs(diff) > max(LR_AGREE_SIGMA * pkg.sigma_lr_mm, 0.3):
         flags.append("left_right_disagree")
     margin = None if core_radius is None else radius - core_radius
     x, y, w, h = roi.as_list() if roi is not None else cand.package.bbox
@@ -481,8 +483,9 @@ class _ShapeResult:
 
 
 def _shape(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, pkg: _Solved, package: Region,
-           gray_l: Planes, other: Region, gray_r: Planes) -> _ShapeResult:
-    """Cylinder, cone or neither, from the four silhouette planes and the straightness of the outline."""
+           bend: float) -> _ShapeResult:
+    """Cylinder, cone or neither, from the four silhouette planes and the straightness of the outline
+    (``bend``: the worst side's, ``_SideBends``)."""
     rect = calib.rect
     edges = [sil_l.left, sil_l.right, sil_r.left, sil_r.right]
     ref_y = 0.5 * (sil_l.left.y_ref + sil_l.right.y_ref)
@@ -492,8 +495,6 @@ def _shape(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, pkg: 
     mid = 0.5 * (s_top + s_bottom)
     # Again with the reference at mid-height, so that the propagated sigma is that of the radius there.
     cone, cov = fit_cone_with_covariance(rect.P1, rect.P2, edges, ref_y, first.moved_to(mid).axis_point_mm)
-    bend = max(_straightness_px(gray_l, package, sil_l, calib.M1, calib.D1, rect.R1, rect.P1),
-               _straightness_px(gray_r, other, sil_r, calib.M2, calib.D2, rect.R2, rect.P2))
     verdict = classify(cone, math.sqrt(max(cov[0, 0], 0.0)), _profile_px(package), bend)
     return _ShapeResult(verdict, cone, math.sqrt(max(cov[1, 1], 0.0)), s_top - mid, s_bottom - mid)
 
@@ -541,21 +542,6 @@ def _line_in_raw(line: EdgeLine, rows: NDArray[np.int64], M: FloatArray, D: Floa
     return np.interp(rows.astype(float), uy[order], ux[order])
 
 
-def _straightness_px(gray: Planes, package: Region, sil: Silhouette, M: FloatArray, D: FloatArray, R: FloatArray,
-                     P: FloatArray) -> float:
-    """How far the package's sides depart from their fitted lines over the middle 80 % of *all* its rows
-    (px, worst side; ``edges.bend_px``). The silhouette fit itself uses only the longest run of full-width
-    rows, so a narrower part (the smaller of two merged packages, a sloughed layer) never reaches it;
-    here every row is searched for the clear edge nearest the fitted line: the straight side of a sound
-    cylinder or cone stays within about a tenth of a pixel of it, a step shows its height."""
-    rows = _probe_rows(package)
-    if rows is None:
-        return 0.0
-    planes = sil.planes or (gray[0], gray[0])
-    return max(_plane_bend_px(gray, planes[k], rows, side, line, M, D, R, P)
-               for k, (side, line) in enumerate((("left", sil.left), ("right", sil.right))))
-
-
 def _probe_rows(package: Region) -> NDArray[np.int64] | None:
     """The middle 80 % of a package's rows, or None where it is too short to probe."""
     rows, _, _ = package.row_extent()
@@ -574,37 +560,54 @@ def _plane_bend_px(gray: Planes, plane: NDArray[np.float32], rows: NDArray[np.in
     return min(_side_bend_px(p, rows, guess, side, line, M, D, R, P) for p in planes)
 
 
-def _straight_sides(calib: StereoCalibration, packages: tuple[Region, Region], grays: tuple[Planes, Planes],
-                    sils: tuple[Silhouette, Silhouette]) -> Callable[[int, int, int], bool]:
-    """``straight(eye, side, alternative)`` for ``_consistent_sides``: the alternative's bend is within the
-    shape rules' limit (computed once per alternative)."""
-    rect = calib.rect
-    eyes = ((calib.M1, calib.D1, rect.R1, rect.P1), (calib.M2, calib.D2, rect.R2, rect.P2))
-    limit = ShapeRules().max_bend_px
-    cache: dict[tuple[int, int, int], bool] = {}
+class _SideBends:
+    """How far each side of the package departs from its fitted line, in both eyes and for each of its
+    alternatives (``edges.Silhouette.alternatives``), probed once each: the choice of sides
+    (``_consistent_sides``) and the shape rule (``_shape``) both read it.
 
-    def straight(eye: int, side: int, alt: int) -> bool:
+    The probe looks at the middle 80 % of *all* the package's rows (``edges.bend_px``, px). The silhouette
+    fit itself uses only the longest run of full-width rows, so a narrower part (the smaller of two merged
+    packages, a sloughed layer) never reaches it; here every row is searched for the clear edge nearest the
+    fitted line: the straight side of a sound cylinder or cone stays within about a tenth of a pixel of it,
+    a step shows its height. A package too short to probe bends by 0.
+    """
+
+    def __init__(self, calib: StereoCalibration, packages: tuple[Region, Region], grays: tuple[Planes, Planes],
+                 sils: tuple[Silhouette, Silhouette]) -> None:
+        rect = calib.rect
+        self._eyes = ((calib.M1, calib.D1, rect.R1, rect.P1), (calib.M2, calib.D2, rect.R2, rect.P2))
+        self._packages, self._grays, self._sils = packages, grays, sils
+        self._limit = ShapeRules().max_bend_px
+        self._cache: dict[tuple[int, int, int], float] = {}
+
+    def bend(self, eye: int, side: int, alt: int) -> float:
+        """Side ``side`` (0 left) of eye ``eye`` (0 left) as its alternative ``alt`` (0: the located one)."""
         key = (eye, side, alt)
-        if key not in cache:
-            rows = _probe_rows(packages[eye])
-            sil = sils[eye]
+        if key not in self._cache:
+            rows = _probe_rows(self._packages[eye])
+            sil, gray = self._sils[eye], self._grays[eye]
             if rows is None:
-                cache[key] = True
+                self._cache[key] = 0.0
             else:
                 if alt == 0:  # the located side: no need to find the alternatives
-                    line, plane = (sil.left, sil.right)[side], (sil.planes or (grays[eye][0],) * 2)[side]
+                    line, plane = (sil.left, sil.right)[side], (sil.planes or (gray[0],) * 2)[side]
                 else:
                     line, plane = sil.alternatives[side][alt].line, sil.alternatives[side][alt].plane
-                cache[key] = _plane_bend_px(grays[eye], plane, rows, ("left", "right")[side], line,
-                                            *eyes[eye]) <= limit
-        return cache[key]
+                self._cache[key] = _plane_bend_px(gray, plane, rows, ("left", "right")[side], line, *self._eyes[eye])
+        return self._cache[key]
 
-    return straight
+    def straight(self, eye: int, side: int, alt: int) -> bool:
+        """Whether that side is within the shape rules' bend limit."""
+        return self.bend(eye, side, alt) <= self._limit
+
+    def worst(self, picks: tuple[tuple[int, int], tuple[int, int]]) -> float:
+        """The largest bend of the four sides chosen (per eye: left and right alternative)."""
+        return max(self.bend(e, k, picks[e][k]) for e in (0, 1) for k in (0, 1))
 
 
 def _side_bend_px(plane: NDArray[np.float32], rows: NDArray[np.int64], guess: FloatArray, side: str, line: EdgeLine,
                   M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray) -> float:
-    """``_straightness_px`` of one side on one plane: inf where most rows show no edge near the line."""
+    """``_SideBends.bend`` of one side on one plane: inf where most rows show no edge near the line."""
     found = find_edge_points(plane, rows, guess, side, refine_px=STRAIGHTNESS_SEARCH_PX)
     if len(found.x) < 20:
         return float("inf")  # most rows show no edge near the line: not a clean silhouette
