@@ -143,6 +143,8 @@ class ReplaySource:
                 raise SourceError(f"cannot read recording {self.path} (not a video OpenCV can decode?)")
             self._cap = cap
             self._count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+            if self._count <= 0:  # a stream without a frame count cannot be matched to its manifest
+                raise SourceError(f"recording {self.path} gives no frame count (not a file of frames?)")
         self._stations = read_manifest(self.manifest, self._count)
         self._index = self._index % self._count if self._count else 0
         self._seek(self._index)
