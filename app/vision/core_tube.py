@@ -119,7 +119,7 @@ def tangent_generators(point: FloatArray, direction: FloatArray, radius_mm: floa
     return lines[0], lines[1]
 
 
-def _columns(pts: FloatArray, eye: Eye, rows: NDArray[np.int64]) -> FloatArray:
+def columns_on_rows(pts: FloatArray, eye: Eye, rows: NDArray[np.int64]) -> FloatArray:
     """Raw column on each raw row of the curve that 3-D points (n, 3) project to in ``eye``."""
     uv = cv2.projectPoints(pts.reshape(-1, 1, 3), eye.rvec, eye.tvec, eye.M, eye.D)[0].reshape(-1, 2)
     order = np.argsort(uv[:, 1])
@@ -209,7 +209,7 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
             gens = tangent_generators(axis_point_mm, axis_dir, radius, eyes[e].centre_mm, half)
             if gens is None:
                 continue
-            left_c, right_c = sorted((_columns(g, eyes[e], rows) for g in gens), key=lambda c: float(np.mean(c)))
+            left_c, right_c = sorted((columns_on_rows(g, eyes[e], rows) for g in gens), key=lambda c: float(np.mean(c)))
             runs = [_longest_run(_hits(grad, level, x0, c), start_within) for c in (left_c, right_c)]
             first, last = max(r[0] for r in runs), min(r[0] + r[1] for r in runs)
             if last - first > per_eye.get(e, (0,))[0]:

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from app.vision import baselines
 from app.vision.camera import StereoCalibration, check_pair
-from app.vision.core_tube import find_core_tube
+from app.vision.core_tube import Eye, columns_on_rows, find_core_tube
 from app.vision.edges import Silhouette, bend_px, find_edge_points, measure_silhouette, rectify_points
 from app.vision.errors import InputError, NoBobbinError, VisionError
 from app.vision.localise import Candidate, Region, Roi, load_template, locate_bobbins
@@ -303,20 +303,7 @@ def _axis_columns(fit: CircleFit, calib: StereoCalibration, eye: str, rows: NDAr
     # itself far outside the image and would give nonsense columns.
     t = np.linspace(-0.45, 0.45, 181) * float(point[2])
     pts = point[None, :] + t[:, None] * direction[None, :]
-    if eye == "left":
-        M, D, rvec, tvec = calib.M1, calib.D1, np.zeros(3), np.zeros(3)
-    else:
-        M, D = calib.M2, calib.D2
-        rvec, tvec = cv2.Rodrigues(calib.R)[0].ravel(), calib.T.astype(np.float64)
-    return _columns_on_rows(pts, rvec, tvec, M, D, rows)
-
-
-def _columns_on_rows(pts: FloatArray, rvec: FloatArray, tvec: FloatArray, M: FloatArray, D: FloatArray,
-                     rows: NDArray[np.int64]) -> FloatArray:
-    """Raw-image column, on each raw row, of the curve that the 3-D points (N, 3) project to."""
-    uv = cv2.projectPoints(pts.reshape(-1, 1, 3), rvec, tvec, M, D)[0].reshape(-1, 2)
-    order = np.argsort(uv[:, 1])
-    return np.interp(rows.astype(float), uv[order, 1], uv[order, 0])
+    return columns_on_rows(pts, Eye.both(calib)[0 if eye == "left" else 1], rows)
 
 
 def _near_border(regions: list[Region | None], size: tuple[int, int], margin: int) -> bool:
@@ -574,8 +561,7 @@ class _SideBends:
 
     def __init__(self, calib: StereoCalibration, packages: tuple[Region, Region], grays: tuple[Planes, Planes],
                  sils: tuple[Silhouette, Silhouette]) -> None:
-        rect = calib.rect
-        self._eyes = ((calib.M1, calib.D1, rect.R1, rect.P1), (calib.M2, calib.D2, rect.R2, rect.P2))
+        self._eyes = Eye.both(calib)
         self._packages, self._grays, self._sils = packages, grays, sils
         self._limit = ShapeRules().max_bend_px
         self._cache: dict[tuple[int, int, int], float] = {}
@@ -593,7 +579,8 @@ class _SideBends:
                     line, plane = (sil.left, sil.right)[side], (sil.planes or (gray[0],) * 2)[side]
                 else:
                     line, plane = sil.alternatives[side][alt].line, sil.alternatives[side][alt].plane
-                self._cache[key] = _plane_bend_px(gray, plane, rows, ("left", "right")[side], line, *self._eyes[eye])
+                e = self._eyes[eye]
+                self._cache[key] = _plane_bend_px(gray, plane, rows, ("left", "right")[side], line, e.M, e.D, e.R, e.P)
         return self._cache[key]
 
     def straight(self, eye: int, side: int, alt: int) -> bool:
