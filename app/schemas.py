@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import UTC, datetime
 from typing import Annotated, Generic, Literal, TypeVar
 
-from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field, PlainSerializer
+from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field, PlainSerializer, StringConstraints
 
 T = TypeVar("T")
 
@@ -40,6 +40,23 @@ def in_utc(value: datetime) -> datetime:
 UtcInput = Annotated[AwareDatetime, AfterValidator(in_utc)]
 
 
+def no_nul(value: str) -> str:
+    """Refuse U+0000: PostgreSQL cannot store it in text (a 500 from the driver), and no name or note needs it."""
+    if "\x00" in value:
+        raise ValueError("contains a NUL character (U+0000), which cannot be stored")
+    return value
+
+
+# Every string a client sends is bounded and NUL-free; these are the bounds (docs/mes-api.md).
+ClientId = Annotated[str, StringConstraints(min_length=1, max_length=128), AfterValidator(no_nul)]
+Name = Annotated[str, StringConstraints(min_length=1, max_length=64), AfterValidator(no_nul)]
+Note = Annotated[str, StringConstraints(max_length=500), AfterValidator(no_nul)]
+# A flag is a word of the pipeline's vocabulary (low_match_score, partial_occlusion, ...), never free text:
+# bounded so that one reading's flags stay a few hundred bytes in every margin poll.
+FLAG_PATTERN = r"^[a-z][a-z0-9_]*$"
+Flag = Annotated[str, StringConstraints(min_length=1, max_length=48, pattern=FLAG_PATTERN)]
+
+
 class RadiusProfile(_Model):
     """A cone's radius along the visible package (mm): top, middle, bottom of the image, and its large end."""
 
@@ -50,8 +67,8 @@ class RadiusProfile(_Model):
 
 
 class MeasurementCreate(_Model):
-    client_id: str = Field(min_length=1, max_length=128, description="unique per measurement; retries reuse it")
-    spindle_id: str = Field(min_length=1, max_length=64)
+    client_id: ClientId = Field(description="unique per measurement; retries reuse it")
+    spindle_id: Name
     measured_at: UtcInput
     radius_mm: float = Field(gt=0, lt=1000)
     core_radius_mm: float | None = Field(default=None, gt=0, lt=1000)
@@ -59,11 +76,11 @@ class MeasurementCreate(_Model):
     margin_mm: float | None = Field(default=None, ge=-1000, lt=1000)
     uncertainty_mm: float = Field(ge=0, lt=1000)
     distance_mm: float | None = Field(default=None, gt=0, lt=100000)
-    flags: list[str] = Field(default_factory=list, max_length=32)
+    flags: list[Flag] = Field(default_factory=list, max_length=32)
     method: Literal["geometric", "lsq", "monocular", "sgbm"] = "geometric"
     source: Literal["patrol", "adhoc"] = "patrol"
-    camera_id: str | None = Field(default=None, max_length=64)
-    station: str | None = Field(default=None, max_length=64)
+    camera_id: Name | None = None
+    station: Name | None = None
     shape: Literal["cylinder", "cone", "unknown"] | None = Field(
         default=None, description="package shape seen (issue 6); cone: radius_mm is the mid-height radius")
     half_angle_deg: float | None = Field(default=None, gt=-45, lt=45, description="cone half-angle")
@@ -198,9 +215,9 @@ class MachineDetail(BaseModel):
 
 class ReplacementCreate(_Model):
     replaced_at: UtcInput | None = Field(default=None, description="default: now")
-    operator: str | None = Field(default=None, max_length=64)
-    note: str | None = Field(default=None, max_length=500)
-    client_id: str | None = Field(default=None, min_length=1, max_length=128)
+    operator: Name | None = None
+    note: Note | None = None
+    client_id: ClientId | None = None
 
 
 class ReplacementPublic(BaseModel):
@@ -221,8 +238,8 @@ class WorkerHeartbeatCreate(_Model):
     last_frame_at: UtcInput | None = None
     camera_state: Literal["starting", "running", "stalled", "failed", "ended", "stopped"]
     queue_length: int = Field(ge=0, le=100_000_000, description="measurements waiting in the worker's queue")
-    last_station: str | None = Field(default=None, max_length=64)
-    errors: list[Annotated[str, Field(max_length=500)]] = Field(default_factory=list, max_length=20,
+    last_station: Name | None = None
+    errors: list[Note] = Field(default_factory=list, max_length=20,
                                                                 description="recent problems, newest last")
     started_at: UtcInput | None = Field(default=None, description="when the worker started (its counters' origin)")
     frames: int = Field(default=0, ge=0, le=COUNTER_MAX, description="good frames handed over since the start")
