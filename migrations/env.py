@@ -38,9 +38,34 @@ def run_migrations_online() -> None:
 
         url = load_settings().database_url
     engine = make_engine(url)
-    with engine.begin() as conn:
-        _run(conn)
-    engine.dispose()
+    try:
+        with engine.connect() as conn:
+            if conn.dialect.name == "sqlite":
+                _run_sqlite(conn)
+            else:
+                with conn.begin():
+                    _run(conn)
+    finally:
+        engine.dispose()
+
+
+def _run_sqlite(conn: Connection) -> None:
+    """SQLite changes a table by building a new one and dropping the old (batch mode). With foreign keys on,
+    that drop cascades: a downgrade that rebuilt ``measurements`` emptied ``spindle_state`` (issue 14). So
+    foreign keys are off while migrating, which SQLite allows only outside a transaction, and checked after:
+    a migration that leaves a dangling reference fails instead of committing it."""
+    conn.exec_driver_sql("PRAGMA foreign_keys=OFF")
+    conn.commit()
+    try:
+        with conn.begin():
+            _run(conn)
+            dangling = conn.exec_driver_sql("PRAGMA foreign_key_check").fetchall()
+            if dangling:
+                raise RuntimeError(f"migration left {len(dangling)} dangling foreign key(s), first: {dangling[0]}; "
+                                   "nothing was changed")
+    finally:
+        conn.exec_driver_sql("PRAGMA foreign_keys=ON")
+        conn.commit()
 
 
 if context.is_offline_mode():

@@ -63,3 +63,81 @@ def test_service_refuses_a_schema_that_is_behind(tmp_path: Path) -> None:
                         timeout=120)
     head = migrate.head_revision(env["YARN_DATABASE_URL"])
     assert up.returncode == 0 and f"schema revision: {head} (head {head})" in up.stdout
+
+
+def _populate(database_url: str, layout_yaml: str, folder: Path) -> None:
+    """A shop with history in every table, written through the store as the service writes it."""
+    from datetime import UTC, datetime, timedelta
+
+    from app.db.engine import make_sessionmaker
+    from app.layout import load_layout
+    from app.schemas import MeasurementCreate, WorkerHeartbeatCreate
+    from app.store import record_heartbeat, record_replacement, store_measurements, sync_layout
+
+    path = folder / "layout.yaml"
+    path.write_text(layout_yaml)
+    layout = load_layout(path)
+    engine = make_engine(database_url)
+    t0 = datetime(2026, 12, 13, 8, tzinfo=UTC)
+    try:
+        with make_sessionmaker(engine)() as session:
+            sync_layout(session, layout)
+            session.commit()
+            items = [MeasurementCreate(client_id=f"c{i}-{sid}", spindle_id=sid, measured_at=t0 + timedelta(minutes=10 * i),
+                                       radius_mm=80.0 - i, uncertainty_mm=0.05, core_radius_mm=19.0,
+                                       core_source="measured", flags=["low_match_score"] if i == 2 else [],
+                                       shape="cylinder", camera_id="cam", station=f"S-{sid}")
+                     for i in range(4) for sid in layout.spindles]
+            store_measurements(session, items, layout)
+            record_replacement(session, "M1-4", t0 + timedelta(hours=2), "ana", "swap", "rep-1")
+            record_heartbeat(session, "robot-1", WorkerHeartbeatCreate(camera_state="running", queue_length=3,
+                                                                       last_station="S-M1-1", frames=12),
+                             t0 + timedelta(hours=1))
+    finally:
+        engine.dispose()
+
+
+def _tables(database_url: str) -> dict[str, dict[str, list[tuple[object, ...]]]]:
+    """Every table's rows, sorted, column by column: {table: {column: values in row order}}."""
+    from sqlalchemy import MetaData, select
+
+    engine = make_engine(database_url)
+    try:
+        meta = MetaData()
+        meta.reflect(engine)
+        out: dict[str, dict[str, list[tuple[object, ...]]]] = {}
+        with engine.connect() as conn:
+            for name, table in meta.tables.items():
+                if name == "alembic_version":
+                    continue
+                cols = sorted(c.name for c in table.columns)
+                key = [table.c[c.name] for c in table.primary_key.columns]
+                rows = conn.execute(select(*[table.c[c] for c in cols]).order_by(*key)).all()
+                out[name] = {c: [repr(r[i]) for r in rows] for i, c in enumerate(cols)}  # type: ignore[misc]
+        return out
+    finally:
+        engine.dispose()
+
+
+def test_a_downgrade_and_upgrade_keep_every_row(database_url: str, tmp_path: Path) -> None:
+    """Issue 14: on SQLite, the batch rebuild of ``measurements`` ran with foreign keys on, and the delete
+    cascaded: `db downgrade` emptied spindle_state (12 rows to 0). Each step down and back up must keep every
+    row of every table; only what a step drops (its columns, its table) is gone after it."""
+    from tests.conftest import TEST_LAYOUT
+
+    migrate.upgrade(database_url)
+    _populate(database_url, TEST_LAYOUT, tmp_path)
+    before = _tables(database_url)
+    assert all(before[t] and len(next(iter(before[t].values()))) > 0 for t in TABLES), "every table holds rows"
+    for revision in ("0003", "0002", "0001"):
+        migrate.downgrade(database_url, revision)
+        down = _tables(database_url)
+        for table, columns in down.items():
+            for column, values in columns.items():
+                assert values == before[table][column], f"downgrade to {revision}: {table}.{column} changed"
+        migrate.upgrade(database_url)
+        up = _tables(database_url)
+        for table, columns in down.items():
+            for column, values in columns.items():
+                assert up[table][column] == values, f"upgrade from {revision}: {table}.{column} changed"
+        assert set(up) == set(before)
