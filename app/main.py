@@ -12,6 +12,7 @@ from multiprocessing import get_context
 from typing import Any
 
 from fastapi import FastAPI
+from sqlalchemy import Engine
 
 from app import __version__
 from app.api import errors
@@ -28,10 +29,10 @@ from app.api.routes import (
     workers,
 )
 from app.db.engine import make_engine, make_sessionmaker
-from app.db.migrate import check_at_head, upgrade
-from app.layout import load_layout
+from app.db.migrate import SchemaError, check_at_head, upgrade
+from app.layout import Layout, LayoutError, load_layout
 from app.lifeline import die_with_parent
-from app.settings import Settings, load_settings
+from app.settings import Settings, SettingsError, load_settings
 from app.store import sync_layout
 
 log = logging.getLogger("yarn_margin")
@@ -47,11 +48,23 @@ def _prepare_database(settings: Settings) -> None:
         engine.dispose()
 
 
-def create_app(settings: Settings | None = None) -> FastAPI:
+def create_app(settings: Settings | None = None, *, refuse_old_schema: bool = True) -> FastAPI:
     """Build the service. Settings are validated, the schema checked (or upgraded with YARN_AUTO_UPGRADE)
-    and the layout loaded here, so that a bad start fails at once with a clear message."""
+    and the layout loaded here, so that a bad start fails at once with a clear message.
+
+    ``refuse_old_schema=False`` (plain ``uvicorn app.main:app``, which cannot refuse to start with a
+    message): a schema that is behind starts the service degraded instead. ``/health`` answers,
+    ``/health/ready`` is 503 naming the command to run, every other route is 503 problem+json, and the
+    service recovers by itself once the schema is at head."""
     settings = settings or load_settings()
-    _prepare_database(settings)
+    schema_problem: str | None = None
+    try:
+        _prepare_database(settings)
+    except SchemaError as exc:
+        if refuse_old_schema:
+            raise
+        schema_problem = str(exc)
+        log.error("not serving until the schema is upgraded: %s", exc)
     layout = load_layout(settings.layout) if settings.layout else None
 
     @asynccontextmanager
@@ -59,7 +72,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         engine = make_engine(settings.database_url)
         app.state.engine = engine
         app.state.sessionmaker = make_sessionmaker(engine)
-        if layout is not None:
+        if app.state.schema.problem is None and layout is not None:
             with app.state.sessionmaker() as session:
                 sync_layout(session, layout)
                 session.commit()
@@ -82,13 +95,68 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.layout = layout
     app.state.metrics = metrics.Metrics.create()
     app.state.measure_in_flight = 0
+    app.state.schema = _SchemaGate(schema_problem, settings, layout)
     errors.install(app)
     for module in (health, spindles, predictions, machines, measurements, measure, dashboard, metrics, admin,
                    workers):
         app.include_router(module.router)
 
+    app.add_middleware(_SchemaGuard, gate=app.state.schema)
     app.add_middleware(_RequestMetrics, metrics=app.state.metrics)
     return app
+
+
+class _SchemaGate:
+    """Whether the schema is at head. Once it is, it stays so for this process (the service never
+    downgrades); while it is not, it is checked again at most every RECHECK_S, and the layout is synced
+    into the database the moment it is."""
+
+    RECHECK_S = 5.0
+
+    def __init__(self, problem: str | None, settings: Settings, layout: Layout | None) -> None:
+        self.problem, self.settings, self.layout = problem, settings, layout
+        self._checked_at = time.monotonic()
+
+    def current(self, engine: Engine) -> str | None:
+        if self.problem is None or time.monotonic() - self._checked_at < self.RECHECK_S:
+            return self.problem
+        self._checked_at = time.monotonic()
+        try:
+            check_at_head(engine, self.settings.database_url)
+        except SchemaError as exc:
+            self.problem = str(exc)
+            return self.problem
+        except Exception as exc:  # the database itself is unreachable: /health/ready reports that
+            log.warning("schema check failed: %s: %s", type(exc).__name__, exc)
+            return self.problem
+        if self.layout is not None:
+            with make_sessionmaker(engine)() as session:
+                sync_layout(session, self.layout)
+                session.commit()
+        log.info("schema is at head now: serving")
+        self.problem = None
+        return None
+
+
+class _SchemaGuard:
+    """503 problem+json on every route but the health checks while the schema is behind (see create_app)."""
+
+    OPEN = ("/health", "/health/ready")
+
+    def __init__(self, app: Callable[..., Awaitable[None]], gate: _SchemaGate) -> None:
+        self.app, self.gate = app, gate
+
+    async def __call__(self, scope: dict[str, Any], receive: Callable[..., Any], send: Callable[..., Any]) -> None:
+        if scope["type"] != "http" or self.gate.problem is None or scope["path"] in self.OPEN:
+            await self.app(scope, receive, send)
+            return
+        problem = self.gate.current(scope["app"].state.engine)
+        if problem is None:
+            await self.app(scope, receive, send)
+            return
+        response = errors.problem_response(503, "Service unavailable", f"schema: {problem}", kind="schema-behind",
+                                           headers={"Retry-After": "30"})
+        await response(scope, receive, send)
 
 
 class _RequestMetrics:
@@ -120,14 +188,27 @@ class _RequestMetrics:
 
 
 class _LazyApp:
-    """The ASGI callable uvicorn imports: builds the real app from the environment on first use."""
+    """The ASGI callable uvicorn imports: builds the real app from the environment on first use (uvicorn's
+    lifespan start-up). Settings or a layout that cannot start the service fail that start-up with their
+    message, so uvicorn exits with it; they are never a 500 on every request."""
 
     def __init__(self) -> None:
         self._app: FastAPI | None = None
 
     async def __call__(self, scope: dict[str, Any], receive: Callable[..., Any], send: Callable[..., Any]) -> None:
         if self._app is None:
-            self._app = create_app()
+            try:
+                self._app = create_app(refuse_old_schema=False)
+            except (SettingsError, LayoutError, SchemaError, OSError) as exc:
+                log.error("cannot start: %s", exc)
+                if scope["type"] == "lifespan":
+                    await receive()  # lifespan.startup
+                    await send({"type": "lifespan.startup.failed", "message": f"cannot start: {exc}"})
+                    return
+                response = errors.problem_response(503, "Service unavailable", f"cannot start: {exc}",
+                                                   kind="not-configured")
+                await response(scope, receive, send)
+                return
         await self._app(scope, receive, send)
 
 

@@ -62,3 +62,53 @@ def test_flags_are_bounded_words(server: Server) -> None:
     r = httpx.post(server.url + "/measurements", json={"measurements": [
         _reading("word-flag", flags=["low_match_score"])]}, headers=W)
     assert r.status_code == 201, r.text
+
+
+def test_plain_uvicorn_on_a_schema_that_is_behind_says_so(tmp_path) -> None:
+    """`uvicorn app.main:app` on an old schema answered every request, /health included, with a plain-text
+    500. Now: /health answers, /health/ready and every route are 503 problem+json naming the command, and
+    the service serves by itself once the schema is upgraded."""
+    import subprocess
+    import sys
+    import time
+
+    from app.db import migrate
+    from tests.conftest import start_server, stop_server
+
+    url = f"sqlite:///{tmp_path / 'behind.db'}"
+    migrate.upgrade(url, "0003")
+    srv = start_server(url, tmp_path, YARN_AUTO_UPGRADE="false")
+    try:
+        assert httpx.get(srv.url + "/health").json() == {"status": "ok"}
+        ready = httpx.get(srv.url + "/health/ready")
+        assert ready.status_code == 503 and "yarn-margin db upgrade" in ready.json()["detail"], ready.text
+        r = httpx.get(srv.url + "/spindles/M1-1/margin", headers=W)
+        assert r.status_code == 503 and r.headers["content-type"].startswith("application/problem+json")
+        assert "yarn-margin db upgrade" in r.json()["detail"] and r.headers["retry-after"]
+        up = subprocess.run([sys.executable, "-m", "app.cli", "db", "upgrade"], env={
+            "YARN_DATABASE_URL": url, "PATH": "/usr/bin:/bin"}, capture_output=True, text=True, timeout=120)
+        assert up.returncode == 0, up.stderr
+        deadline = time.monotonic() + 15
+        while (r := httpx.get(srv.url + "/spindles/M1-1/margin", headers=W)).status_code == 503:
+            assert time.monotonic() < deadline, "the service did not notice the upgrade"
+            time.sleep(0.5)
+        assert r.status_code == 200 and r.json()["spindle"] == "M1-1"
+        assert httpx.get(srv.url + "/health/ready").status_code in (200, 503)
+        assert "Traceback" not in (tmp_path / "server.log").read_text()
+    finally:
+        stop_server(srv)
+
+
+def test_plain_uvicorn_with_a_bad_setting_exits_with_its_name(tmp_path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    from tests.conftest import ROOT, free_port
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith("YARN_")}
+    env.update({"YARN_DATABASE_URL": f"sqlite:///{tmp_path / 'x.db'}", "YARN_STALE_AFTER_S": "-5"})
+    proc = subprocess.run([sys.executable, "-m", "uvicorn", "app.main:app", "--port", str(free_port())], env=env,
+                          cwd=str(ROOT), capture_output=True, text=True, timeout=60)
+    assert proc.returncode != 0
+    assert "YARN_STALE_AFTER_S" in proc.stderr and "Traceback" not in proc.stderr, proc.stderr

@@ -83,7 +83,8 @@ def _populate(database_url: str, layout_yaml: str, folder: Path) -> None:
         with make_sessionmaker(engine)() as session:
             sync_layout(session, layout)
             session.commit()
-            items = [MeasurementCreate(client_id=f"c{i}-{sid}", spindle_id=sid, measured_at=t0 + timedelta(minutes=10 * i),
+            items = [MeasurementCreate(client_id=f"c{i}-{sid}", spindle_id=sid,
+                                       measured_at=t0 + timedelta(minutes=10 * i),
                                        radius_mm=80.0 - i, uncertainty_mm=0.05, core_radius_mm=19.0,
                                        core_source="measured", flags=["low_match_score"] if i == 2 else [],
                                        shape="cylinder", camera_id="cam", station=f"S-{sid}")
