@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -87,8 +88,10 @@ def build_parser() -> _Parser:
     cal.add_argument("--pairs", required=True, type=Path,
                      help="folder of left*/right* image pairs, or of side-by-side frames")
     cal.add_argument("--board", type=_board, default=(9, 6), help="inner corners COLSxROWS (default 9x6)")
-    cal.add_argument("--square-mm", type=_positive, default=25.0, help="chessboard square size in mm")
-    cal.add_argument("--out", required=True, type=Path, help="calibration file to write (OpenCV YAML)")
+    cal.add_argument("--square-mm", type=_positive, required=True,
+                     help="chessboard square size in mm (required: it sets the scale of every measurement)")
+    cal.add_argument("--out", required=True, type=Path,
+                     help="calibration file to write (OpenCV YAML); its folder must exist")
     cal.add_argument("--swap-halves", action="store_true", help="side-by-side frames carry the right eye on the left")
 
     meas = sub.add_parser("measure", help="measure the bobbins in one stereo frame")
@@ -174,9 +177,21 @@ def _pairs_in(folder: Path, swap: bool) -> list[tuple[str, np.ndarray, np.ndarra
     return views
 
 
+def _writable_file(path: Path, option: str) -> None:
+    """A file this command can write: its folder exists and is writable, and it is not a folder itself."""
+    folder = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise CommandError(f"{option} {path} is a folder; give a file name")
+    if not folder.is_dir():
+        raise CommandError(f"{option} {path}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise CommandError(f"{option} {path}: folder {folder} is not writable")
+
+
 def cmd_calibrate(args: argparse.Namespace) -> int:
     from app.vision.calibrate import calibrate_stereo
 
+    _writable_file(args.out, "--out")  # before the minutes of calibration, not after
     views = _pairs_in(args.pairs, args.swap_halves)
     print(f"calibrating from {len(views)} pairs in {args.pairs}, board {args.board[0]}x{args.board[1]}, "
           f"square {args.square_mm:g} mm", flush=True)

@@ -112,3 +112,25 @@ def test_plain_uvicorn_with_a_bad_setting_exits_with_its_name(tmp_path) -> None:
                           cwd=str(ROOT), capture_output=True, text=True, timeout=60)
     assert proc.returncode != 0
     assert "YARN_STALE_AFTER_S" in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+
+
+def test_an_unparseable_calibration_upload_is_a_422_naming_it(server: Server) -> None:
+    """OpenCV 5 raises SystemError on a file it cannot parse: that was a 500 ("the service failed"), logged
+    twice and not counted. Now a 422 naming the upload (not the server's temporary path), and counted."""
+    import cv2
+    import numpy as np
+
+    ok, jpeg = cv2.imencode(".jpg", np.zeros((1080, 3840, 3), np.uint8))
+    assert ok
+    for text in (b"hello, world\n", b"%YAML:1.0\nM1: 5\n", b"\x00\xff garbage"):
+        r = httpx.post(server.url + "/measure", headers=W, files={
+            "frame": ("f.jpg", jpeg.tobytes(), "image/jpeg"), "calibration": ("shop-cam.yaml", text, "text/yaml")})
+        assert r.status_code == 422, r.text
+        body = r.json()
+        assert body["field"] == "calibration" and "shop-cam.yaml" in body["detail"], body
+        assert "/tmp" not in body["detail"] and "not OpenCV FileStorage YAML" in body["detail"]
+    metrics = httpx.get(server.url + "/metrics").text
+    counted = [line for line in metrics.splitlines()
+               if line.startswith('yarn_measure_failures_total{reason="CalibrationError"}')]
+    assert counted and float(counted[0].split()[-1]) >= 3, metrics
+    assert "Traceback" not in (server.folder / "server.log").read_text()

@@ -87,6 +87,16 @@ def test_measure_table_output(files) -> None:
     assert "bobbin(s), method geometric" in proc.stdout and "radius mm" in proc.stdout
 
 
+_WRONG_SHAPE = "%YAML:1.0\n" + "".join(
+    f"{k}: !!opencv-matrix\n  rows: {r}\n  cols: {c}\n  dt: d\n  data: [{', '.join(['1.0'] * (r * c))}]\n"
+    for k, r, c in (("M1", 2, 2), ("D1", 1, 5), ("M2", 3, 3), ("D2", 1, 5), ("R", 3, 3), ("T", 3, 1)))
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
 @pytest.mark.parametrize(("case", "expected"), [
     ("missing", "cannot read image"),
     ("text", "not a JPEG or PNG"),
@@ -98,6 +108,8 @@ def test_measure_table_output(files) -> None:
     ("blank", "no bobbin found"),
     ("bad-roi", "X,Y,W,H"),
     ("no-calibration", "calibration file not found"),
+    ("calibration-not-yaml", "is not OpenCV FileStorage YAML"),
+    ("calibration-wrong-shape", "M1 is 2x2, needs 3x3"),
 ])
 def test_bad_input_is_a_clear_json_error(files, tmp_path, case, expected) -> None:
     cal = str(files["calib"])
@@ -112,6 +124,10 @@ def test_bad_input_is_a_clear_json_error(files, tmp_path, case, expected) -> Non
         "blank": ["--calibration", cal, "--frame", str(files["blank"])],
         "bad-roi": ["--calibration", cal, "--frame", str(files["frame"]), "--roi", "12,abc"],
         "no-calibration": ["--calibration", str(tmp_path / "none.yaml"), "--frame", str(files["frame"])],
+        "calibration-not-yaml": ["--calibration", str(_write(tmp_path / "c.yaml", "hello, world\n")),
+                                 "--frame", str(files["frame"])],
+        "calibration-wrong-shape": ["--calibration", str(_write(tmp_path / "shape.yaml", _WRONG_SHAPE)),
+                                    "--frame", str(files["frame"])],
     }[case]
     message = _json_error(run("measure", *args, "--json"))
     assert expected in message
@@ -150,12 +166,19 @@ def test_calibrate_side_by_side_frames(tmp_path: Path, true_calibration) -> None
 
 
 def test_calibrate_errors(tmp_path: Path) -> None:
-    proc = run("calibrate", "--pairs", str(tmp_path / "none"), "--out", str(tmp_path / "c.yaml"))
+    sq = ("--square-mm", "25")
+    proc = run("calibrate", "--pairs", str(tmp_path / "none"), *sq, "--out", str(tmp_path / "c.yaml"))
     assert proc.returncode == 1 and "is not a folder" in proc.stderr
-    proc = run("calibrate", "--pairs", str(tmp_path), "--board", "nine", "--out", str(tmp_path / "c.yaml"))
+    proc = run("calibrate", "--pairs", str(tmp_path), "--board", "nine", *sq, "--out", str(tmp_path / "c.yaml"))
     assert proc.returncode == 2 and "COLSxROWS" in proc.stderr
-    (tmp_path / "left1.png").write_bytes(b"")
+    # The square size sets the scale of every measurement: it has no silent default (it was 25 mm).
     proc = run("calibrate", "--pairs", str(tmp_path), "--out", str(tmp_path / "c.yaml"))
+    assert proc.returncode == 2 and "--square-mm" in proc.stderr
+    # An --out that cannot be written fails before the calibration runs (it failed after, with a traceback).
+    proc = run("calibrate", "--pairs", str(tmp_path), *sq, "--out", "/no/such/dir/c.yaml")
+    assert proc.returncode == 1 and "/no/such/dir" in proc.stderr and "Traceback" not in proc.stderr
+    (tmp_path / "left1.png").write_bytes(b"")
+    proc = run("calibrate", "--pairs", str(tmp_path), *sq, "--out", str(tmp_path / "c.yaml"))
     assert proc.returncode == 1 and "no matching right" in proc.stderr
     assert not (tmp_path / "c.yaml").exists()
 

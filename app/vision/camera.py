@@ -137,11 +137,67 @@ def _open(path: Path) -> cv2.FileStorage:
         raise CalibrationError(f"calibration file not found: {path}")
     try:
         fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-    except cv2.error as exc:
-        raise CalibrationError(f"calibration file {path} is not OpenCV FileStorage YAML: {exc.msg}") from exc
+    except (cv2.error, SystemError) as exc:  # OpenCV 5.x: SystemError for a file it cannot parse
+        raise CalibrationError(f"calibration file {path.name} is not OpenCV FileStorage YAML "
+                               f"({_opencv_reason(exc)})") from None
     if not fs.isOpened():
         raise CalibrationError(f"calibration file {path} could not be opened as OpenCV FileStorage")
     return fs
+
+
+def _opencv_reason(exc: BaseException) -> str:
+    """OpenCV's own words from an error, without its source path: 'Only collections as YAML streams ...'."""
+    cause = exc.__cause__ or exc.__context__ or exc
+    text = str(cause).strip().splitlines()[-1] if str(cause).strip() else type(cause).__name__
+    return text.split(" error: ", 1)[-1][:200]
+
+
+def _read_file(path: Path) -> tuple[dict[str, FloatArray], dict[str, int], float | None]:
+    """The calibration keys found in one FileStorage file. OpenCV answers a file it cannot parse with
+    cv2.error or, in 5.x, a SystemError from the constructor; both are a CalibrationError here."""
+    fs = _open(path)
+    values: dict[str, FloatArray] = {}
+    sizes: dict[str, int] = {}
+    rms: float | None = None
+    try:
+        for key in ("M1", "D1", "M2", "D2", "R", "T", "R1", "R2", "P1", "P2", "Q"):
+            mat = _read_mat(fs, key)
+            if mat is not None:
+                values[key] = mat
+        for key in ("image_width", "image_height"):
+            val = _read_int(fs, key)
+            if val is not None:
+                sizes[key] = val
+        rms_node = fs.getNode("rms_px")
+        if not rms_node.empty():
+            rms = float(rms_node.real())
+    except (cv2.error, SystemError, ValueError, TypeError) as exc:
+        raise CalibrationError(f"calibration file {path.name} is not OpenCV FileStorage YAML of a stereo "
+                               f"calibration ({_opencv_reason(exc)})") from None
+    finally:
+        fs.release()
+    return values, sizes, rms
+
+
+# Shapes of the stereo_calib keys: a distortion vector has 4, 5, 8, 12 or 14 coefficients (OpenCV's models).
+_SHAPES = {"M1": (3, 3), "M2": (3, 3), "R": (3, 3), "R1": (3, 3), "R2": (3, 3), "P1": (3, 4), "P2": (3, 4),
+           "Q": (4, 4)}
+_SIZES = {"D1": (4, 5, 8, 12, 14), "D2": (4, 5, 8, 12, 14), "T": (3,)}
+
+
+def _check_shapes(values: dict[str, FloatArray | None], where: str) -> None:
+    """Every matrix of the right shape and finite: a wrong one would fail deep inside OpenCV later."""
+    for key, mat in values.items():
+        if mat is None:
+            continue
+        if key in _SHAPES and mat.shape != _SHAPES[key]:
+            raise CalibrationError(f"calibration {where}: {key} is {mat.shape[0]}x{mat.shape[1] if mat.ndim > 1 else 1}"
+                                   f", needs {_SHAPES[key][0]}x{_SHAPES[key][1]}")
+        if key in _SIZES and mat.size not in _SIZES[key]:
+            raise CalibrationError(f"calibration {where}: {key} has {mat.size} values, needs "
+                                   f"{' or '.join(str(n) for n in _SIZES[key])}")
+        if not np.all(np.isfinite(mat)):
+            raise CalibrationError(f"calibration {where}: {key} holds a value that is not finite")
 
 
 def load_calibration(path: str | Path, extrinsics: str | Path | None = None) -> StereoCalibration:
@@ -159,23 +215,15 @@ def load_calibration(path: str | Path, extrinsics: str | Path | None = None) -> 
     sizes: dict[str, int | None] = {}
     rms: float | None = None
     for p in [intr] + ([extr] if extr is not None else []):
-        fs = _open(p)
-        for key in ("M1", "D1", "M2", "D2", "R", "T", "R1", "R2", "P1", "P2", "Q"):
-            mat = _read_mat(fs, key)
-            if mat is not None:
-                values[key] = mat
-        for key in ("image_width", "image_height"):
-            val = _read_int(fs, key)
-            if val is not None:
-                sizes[key] = val
-        rms_node = fs.getNode("rms_px")
-        if not rms_node.empty():
-            rms = float(rms_node.real())
-        fs.release()
+        found_values, found_sizes, found_rms = _read_file(p)
+        values.update(found_values)
+        sizes.update(found_sizes)
+        rms = found_rms if found_rms is not None else rms
     missing = [k for k in ("M1", "D1", "M2", "D2", "R", "T") if values.get(k) is None]
     if missing:
         where = f"{intr}" + (f" + {extr}" if extr else "")
         raise CalibrationError(f"calibration {where} lacks key(s) {', '.join(missing)}")
+    _check_shapes(values, f"{intr}" + (f" + {extr}" if extr else ""))
     width, height = sizes.get("image_width"), sizes.get("image_height")
     image_size = (width, height) if width and height else None
     rect = None
@@ -192,7 +240,12 @@ def load_calibration(path: str | Path, extrinsics: str | Path | None = None) -> 
 def save_calibration(calib: StereoCalibration, path: str | Path) -> None:
     """Write one FileStorage YAML file with the ``stereo_calib`` keys plus image size and rectification."""
     calib = calib.rectified()
-    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+    try:
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+    except (cv2.error, SystemError) as exc:
+        raise CalibrationError(f"cannot write calibration {path} ({_opencv_reason(exc)})") from None
+    if not fs.isOpened():
+        raise CalibrationError(f"cannot write calibration {path}")
     if calib.image_size is not None:
         fs.write("image_width", int(calib.image_size[0]))
         fs.write("image_height", int(calib.image_size[1]))

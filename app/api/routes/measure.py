@@ -102,7 +102,8 @@ async def measure(
         outcome = await loop.run_in_executor(
             state.measure_pool, measure_job.run, images,
             str(settings.calibration) if settings.calibration else None, calib_bytes, rois, method, core_radius_mm,
-            settings.max_upload_pixels)
+            settings.max_upload_pixels, f"calibration upload {calibration.filename!r}" if calibration is not None
+            else "the uploaded calibration")
     finally:
         state.measure_in_flight -= 1
     if "error" in outcome:
