@@ -16,6 +16,7 @@ from sqlalchemy import Engine
 
 from app import __version__
 from app.api import errors
+from app.api.limits import BodyGate
 from app.api.routes import (
     admin,
     dashboard,
@@ -101,6 +102,7 @@ def create_app(settings: Settings | None = None, *, refuse_old_schema: bool = Tr
                    workers):
         app.include_router(module.router)
 
+    app.add_middleware(BodyGate)
     app.add_middleware(_SchemaGuard, gate=app.state.schema)
     app.add_middleware(_RequestMetrics, metrics=app.state.metrics)
     return app

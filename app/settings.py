@@ -46,6 +46,8 @@ class Settings(BaseSettings):
     stale_after_s: float = Field(default=4 * 3600.0, gt=0, description="a measurement older than this is stale")
     auto_upgrade: bool = Field(default=False, description="upgrade the database schema at start instead of refusing")
     max_upload_bytes: int = Field(default=25 * 1024 * 1024, gt=0, description="upload size limit of POST /measure")
+    max_body_bytes: int = Field(default=4 * 1024 * 1024, gt=0,
+                                description="size limit of a JSON request body (a batch of 1000 readings is ~0.6 MB)")
     max_upload_pixels: int = Field(default=40_000_000, gt=0, description="pixel limit per uploaded image")
     measure_workers: int = Field(default=1, ge=1, le=16, description="processes that run POST /measure")
     measure_queue: int = Field(default=2, ge=1, description="POST /measure requests in flight before 503")

@@ -134,3 +134,72 @@ def test_an_unparseable_calibration_upload_is_a_422_naming_it(server: Server) ->
                if line.startswith('yarn_measure_failures_total{reason="CalibrationError"}')]
     assert counted and float(counted[0].split()[-1]) >= 3, metrics
     assert "Traceback" not in (server.folder / "server.log").read_text()
+
+
+def _raw_request(server: Server, head: str, body_parts: list[bytes], pause_s: float = 0.0) -> tuple[int, bytes]:
+    """Send a request by hand on a socket (the head, then each part of the body) and return the status the
+    server answers with, reading as soon as it answers: the server must not wait for a body it refuses."""
+    import socket
+    import time
+    from urllib.parse import urlsplit
+
+    host, port = urlsplit(server.url).hostname, urlsplit(server.url).port
+    with socket.create_connection((host, port), timeout=10) as sock:
+        sock.sendall(head.encode("latin-1"))
+        for part in body_parts:
+            try:
+                sock.sendall(part)
+            except OSError:  # the server answered and closed: what we are looking for
+                break
+            time.sleep(pause_s)
+        data = b""
+        while b"\r\n\r\n" not in data or len(data.split(b"\r\n\r\n", 1)[1]) < _length(data):
+            chunk = sock.recv(65536)
+            if not chunk:
+                break
+            data += chunk
+    return int(data.split(b" ", 2)[1]), data
+
+
+def _length(data: bytes) -> int:
+    for line in data.split(b"\r\n\r\n", 1)[0].split(b"\r\n"):
+        if line.lower().startswith(b"content-length:"):
+            return int(line.split(b":", 1)[1])
+    return 0
+
+
+def test_a_write_without_a_key_is_refused_before_its_body(server: Server) -> None:
+    """Three unauthenticated 200 MB uploads were spooled to /tmp in full before their 401."""
+    import time
+
+    start = time.monotonic()
+    status, data = _raw_request(server, "POST /measure HTTP/1.1\r\nHost: x\r\nContent-Type: multipart/form-data; "
+                                "boundary=b\r\nContent-Length: 200000000\r\n\r\n", [b"--b\r\n"])
+    assert status == 401 and b"application/problem+json" in data
+    assert time.monotonic() - start < 5, "answered without waiting for the 200 MB"
+    status, _ = _raw_request(server, "POST /measurements HTTP/1.1\r\nHost: x\r\nX-API-Key: wrong\r\n"
+                             "Content-Type: application/json\r\nContent-Length: 200000000\r\n\r\n", [b"{"])
+    assert status == 401
+
+
+def test_a_declared_length_above_the_limit_is_a_413_at_once(server: Server) -> None:
+    """A 30 MB upload got its 413 only after the whole body had arrived."""
+    status, data = _raw_request(server, f"POST /measure HTTP/1.1\r\nHost: x\r\nX-API-Key: {WRITER_KEY}\r\n"
+                                "Content-Type: multipart/form-data; boundary=b\r\nContent-Length: 300000000\r\n\r\n",
+                                [b"--b\r\n"])
+    assert status == 413 and b"4 x YARN_MAX_UPLOAD_BYTES" in data
+    status, data = _raw_request(server, f"POST /measurements HTTP/1.1\r\nHost: x\r\nX-API-Key: {WRITER_KEY}\r\n"
+                                "Content-Type: application/json\r\nContent-Length: 50000000\r\n\r\n", [b"{"])
+    assert status == 413 and b"YARN_MAX_BODY_BYTES" in data
+
+
+def test_a_streamed_body_is_cut_off_at_the_limit(server: Server) -> None:
+    """A chunked body has no length to check up front: it is counted as it arrives."""
+    chunk = b"x" * 65536
+    framed = f"{len(chunk):x}\r\n".encode() + chunk + b"\r\n"
+    status, data = _raw_request(server, f"POST /measurements HTTP/1.1\r\nHost: x\r\nX-API-Key: {WRITER_KEY}\r\n"
+                                "Content-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\n",
+                                [framed] * 200)  # 13 MB, above the 4 MB default
+    assert status == 413 and b"YARN_MAX_BODY_BYTES" in data
+    ok = httpx.post(server.url + "/measurements", json={"measurements": [_reading("after-stream")]}, headers=W)
+    assert ok.status_code == 201, "the service goes on serving"

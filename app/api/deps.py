@@ -59,7 +59,7 @@ class Caller:
     role: str | None  # None: an anonymous reader (YARN_PUBLIC_READ)
 
 
-def _presented_key(x_api_key: str | None, authorization: str | None) -> str | None:
+def presented_key(x_api_key: str | None, authorization: str | None) -> str | None:
     if x_api_key:
         return x_api_key
     if authorization and authorization.lower().startswith("bearer "):
@@ -67,7 +67,7 @@ def _presented_key(x_api_key: str | None, authorization: str | None) -> str | No
     return None
 
 
-def _role_of(settings: Settings, key: str) -> str | None:
+def role_of(settings: Settings, key: str) -> str | None:
     digest = hash_key(key)
     role = None
     for entry in settings.api_keys:  # compare with every entry, in constant time, whatever matches
@@ -77,10 +77,10 @@ def _role_of(settings: Settings, key: str) -> str | None:
 
 
 def _caller(settings: Settings, x_api_key: str | None, authorization: str | None) -> Caller | None:
-    key = _presented_key(x_api_key, authorization)
+    key = presented_key(x_api_key, authorization)
     if key is None:
         return None
-    role = _role_of(settings, key)
+    role = role_of(settings, key)
     if role is None:
         raise Problem(401, "Unauthorized", "the API key is not valid", kind="invalid-key",
                       headers={"WWW-Authenticate": "Bearer"})
