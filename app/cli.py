@@ -149,7 +149,9 @@ def build_parser() -> _Parser:
 
     keys = sub.add_parser("keys", help="API keys")
     keys.add_argument("action", choices=["new"])
-    keys.add_argument("--role", choices=["writer", "admin"], required=True)
+    keys.add_argument("--role", choices=["reader", "writer", "admin"], required=True,
+                      help="reader: GET only (the MES); writer: also measurements, replacements, /measure; "
+                      "admin: also layout reload and worker retirement")
     return parser
 
 

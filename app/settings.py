@@ -15,12 +15,12 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, Field, ValidationError, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
-ROLES = ("writer", "admin")
-_KEY_ENTRY = re.compile(r"^(writer|admin):([0-9a-f]{64})$")
+ROLES = ("reader", "writer", "admin")  # each may do what the one before it may
+_KEY_ENTRY = re.compile(r"^(reader|writer|admin):([0-9a-f]{64})$")
 
 
 class ApiKey(BaseModel):
-    role: Literal["writer", "admin"]
+    role: Literal["reader", "writer", "admin"]
     sha256: str
 
 
@@ -83,7 +83,7 @@ class Settings(BaseSettings):
                 m = _KEY_ENTRY.match(entry)
                 if m is None:
                     raise ValueError(
-                        "each entry must be role:sha256-hex with role writer or admin and 64 hex digits "
+                        "each entry must be role:sha256-hex with role reader, writer or admin and 64 hex digits "
                         "(make one with `yarn-margin keys new --role writer`)"
                     )
                 keys.append({"role": m.group(1), "sha256": m.group(2)})

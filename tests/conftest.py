@@ -72,7 +72,7 @@ machines:
   - {id: M2, row: 1, column: 2, spindles: [{position: 1}, {position: 2, id: special}]}
   - {id: M3, row: 2, column: 1, spindles: [{position: 1}]}
 """
-WRITER_KEY, ADMIN_KEY = "writer-secret-key", "admin-secret-key"
+WRITER_KEY, ADMIN_KEY, READER_KEY = "writer-secret-key", "admin-secret-key", "reader-secret-key"
 
 
 def _pg_database(base_url: str) -> Iterator[str]:
@@ -131,7 +131,7 @@ def start_server(database_url: str, folder: Path, port: int | None = None, **env
     environ = {k: v for k, v in os.environ.items() if not k.startswith("YARN_")}
     environ.update({
         "YARN_DATABASE_URL": database_url, "YARN_LAYOUT": str(layout), "YARN_CALIBRATION": str(calib),
-        "YARN_API_KEYS": f"writer:{hash_key(WRITER_KEY)},admin:{hash_key(ADMIN_KEY)}",
+        "YARN_API_KEYS": f"writer:{hash_key(WRITER_KEY)},admin:{hash_key(ADMIN_KEY)},reader:{hash_key(READER_KEY)}",
         "YARN_AUTO_UPGRADE": "true", "YARN_MAX_UPLOAD_BYTES": "8000000", **env,
     })
     log = open(folder / "server.log", "ab")  # noqa: SIM115 - closed with the process

@@ -203,3 +203,35 @@ def test_a_streamed_body_is_cut_off_at_the_limit(server: Server) -> None:
     assert status == 413 and b"YARN_MAX_BODY_BYTES" in data
     ok = httpx.post(server.url + "/measurements", json={"measurements": [_reading("after-stream")]}, headers=W)
     assert ok.status_code == 201, "the service goes on serving"
+
+
+def test_if_none_match_compares_weakly_and_star_matches(server: Server) -> None:
+    """The same tag without W/, or *, gave 200 where RFC 9110's weak comparison gives 304."""
+    url = server.url + "/spindles/M2-1/margin"
+    etag = httpx.get(url, headers=W).headers["etag"]
+    assert etag.startswith('W/"')
+    for given in (etag, etag.removeprefix("W/"), "*", f'"other", {etag.removeprefix("W/")}'):
+        r = httpx.get(url, headers={**W, "If-None-Match": given})
+        assert r.status_code == 304 and r.headers["etag"] == etag, given
+    assert httpx.get(url, headers={**W, "If-None-Match": '"other"'}).status_code == 200
+
+
+def test_openapi_documents_the_problem_answers(server: Server) -> None:
+    spec = httpx.get(server.url + "/openapi.json").json()
+    answers = spec["paths"]["/spindles/{spindle_id}/margin"]["get"]["responses"]
+    for code in ("401", "404", "422", "503"):
+        assert "application/problem+json" in answers[code]["content"], code
+        assert "detail" in answers[code]["content"]["application/problem+json"]["schema"]["properties"]
+    upload = spec["paths"]["/measure"]["post"]["responses"]
+    assert {"401", "403", "413", "415", "422", "503"} <= set(upload)
+
+
+def test_a_reader_key_reads_and_cannot_write(server: Server) -> None:
+    from tests.conftest import READER_KEY
+
+    reader = {"X-API-Key": READER_KEY}
+    assert httpx.get(server.url + "/spindles/M1-1/margin", headers=reader).status_code == 200
+    r = httpx.post(server.url + "/measurements", json={"measurements": [_reading("by-reader")]}, headers=reader)
+    assert r.status_code == 403 and "writer" in r.json()["detail"]
+    r = httpx.post(server.url + "/spindles/M1-1/replacements", json={}, headers=reader)
+    assert r.status_code == 403

@@ -19,7 +19,7 @@ from sqlalchemy.orm import Session
 from app.api.errors import Problem, clock_ahead
 from app.layout import Layout
 from app.schemas import in_utc
-from app.settings import Settings, hash_key
+from app.settings import ROLES, Settings, hash_key
 from app.yarn import ahead_of_clock
 
 
@@ -105,7 +105,7 @@ def _require(role: str):  # type: ignore[no-untyped-def]
         if caller is None:
             raise Problem(401, "Unauthorized", "an API key is required (header X-API-Key or Authorization: Bearer)",
                           kind="missing-key", headers={"WWW-Authenticate": "Bearer"})
-        allowed = {"writer": {"writer", "admin"}, "admin": {"admin"}}[role]
+        allowed = set(ROLES[ROLES.index(role):])  # a role may do what every role before it may
         if caller.role not in allowed:
             raise Problem(403, "Forbidden", f"this needs the {role} role; the key has {caller.role}",
                           kind="wrong-role")

@@ -9,6 +9,7 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from pydantic import BaseModel, ConfigDict, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.schemas import iso_utc
@@ -16,6 +17,32 @@ from app.schemas import iso_utc
 log = logging.getLogger("yarn_margin.api")
 
 PROBLEM_TYPES = "https://yarn-margin.example/problems/"
+
+
+class ProblemDetails(BaseModel):
+    """The body of every error answer (RFC 9457), served as ``application/problem+json``."""
+
+    model_config = ConfigDict(extra="allow")
+
+    type: str = Field(examples=[PROBLEM_TYPES + "unknown-spindle"])
+    title: str
+    status: int
+    detail: str
+    field: str | None = Field(default=None, description="the request field, parameter or header at fault")
+
+
+_MEANINGS = {400: "The request is malformed", 401: "No API key, or one that is not valid",
+             403: "The key's role may not do this", 404: "Not found (the detail names what)",
+             413: "A body, upload or image above its limit", 415: "An upload that is not a JPEG or PNG image",
+             422: "A field that is not valid (the problem's field names it)",
+             503: "Not available now: no layout loaded, the schema behind, or busy (see Retry-After)"}
+
+
+def problem_responses(*codes: int) -> dict[int | str, dict[str, Any]]:
+    """OpenAPI ``responses`` for these error codes, each an ``application/problem+json`` ProblemDetails."""
+    schema = ProblemDetails.model_json_schema()
+    return {code: {"description": _MEANINGS[code], "content": {"application/problem+json": {"schema": schema}}}
+            for code in codes}
 
 
 class Problem(Exception):

@@ -5,11 +5,11 @@ from __future__ import annotations
 from fastapi import APIRouter, Request
 
 from app.api.deps import Admin, SettingsDep
-from app.api.errors import Problem
+from app.api.errors import Problem, problem_responses
 from app.layout import LayoutError, load_layout
 from app.store import sync_layout
 
-router = APIRouter(tags=["admin"])
+router = APIRouter(tags=["admin"], responses=problem_responses(401, 403, 422, 503))
 
 
 @router.post("/admin/layout/reload")

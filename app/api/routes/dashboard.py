@@ -7,11 +7,12 @@ from datetime import UTC, datetime, timedelta
 from fastapi import APIRouter
 
 from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep
+from app.api.errors import problem_responses
 from app.api.routes.predictions import build_plan
 from app.schemas import DashboardMachine, DashboardPublic, WorkerPublic
 from app.store import forecasts, last_measurement_at, margin_view, prediction_view, states, workers
 
-router = APIRouter(tags=["dashboard"])
+router = APIRouter(tags=["dashboard"], responses=problem_responses(401, 422, 503))
 
 # Which spindles need attention first: the emptiest states, then the least yarn left.
 _URGENCY = {"empty": 0, "critical": 1, "low": 2, "stale": 3, "unknown": 4, "ok": 5}

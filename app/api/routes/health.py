@@ -9,13 +9,13 @@ from fastapi.responses import JSONResponse
 from sqlalchemy import text
 
 from app.api.deps import SettingsDep
-from app.api.errors import problem_response
+from app.api.errors import problem_response, problem_responses
 from app.camera_health import camera_problem
 from app.db.migrate import SchemaError, check_at_head
 from app.db.models import WorkerHeartbeat
 from app.store import camera_report, workers
 
-router = APIRouter(tags=["health"])
+router = APIRouter(tags=["health"], responses=problem_responses(503))
 
 
 @router.get("/health")

@@ -7,11 +7,11 @@ from datetime import UTC, datetime
 from fastapi import APIRouter
 
 from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep
-from app.api.errors import Problem
+from app.api.errors import Problem, problem_responses
 from app.schemas import MachineDetail, MachinePublic
 from app.store import forecasts, margin_view, states
 
-router = APIRouter(tags=["machines"])
+router = APIRouter(tags=["machines"], responses=problem_responses(401, 404, 422, 503))
 
 
 def _spindle_ids(layout: LayoutDep, machine_id: str) -> list[str]:

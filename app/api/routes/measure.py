@@ -12,7 +12,7 @@ from starlette.concurrency import run_in_threadpool
 
 from app import measure_job
 from app.api.deps import LayoutDep, SessionDep, SettingsDep, Writer, require_spindle
-from app.api.errors import Problem
+from app.api.errors import Problem, problem_responses
 from app.schemas import MeasurementCreate
 from app.store import store_measurements
 from app.vision.errors import InputError
@@ -20,7 +20,7 @@ from app.vision.imageio import image_dimensions, sniff_format
 from app.vision.localise import Roi
 from app.vision.measure import METHODS
 
-router = APIRouter(tags=["measure"])
+router = APIRouter(tags=["measure"], responses=problem_responses(400, 401, 403, 404, 413, 415, 422, 503))
 
 RETRY_AFTER_S = "5"
 

@@ -7,11 +7,11 @@ from datetime import UTC, datetime
 from fastapi import APIRouter, Request, Response
 
 from app.api.deps import LayoutDep, SessionDep, SettingsDep, Writer, refuse_clock_ahead
-from app.api.errors import Problem
+from app.api.errors import Problem, problem_responses
 from app.schemas import BatchResult, MeasurementBatch
 from app.store import UnknownSpindleError, store_measurements
 
-router = APIRouter(tags=["measurements"])
+router = APIRouter(tags=["measurements"], responses=problem_responses(400, 401, 403, 404, 413, 422, 503))
 
 
 @router.post("/measurements", response_model=BatchResult, status_code=201)

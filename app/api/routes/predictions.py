@@ -10,13 +10,13 @@ from fastapi import APIRouter, Query
 
 from app import schedule
 from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, query_time, require_spindle
-from app.api.errors import Problem
+from app.api.errors import Problem, problem_responses
 from app.forecast import Filter
 from app.schemas import JobPublic, PredictionPublic, SchedulePublic, VisitPublic
 from app.settings import Settings
 from app.store import dues, forecasts, prediction_view
 
-router = APIRouter(tags=["predictions"])
+router = APIRouter(tags=["predictions"], responses=problem_responses(401, 404, 422, 503))
 
 _DURATION = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*(s|m|min|h|d)?\s*$")
 _UNIT_S = {None: 3600.0, "s": 1.0, "m": 60.0, "min": 60.0, "h": 3600.0, "d": 86400.0}

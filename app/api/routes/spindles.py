@@ -20,7 +20,7 @@ from app.api.deps import (
     refuse_clock_ahead,
     require_spindle,
 )
-from app.api.errors import Problem
+from app.api.errors import Problem, problem_responses
 from app.db.models import Measurement, SpindleForecast, SpindleState
 from app.schemas import (
     MarginPublic,
@@ -31,9 +31,18 @@ from app.schemas import (
 )
 from app.store import UnknownSpindleError, forecasts, margin_view, record_replacement, states
 
-router = APIRouter(tags=["spindles"])
+router = APIRouter(tags=["spindles"], responses=problem_responses(400, 401, 403, 404, 413, 422, 503))
 
 StatusName = Literal["ok", "low", "critical", "empty", "stale", "unknown"]
+
+
+def none_match(if_none_match: str, etag: str) -> bool:
+    """RFC 9110 13.1.2: ``*`` matches any current representation, and the list's tags compare weakly
+    (``W/"x"`` and ``"x"`` are the same tag), so a client that drops the ``W/`` still gets its 304."""
+    if if_none_match.strip() == "*":
+        return True
+    opaque = etag.removeprefix("W/")
+    return any(tag.strip().removeprefix("W/") == opaque for tag in if_none_match.split(","))
 
 
 @router.get("/spindles/{spindle_id}/margin", response_model=MarginPublic)
@@ -54,7 +63,7 @@ async def margin(spindle_id: str, response: Response, layout: LayoutDep, session
                          f"{view.prediction_state}".encode()).hexdigest()
     etag = f'W/"{tag[:20]}"'
     headers = {"ETag": etag, "Cache-Control": "no-cache"}
-    if if_none_match is not None and etag in [t.strip() for t in if_none_match.split(",")]:
+    if if_none_match is not None and none_match(if_none_match, etag):
         return Response(status_code=304, headers=headers)
     response.headers.update(headers)
     return view

@@ -9,14 +9,14 @@ from fastapi import APIRouter, Path
 from sqlalchemy.exc import IntegrityError
 
 from app.api.deps import Admin, Reader, SessionDep, SettingsDep, Writer, refuse_clock_ahead
-from app.api.errors import Problem
+from app.api.errors import Problem, problem_responses
 from app.camera_health import camera_problem
 from app.db.models import WorkerHeartbeat
 from app.schemas import WorkerHeartbeatCreate, WorkerPublic
 from app.settings import Settings
 from app.store import camera_report, record_heartbeat, retire_worker, workers
 
-router = APIRouter(tags=["workers"])
+router = APIRouter(tags=["workers"], responses=problem_responses(400, 401, 403, 404, 413, 422, 503))
 
 WorkerId = Annotated[str, Path(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.:-]+$")]
 
