@@ -114,6 +114,7 @@ def _insert(session: Session, items: Sequence[MeasurementCreate], now: datetime,
     out: list[StoredItem] = []
     seen: dict[str, int] = {}
     new_rows: list[Measurement] = []
+    replaced = last_replacements(session, known)
     for m in items:
         if m.client_id in existing:
             out.append(StoredItem(client_id=m.client_id, id=existing[m.client_id], created=False))
@@ -136,7 +137,7 @@ def _insert(session: Session, items: Sequence[MeasurementCreate], now: datetime,
         session.add(row)
         session.flush()
         seen[m.client_id] = row.id
-        _update_state(session, row)
+        _update_state(session, row, replaced.get(row.spindle_id))
         new_rows.append(row)
         out.append(StoredItem(client_id=m.client_id, id=row.id, created=True))
     if layout is not None:
@@ -144,7 +145,19 @@ def _insert(session: Session, items: Sequence[MeasurementCreate], now: datetime,
     return out
 
 
-def _update_state(session: Session, row: Measurement) -> None:
+def last_replacements(session: Session, spindle_ids: Iterable[str]) -> dict[str, datetime]:
+    """When each spindle's bobbin was last changed by an operator (spindles never changed are absent)."""
+    ids = list(spindle_ids)
+    if not ids:
+        return {}
+    rows = session.execute(select(Replacement.spindle_id, func.max(Replacement.replaced_at))
+                           .where(Replacement.spindle_id.in_(ids)).group_by(Replacement.spindle_id))
+    return {sid: as_utc(at) for sid, at in rows if at is not None}
+
+
+def _update_state(session: Session, row: Measurement, replaced_at: datetime | None) -> None:
+    if replaced_at is not None and as_utc(row.measured_at) < replaced_at:
+        return  # a reading of the bobbin taken off: history, never the spindle's current state
     state = session.get(SpindleState, row.spindle_id)
     if state is not None and as_utc(state.measured_at) > as_utc(row.measured_at):
         return  # an older measurement arriving late changes history, not the current state
@@ -189,6 +202,11 @@ def record_replacement(session: Session, spindle_id: str, replaced_at: datetime,
     row = Replacement(spindle_id=spindle_id, replaced_at=replaced_at.astimezone(UTC), operator=operator, note=note,
                       client_id=client_id)
     session.add(row)
+    state = session.get(SpindleState, spindle_id)
+    if state is not None and as_utc(state.measured_at) < replaced_at.astimezone(UTC):
+        # The last reading was of the bobbin taken off: the margin read must not go on showing it (it showed
+        # `low` while the prediction said 0 readings). Until the new bobbin is read, the spindle is unknown.
+        session.delete(state)
     stored = session.get(SpindleForecast, spindle_id)
     # The next reading starts a new series (no need to detect the change).
     _save_forecast(session, spindle_id, fc.replaced(fc.from_json(stored.state if stored else None),

@@ -411,8 +411,10 @@ def test_shape_is_stored_and_a_mismatch_flagged(server: Server) -> None:
 
     # Later than anything the other tests stored on M3-1 (the forecast test's last reading is stamped with its
     # own "now", which on a fast machine is under 2 s ago), so these readings become the spindle's state.
+    # The readings are stamped a few seconds ahead (within YARN_MAX_CLOCK_AHEAD_S): the predictions test
+    # records a bobbin change on M3-1 at its "now", and a reading stamped before a change is history only.
     current = httpx.get(server.url + "/spindles/M3-1/margin", headers=W).json()["measured_at"]
-    now = datetime.now(UTC)
+    now = datetime.now(UTC) + timedelta(seconds=3)
     if current is not None:
         now = max(now, datetime.fromisoformat(current.replace("Z", "+00:00")) + timedelta(seconds=3))
     profile = {"top": 60.1, "middle": 64.0, "bottom": 67.9, "large_end": 67.9}

@@ -235,3 +235,30 @@ def test_a_reader_key_reads_and_cannot_write(server: Server) -> None:
     assert r.status_code == 403 and "writer" in r.json()["detail"]
     r = httpx.post(server.url + "/spindles/M1-1/replacements", json={}, headers=reader)
     assert r.status_code == 403
+
+
+def test_after_a_replacement_the_margin_no_longer_shows_the_old_bobbin(server: Server) -> None:
+    """Right after POST /replacements, /margin still showed the old reading (status low) while /prediction
+    said 0 readings and 1 bobbin change."""
+    from datetime import UTC, datetime, timedelta
+
+    def at(minutes: float) -> str:
+        return (datetime.now(UTC) + timedelta(minutes=minutes)).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+    url = server.url + "/spindles/special/margin"
+    r = httpx.post(server.url + "/measurements", json={"measurements": [
+        _reading("old-bobbin", spindle_id="special", measured_at=at(-10), radius_mm=40.0)]}, headers=W)
+    assert r.status_code == 201 and httpx.get(url, headers=W).json()["status"] == "low"
+    assert httpx.post(server.url + "/spindles/special/replacements", headers=W).status_code == 201  # no body
+    view = httpx.get(url, headers=W).json()
+    assert view["status"] == "unknown" and view["radius_mm"] is None, view
+    # A reading of the old bobbin that arrives late is history, not the spindle's state.
+    r = httpx.post(server.url + "/measurements", json={"measurements": [
+        _reading("old-bobbin-late", spindle_id="special", measured_at=at(-5), radius_mm=39.0)]}, headers=W)
+    assert r.status_code == 201 and httpx.get(url, headers=W).json()["status"] == "unknown"
+    r = httpx.post(server.url + "/measurements", json={"measurements": [
+        _reading("new-bobbin", spindle_id="special", measured_at=at(0.1), radius_mm=108.0)]}, headers=W)
+    view = httpx.get(url, headers=W).json()
+    assert view["status"] == "ok" and view["radius_mm"] == 108.0
+    history = httpx.get(server.url + "/spindles/special/measurements", headers=W).json()
+    assert history["total"] == 3, "every reading is kept as history"

@@ -6,7 +6,7 @@ import hashlib
 from datetime import UTC, datetime
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Header, Query, Response
+from fastapi import APIRouter, Body, Header, Query, Response
 from sqlalchemy import func, select
 
 from app import forecast as fc
@@ -105,12 +105,15 @@ def history(spindle_id: str, layout: LayoutDep, session: SessionDep, _caller: Re
 
 
 @router.post("/spindles/{spindle_id}/replacements", response_model=ReplacementPublic, status_code=201)
-def replace(spindle_id: str, body: ReplacementCreate, layout: LayoutDep, session: SessionDep, response: Response,
-            settings: SettingsDep, _caller: Writer) -> ReplacementPublic:
+def replace(spindle_id: str, layout: LayoutDep, session: SessionDep, response: Response,
+            settings: SettingsDep, _caller: Writer,
+            body: Annotated[ReplacementCreate | None, Body(description="all optional; no body: replaced now")] = None,
+            ) -> ReplacementPublic:
     """An operator records a bobbin change. Retries with the same client_id return the first record (200).
     A change stamped more than YARN_MAX_CLOCK_AHEAD_S in the future is a 422 (it would void the readings
     until then)."""
     require_spindle(layout, spindle_id)
+    body = body or ReplacementCreate()
     now = datetime.now(UTC)
     refuse_clock_ahead(settings, now, [("replaced_at", body.replaced_at)])
     try:
