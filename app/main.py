@@ -30,6 +30,7 @@ from app.api.routes import (
     workers,
 )
 from app.db.engine import make_engine, make_sessionmaker
+from app.db.gate import WriteGate
 from app.db.migrate import SchemaError, check_at_head, upgrade
 from app.layout import Layout, LayoutError, load_layout
 from app.lifeline import die_with_parent
@@ -73,8 +74,10 @@ def create_app(settings: Settings | None = None, *, refuse_old_schema: bool = Tr
         engine = make_engine(settings.database_url)
         app.state.engine = engine
         app.state.sessionmaker = make_sessionmaker(engine)
+        app.state.write_sessionmaker = make_sessionmaker(engine, write=True)
+        app.state.write_gate = WriteGate(settings.database_url)  # SQLite: one writer at a time, in turn
         if app.state.schema.problem is None and layout is not None:
-            with app.state.sessionmaker() as session:
+            with app.state.write_sessionmaker() as session:
                 sync_layout(session, layout)
                 session.commit()
         # spawn, not fork: the server process holds threads and sockets a forked child must not inherit.
@@ -88,6 +91,7 @@ def create_app(settings: Settings | None = None, *, refuse_old_schema: bool = Tr
             yield
         finally:
             app.state.measure_pool.shutdown(wait=False, cancel_futures=True)
+            app.state.write_gate.close()
             engine.dispose()
 
     app = FastAPI(title="Yarn Margin", version=__version__, lifespan=lifespan,
@@ -132,7 +136,7 @@ class _SchemaGate:
             log.warning("schema check failed: %s: %s", type(exc).__name__, exc)
             return self.problem
         if self.layout is not None:
-            with make_sessionmaker(engine)() as session:
+            with make_sessionmaker(engine, write=True)() as session:
                 sync_layout(session, self.layout)
                 session.commit()
         log.info("schema is at head now: serving")

@@ -54,8 +54,7 @@ def _run_sqlite(conn: Connection) -> None:
     that drop cascades: a downgrade that rebuilt ``measurements`` emptied ``spindle_state`` (issue 14). So
     foreign keys are off while migrating, which SQLite allows only outside a transaction, and checked after:
     a migration that leaves a dangling reference fails instead of committing it."""
-    conn.exec_driver_sql("PRAGMA foreign_keys=OFF")
-    conn.commit()
+    _outside_transaction(conn, "PRAGMA foreign_keys=OFF")
     try:
         with conn.begin():
             _run(conn)
@@ -64,8 +63,15 @@ def _run_sqlite(conn: Connection) -> None:
                 raise RuntimeError(f"migration left {len(dangling)} dangling foreign key(s), first: {dangling[0]}; "
                                    "nothing was changed")
     finally:
-        conn.exec_driver_sql("PRAGMA foreign_keys=ON")
-        conn.commit()
+        _outside_transaction(conn, "PRAGMA foreign_keys=ON")
+
+
+def _outside_transaction(conn: Connection, statement: str) -> None:
+    """Run a statement on the driver's connection, with no BEGIN before it (app.db.engine emits one for every
+    statement SQLAlchemy runs)."""
+    dbapi = conn.connection.dbapi_connection
+    assert dbapi is not None
+    dbapi.execute(statement)  # type: ignore[attr-defined]
 
 
 if context.is_offline_mode():

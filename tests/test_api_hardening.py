@@ -262,3 +262,15 @@ def test_after_a_replacement_the_margin_no_longer_shows_the_old_bobbin(server: S
     assert view["status"] == "ok" and view["radius_mm"] == 108.0
     history = httpx.get(server.url + "/spindles/special/measurements", headers=W).json()
     assert history["total"] == 3, "every reading is kept as history"
+
+
+@pytest.mark.parametrize("servers", [1, 2])
+def test_several_robots_writing_to_sqlite_get_no_errors(tmp_path, servers: int) -> None:
+    """8 clients posting 100-reading batches at once got 500 "database is locked" (one server process and
+    two). Now every batch is acknowledged, and every acknowledged reading is stored. A few seconds here;
+    bench/sqlite_writers.py runs the minute of the issue's target."""
+    from bench.sqlite_writers import run_writers
+
+    load = run_writers(f"sqlite:///{tmp_path / 'writers.db'}", tmp_path, servers, clients=8, batch=100, seconds=6)
+    assert not load.errors, load.summary()
+    assert load.acknowledged_batches > 8 and load.stored_readings == load.acknowledged_readings, load.summary()

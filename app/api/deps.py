@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hmac
 from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Annotated
@@ -22,6 +23,8 @@ from app.schemas import in_utc
 from app.settings import ROLES, Settings, hash_key
 from app.yarn import ahead_of_clock
 
+WRITE_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
+
 
 async def get_settings(request: Request) -> Settings:
     settings: Settings = request.app.state.settings
@@ -29,11 +32,30 @@ async def get_settings(request: Request) -> Settings:
 
 
 async def get_session(request: Request) -> AsyncIterator[Session]:
+    """A session for the request; for one that writes, a write session (``write_session``)."""
+    if request.method in WRITE_METHODS:
+        async with write_session(request) as session:
+            yield session
+        return
     session = request.app.state.sessionmaker()
     try:
         yield session
     finally:
         session.close()  # returns the connection to the pool; the work happened in the endpoint
+
+
+@asynccontextmanager
+async def write_session(request: Request) -> AsyncIterator[Session]:
+    """A session whose transactions take SQLite's write lock first (``app.db.engine``), entered through the
+    write gate (``app.db.gate``): on SQLite one writing request at a time, in the order they came, across
+    server processes too. On PostgreSQL the gate is open."""
+    state = request.app.state
+    async with state.write_gate.held():
+        session = state.write_sessionmaker()
+        try:
+            yield session
+        finally:
+            session.close()
 
 
 async def get_layout(request: Request) -> Layout:

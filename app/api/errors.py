@@ -10,6 +10,7 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ConfigDict, Field
+from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.schemas import iso_utc
@@ -104,6 +105,20 @@ def install(app: FastAPI) -> None:
     async def _http(_request: Request, exc: StarletteHTTPException) -> JSONResponse:
         title = _TITLES.get(exc.status_code, "Error")
         return problem_response(exc.status_code, title, str(exc.detail), headers=getattr(exc, "headers", None))
+
+    @app.exception_handler(OperationalError)
+    async def _database(request: Request, exc: OperationalError) -> JSONResponse:
+        # The last resort when the database cannot take the request now: SQLite's write lock held past its
+        # busy timeout (writes take it first, app.db.engine), or the database server gone. Nothing was
+        # stored (the transaction rolled back), so the client may simply retry.
+        busy = "locked" in str(exc.orig) or "busy" in str(exc.orig)
+        log.warning("database %s on %s %s: %s", "busy" if busy else "unavailable", request.method,
+                    request.url.path, str(exc.orig).strip()[:200])
+        return problem_response(503, "Service unavailable",
+                                "the database is busy; nothing was stored, retry shortly" if busy else
+                                "the database is unavailable; nothing was stored, retry shortly",
+                                headers={"Retry-After": "2" if busy else "10"},
+                                kind="database-busy" if busy else "database-unavailable")
 
     @app.exception_handler(Exception)
     async def _unexpected(request: Request, exc: Exception) -> JSONResponse:

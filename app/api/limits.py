@@ -20,14 +20,13 @@ from typing import Any
 
 from starlette.exceptions import HTTPException
 
-from app.api.deps import presented_key, role_of
+from app.api.deps import WRITE_METHODS, presented_key, role_of
 from app.api.errors import problem_response
 from app.settings import Settings
 
 Scope = MutableMapping[str, Any]
 ASGIApp = Callable[[Scope, Callable[..., Any], Callable[..., Any]], Awaitable[None]]
 
-WRITES = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 FORM_OVERHEAD_BYTES = 64 * 1024  # multipart boundaries, headers and the small form fields of /measure
 UPLOAD_FILES = 4  # frame or left + right, and a calibration
 
@@ -44,7 +43,7 @@ class BodyGate:
         self.app = app
 
     async def __call__(self, scope: Scope, receive: Callable[..., Any], send: Callable[..., Any]) -> None:
-        if scope["type"] != "http" or scope["method"] not in WRITES:
+        if scope["type"] != "http" or scope["method"] not in WRITE_METHODS:
             await self.app(scope, receive, send)
             return
         settings: Settings = scope["app"].state.settings

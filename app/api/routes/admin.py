@@ -21,7 +21,7 @@ def reload_layout(request: Request, settings: SettingsDep, _caller: Admin) -> di
         layout = load_layout(settings.layout)
     except LayoutError as exc:
         raise Problem(422, "Invalid layout", str(exc), field="layout", kind="invalid-layout") from None
-    with request.app.state.sessionmaker() as session:
+    with request.app.state.write_sessionmaker() as session:
         sync_layout(session, layout)
         session.commit()
     request.app.state.layout = layout

@@ -11,7 +11,7 @@ from fastapi import APIRouter, File, Form, Request, UploadFile
 from starlette.concurrency import run_in_threadpool
 
 from app import measure_job
-from app.api.deps import LayoutDep, SessionDep, SettingsDep, Writer, require_spindle
+from app.api.deps import LayoutDep, SettingsDep, Writer, require_spindle, write_session
 from app.api.errors import Problem, problem_responses
 from app.schemas import MeasurementCreate
 from app.store import store_measurements
@@ -49,7 +49,7 @@ def _check_image(data: bytes, name: str, max_pixels: int) -> tuple[int, int]:
 
 @router.post("/measure")
 async def measure(
-    request: Request, settings: SettingsDep, layout: LayoutDep, session: SessionDep, _caller: Writer,
+    request: Request, settings: SettingsDep, layout: LayoutDep, _caller: Writer,
     frame: Annotated[UploadFile | None, File(description="one side-by-side frame")] = None,
     left: Annotated[UploadFile | None, File()] = None,
     right: Annotated[UploadFile | None, File()] = None,
@@ -125,7 +125,8 @@ async def measure(
             flags=b["flags"], method=result["method"], source="adhoc", shape=b["shape"],
             half_angle_deg=b["half_angle_deg"], radius_profile_mm=b["radius_profile_mm"],
             yarn_volume_cm3=b["yarn_volume_cm3"])
-        stored = await run_in_threadpool(store_measurements, session, [item], layout)
+        async with write_session(request) as session:  # not for the whole request: measuring takes seconds
+            stored = await run_in_threadpool(store_measurements, session, [item], layout)
         state.metrics.measurements_stored.inc(1)
         result["stored_ids"] = [s.id for s in stored]
     return result
