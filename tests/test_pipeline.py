@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.simulation.synth import Bobbin, Imaging, Scene, bench_scene, render_stereo
+from app.simulation.synth import Bobbin, Imaging, Scene, bench_scene, demo_scene, render_stereo
 from app.vision.errors import InputError, NoBobbinError
 from app.vision.localise import Roi
 from app.vision.measure import MeasureOptions, measure_stereo
@@ -109,8 +109,28 @@ def test_other_methods_measure(method, demo_render, estimated_calibration) -> No
     upper = _nearest(result, scene.bobbins[0])
     if method == "lsq":  # the iterative solver agrees with the geometric one on clean lines
         assert abs(upper.radius_mm - scene.bobbins[0].package_radius_mm) < PIPELINE_WORKSHOP_MM
-    else:  # the baselines measure something bobbin-sized, with their known errors
+    else:  # the baselines measure something bobbin-sized, with their known errors, and say how large
         assert 10.0 < upper.radius_mm < 200.0
+        # Issue 14: they reported the geometric method's 0.03-0.04 mm for errors of 2-20 mm.
+        error = abs(upper.radius_mm - scene.bobbins[0].package_radius_mm)
+        assert upper.uncertainty_mm > 1.0 and error <= 3 * upper.uncertainty_mm, (error, upper.uncertainty_mm)
+
+
+def test_sgbm_reports_a_bobbin_it_cannot_measure(true_calibration) -> None:
+    """Issue 14: without an ROI, SGBM silently dropped a bobbin whose core is hidden (it needs the core's
+    depth). It is now listed as unmeasured, with the reason; the geometric method measures it."""
+    import dataclasses
+
+    scene = demo_scene(1)
+    hidden = dataclasses.replace(scene.bobbins[0], core_length_mm=scene.bobbins[0].package_height_mm)
+    render = render_stereo(true_calibration, dataclasses.replace(scene, bobbins=[hidden, *scene.bobbins[1:]]))
+    geometric = measure_stereo(render.left, render.right, true_calibration)
+    sgbm = measure_stereo(render.left, render.right, true_calibration, options=MeasureOptions(method="sgbm"))
+    assert len(geometric.bobbins) == 2 and not geometric.unmeasured
+    assert len(sgbm.bobbins) == 1 and len(sgbm.unmeasured) == 1
+    box, reason = sgbm.unmeasured[0]
+    assert "core tube" in reason and box == _nearest(geometric, hidden).roi
+    assert sgbm.to_dict()["unmeasured"] == [{"roi": list(box), "reason": reason}]
 
 
 def test_no_bobbin_is_an_error(estimated_calibration) -> None:

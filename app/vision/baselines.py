@@ -18,16 +18,32 @@ from numpy.typing import NDArray
 
 from app.vision.camera import StereoCalibration
 from app.vision.edges import Silhouette
-from app.vision.errors import NoBobbinError
+from app.vision.errors import MethodError
 
 FloatArray = NDArray[np.float64]
 
 
-def monocular_radius_mm(left: Silhouette, focal_px: float, reference_distance_mm: float) -> float:
-    """Half the rectified pixel width at mid-height, scaled at the reference distance."""
+def monocular_radius_mm(left: Silhouette, focal_px: float, reference_distance_mm: float,
+                        working_range_mm: tuple[float, float]) -> tuple[float, float]:
+    """Half the rectified pixel width at mid-height, scaled at the reference distance; and its one-sigma
+    uncertainty (mm).
+
+    The method's error is its scale: a bobbin at distance Z reads Z_ref / Z times its size. Not knowing Z
+    (that is the method) but knowing the bobbin is somewhere in the working range, taken as uniform over
+    it, gives sigma = R * (Z_max - Z_min) / (sqrt(12) Z_ref): 6 % of the radius for 540-671 mm at 600 mm.
+    The chord-for-diameter bias (a further -1 to -3 %) is left in the reading, as the paper does."""
     y = 0.5 * (left.left.y_ref + left.right.y_ref)
     width_px = left.right.x_at(y) - left.left.x_at(y)
-    return 0.5 * width_px * reference_distance_mm / focal_px
+    radius = 0.5 * width_px * reference_distance_mm / focal_px
+    lo, hi = working_range_mm
+    return float(radius), float(radius * (hi - lo) / (np.sqrt(12.0) * reference_distance_mm))
+
+
+# SGBM's disparity error on wound yarn, one sigma, in pixels: chosen from Table 1 (bench/table1.py, stop 18:
+# MAE 16.7 mm over the 27 bobbins in 540-671 mm, i.e. about 4 px of disparity at 600 mm, where one pixel is
+# Z^2 / (f B) = 4 mm). The patches' own spread is far smaller: the errors are systematic (a wrong match
+# repeats along the texture), so the spread alone claimed 5-6 mm for errors of 14.
+SGBM_DISPARITY_ERROR_PX = 4.0
 
 
 @dataclass(frozen=True)
@@ -58,7 +74,8 @@ class SgbmDepth:
             depth = np.where(disp > 0, rect.focal_px * rect.baseline_mm / disp, np.nan).astype(np.float32)
         return cls(depth)
 
-    def _front_depth(self, sil: Silhouette, exclude_rows: tuple[float, float] | None = None) -> float:
+    def _front_depth(self, sil: Silhouette, exclude_rows: tuple[float, float] | None = None
+                     ) -> tuple[float, float]:
         """Median depth over the central fifth of an object's width on the middle of its rows, in the
         rectified left image (where the silhouette lines live); rows inside ``exclude_rows`` are skipped
         (a core's silhouette runs from one stub to the other, behind the package)."""
@@ -77,15 +94,24 @@ class SgbmDepth:
         patch = np.concatenate(values) if values else np.zeros(0, np.float32)
         valid = patch[np.isfinite(patch)]
         if valid.size < 10:
-            raise NoBobbinError("SGBM found no valid disparity on the bobbin")
-        return float(np.median(valid))
+            raise MethodError("SGBM found no valid disparity on the bobbin")
+        median = float(np.median(valid))
+        return median, 1.4826 * float(np.median(np.abs(valid - median)))
 
-    def radius_mm(self, package: Silhouette, core: Silhouette | None, core_radius_mm: float | None) -> float:
-        """Core radius plus the depth of the core's front minus the package's front."""
+    def radius_mm(self, package: Silhouette, core: Silhouette | None, core_radius_mm: float | None,
+                  focal_px: float, baseline_mm: float) -> tuple[float, float]:
+        """Core radius plus the depth of the core's front minus the package's front; and its one-sigma
+        uncertainty (mm).
+
+        The uncertainty is the spread of the two depth patches (robust: 1.4826 MAD), in quadrature, not
+        divided by the square root of their pixel counts: on repetitive yarn SGBM's errors are correlated
+        over whole patches (a wrong match repeats along the texture), so averaging pixels does not reduce
+        them. Its floor is SGBM_DISPARITY_ERROR_PX of disparity at the package's depth on each patch,
+        sqrt(2) e Z^2 / (f B): 23 mm at 600 mm for this camera."""
         if core is None:
-            raise NoBobbinError("the SGBM method needs the core tube in view")
+            raise MethodError("the SGBM method needs the core tube in view")
         if core_radius_mm is None:
-            raise NoBobbinError("the SGBM method needs a core radius (measured or given)")
+            raise MethodError("the SGBM method needs a core radius (measured or given)")
         # The package's straight sides end before its end faces do (the faces' ellipses and the trimmed
         # rows), so rows just beyond them may still be the package's face: of each core stub, only the
         # outer half (furthest from the package) is used.
@@ -95,4 +121,8 @@ class SgbmDepth:
                                                                                     core.right.y_span[1])
         span = (0.5 * (core_top + top) if core_top < top else top, 0.5 * (bottom + core_bottom)
                 if core_bottom > bottom else bottom)
-        return core_radius_mm + (self._front_depth(core, exclude_rows=span) - self._front_depth(package))
+        core_z, core_spread = self._front_depth(core, exclude_rows=span)
+        package_z, package_spread = self._front_depth(package)
+        floor = np.sqrt(2.0) * SGBM_DISPARITY_ERROR_PX * package_z ** 2 / (focal_px * baseline_mm)
+        sigma = max(float(np.hypot(core_spread, package_spread)), float(floor))
+        return core_radius_mm + (core_z - package_z), sigma

@@ -15,3 +15,8 @@ class CalibrationError(VisionError):
 
 class NoBobbinError(VisionError):
     """No bobbin could be located or measured in the images."""
+
+
+class MethodError(NoBobbinError):
+    """A bobbin was found, but the chosen method cannot measure it (SGBM with the core hidden). In a whole
+    frame such a bobbin is reported as unmeasured, never silently dropped."""

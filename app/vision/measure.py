@@ -29,7 +29,7 @@ from app.vision import baselines
 from app.vision.camera import StereoCalibration, check_pair
 from app.vision.core_tube import Eye, columns_on_rows, find_core_tube
 from app.vision.edges import Silhouette, bend_px, find_edge_points, measure_silhouette, rectify_points
-from app.vision.errors import InputError, NoBobbinError, VisionError
+from app.vision.errors import InputError, MethodError, NoBobbinError, VisionError
 from app.vision.localise import Candidate, Region, Roi, load_template, locate_bobbins
 from app.vision.shape import (
     ConeFit,
@@ -143,10 +143,14 @@ class MeasureResult:
     bobbins: list[BobbinMeasurement]
     method: str
     elapsed_ms: float
+    # Whole frame, a baseline method: bobbins found (their geometric reading stands) that the method could
+    # not measure, as (raw left box X, Y, W, H; why). Never silently dropped (issue 14).
+    unmeasured: list[tuple[tuple[int, int, int, int], str]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return {"bobbins": [b.to_dict() for b in self.bobbins], "method": self.method,
-                "elapsed_ms": round(self.elapsed_ms, 2)}
+                "elapsed_ms": round(self.elapsed_ms, 2),
+                "unmeasured": [{"roi": list(box), "reason": reason} for box, reason in self.unmeasured]}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -404,11 +408,15 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
     radius, sigma = pkg.fit.radius_mm, pkg.sigma_mm
     if shape.verdict.shape != "cylinder":
         radius, sigma = shape.cone.radius_mm, shape.sigma_radius_mm
+    # The baselines report their own uncertainty, never the geometric method's (issue 14: 0.03 mm claimed
+    # for errors of 2-20 mm).
     if options.method == "monocular":
-        radius = baselines.monocular_radius_mm(sil_l, rect.focal_px, options.reference_distance_mm)
+        radius, sigma = baselines.monocular_radius_mm(sil_l, rect.focal_px, options.reference_distance_mm,
+                                                      options.working_range_mm)
     elif options.method == "sgbm":
         assert sgbm is not None
-        radius = sgbm.radius_mm(sil_l, c_l if core_source == "measured" else None, core_radius)
+        radius, sigma = sgbm.radius_mm(sil_l, c_l if core_source == "measured" else None, core_radius,
+                                       rect.focal_px, rect.baseline_mm)
 
     # Geometry of the axis, in the left camera frame (rectified frame rotated back by R1^T).
     a_rect, p_rect = axis_fit.axis_dir, axis_fit.axis_point_mm  # a cone's: at the visible mid-height
@@ -782,10 +790,24 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
     cands = locate_bobbins(left, prep.template, min_score=options.min_match_score)
     reasons: list[str] = []
     results = []
-    for cand in cands:
-        m = _try_candidate("cell", cand, right_cands, cands, prep, options, None, trace, reasons, _plausible_stands)
+    unmeasured: list[tuple[tuple[int, int, int, int], str]] = []
+
+    def attempt(what: str, cand: Candidate, right_cands: list[Candidate], cands: list[Candidate],
+                stands: Callable[[BobbinMeasurement, MeasureOptions], None]) -> None:
+        try:
+            m = _try_candidate(what, cand, right_cands, cands, prep, options, None, trace, reasons, stands)
+        except MethodError as exc:
+            # The baseline failed; is there a bobbin there at all? Its geometric reading says so or not.
+            found = _try_candidate(what, cand, right_cands, cands, prep, replace(options, method="geometric"),
+                                   None, None, [], stands)
+            if found is not None:
+                unmeasured.append((found.roi, f"{options.method}: {exc}"))
+            return
         if m is not None:
             results.append(m)
+
+    for cand in cands:
+        attempt("cell", cand, right_cands, cands, _plausible_stands)
     if not results:
         # Issue 10: no cell gave a bobbin; look for packages as pairs of straight sides. Such a candidate is
         # weaker evidence than a closed cell, so its reading is held to ``_side_pair_stands``.
@@ -793,10 +815,10 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
         for cand in pairs:
             band, span = _rectified_band(cand.bbox, prep.calib, options)
             right_pairs = locate_pairs(right, roi=band, distinct=False, span=span)
-            m = _try_candidate("side pair", cand, right_pairs, pairs, prep, options, None, trace, reasons,
-                               _side_pair_stands)
-            if m is not None:
-                results.append(m)
+            attempt("side pair", cand, right_pairs, pairs, _side_pair_stands)
+    if not results and unmeasured:
+        raise MethodError(f"{len(unmeasured)} bobbin(s) found, none measurable by {options.method}: "
+                          f"{unmeasured[0][1]}")
     if not results:
         detail = f"; {len(reasons)} candidate outline(s): {reasons[0]}" if reasons else ""
         if trace is not None:
@@ -806,7 +828,7 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
     results.sort(key=lambda m: (m.roi[1], m.roi[0]))
     if trace is not None:
         trace.notes.extend(_outcome_note(m) for m in results)
-    return MeasureResult(results, options.method, (time.perf_counter() - t0) * 1000.0)
+    return MeasureResult(results, options.method, (time.perf_counter() - t0) * 1000.0, unmeasured)
 
 
 def _plausible_stands(m: BobbinMeasurement, options: MeasureOptions) -> None:
@@ -898,7 +920,7 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     where = ','.join(map(str, roi.as_list()))
     errors: list[str] = []
     for cand in cands[:3]:  # best score first; fall back when the best cannot be measured
-        m = _try_candidate("cell", cand, right_cands, cands, prep, options, roi, trace, errors)
+        m = _roi_candidate("cell", cand, right_cands, cands, prep, options, roi, trace, errors)
         if m is not None:
             return m
     if not cands:
@@ -911,12 +933,25 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
         if trace is not None:
             trace.box("right", (band.x, band.y, band.w, band.h), "search band", "band")
         right_pairs = locate_pairs(right, roi=band, distinct=False, span=span)
-        m = _try_candidate("side pair", cand, right_pairs, pairs, prep, options, roi, trace, errors, _side_pair_stands)
+        m = _roi_candidate("side pair", cand, right_pairs, pairs, prep, options, roi, trace, errors,
+                           _side_pair_stands)
         if m is not None:
             return m
     if not pairs:
         errors.append("no pair of straight package sides")
     raise NoBobbinError(f"no measurable bobbin in ROI {where}: {'; '.join(errors)}")
+
+
+def _roi_candidate(what: str, cand: Candidate, right_cands: list[Candidate], cands: list[Candidate],
+                   prep: _Prepared, options: MeasureOptions, roi: Roi | None, trace: Trace | None, errors: list[str],
+                   stands: Callable[[BobbinMeasurement, MeasureOptions], None] | None = None
+                   ) -> BobbinMeasurement | None:
+    """``_try_candidate`` in an ROI, where a baseline method's failure is one more reason in the ROI's error."""
+    try:
+        return _try_candidate(what, cand, right_cands, cands, prep, options, roi, trace, errors, stands)
+    except MethodError as exc:
+        errors.append(f"{what} {','.join(map(str, cand.bbox))} (score {cand.score:.2f}): {exc}")
+        return None
 
 
 def _try_candidate(what: str, cand: Candidate, right_cands: list[Candidate], cands: list[Candidate],
@@ -931,6 +966,8 @@ def _try_candidate(what: str, cand: Candidate, right_cands: list[Candidate], can
                                     prep.sgbm, trace), cand, cands)
         if stands is not None:
             stands(m, options)  # after _continued: an outline that continues into another part is not clean
+    except MethodError:
+        raise  # the caller decides: an ROI's error, or a whole frame's unmeasured bobbin
     except VisionError as exc:
         errors.append(f"{what} {','.join(map(str, cand.bbox))} (score {cand.score:.2f}): {exc}")
         if trace is not None:
