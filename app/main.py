@@ -12,6 +12,7 @@ from multiprocessing import get_context
 from typing import Any
 
 from fastapi import FastAPI
+from fastapi_offline import FastAPIOffline
 from sqlalchemy import Engine
 
 from app import __version__
@@ -94,8 +95,10 @@ def create_app(settings: Settings | None = None, *, refuse_old_schema: bool = Tr
             app.state.write_gate.close()
             engine.dispose()
 
-    app = FastAPI(title="Yarn Margin", version=__version__, lifespan=lifespan,
-                  description="How much yarn is left on every bobbin, measured with a binocular camera.")
+    # FastAPIOffline: /docs and /redoc load Swagger UI and ReDoc from the service itself, not from a CDN
+    # (an edge box on the shop floor has no internet, and the page was blank there).
+    app = FastAPIOffline(title="Yarn Margin", version=__version__, lifespan=lifespan,
+                         description="How much yarn is left on every bobbin, measured with a binocular camera.")
     app.state.settings = settings
     app.state.layout = layout
     app.state.metrics = metrics.Metrics.create()

@@ -274,3 +274,19 @@ def test_several_robots_writing_to_sqlite_get_no_errors(tmp_path, servers: int) 
     load = run_writers(f"sqlite:///{tmp_path / 'writers.db'}", tmp_path, servers, clients=8, batch=100, seconds=6)
     assert not load.errors, load.summary()
     assert load.acknowledged_batches > 8 and load.stored_readings == load.acknowledged_readings, load.summary()
+
+
+def test_the_api_docs_work_without_internet(server: Server) -> None:
+    """/docs loaded Swagger UI from a CDN, so the page was blank on an edge box with no internet. Every
+    script and stylesheet the pages name is served by the service itself."""
+    import re
+
+    for page in ("/docs", "/redoc"):
+        html = httpx.get(server.url + page).text
+        assets = re.findall(r'(?:src|href)=["\']([^"\']+)["\']', html) + re.findall(r"url: '([^']+)'", html)
+        scripts = [a for a in assets if a.endswith((".js", ".css"))]
+        assert scripts, html
+        for asset in scripts:
+            assert asset.startswith("/"), f"{page} loads {asset} from outside the service"
+            r = httpx.get(server.url + asset)
+            assert r.status_code == 200 and len(r.content) > 1000, asset
