@@ -122,6 +122,9 @@ def build_parser() -> _Parser:
     demo = sub.add_parser("demo", help="render a synthetic HBVCAM frame of a creel and measure it")
     demo.add_argument("--seed", type=int, default=1)
     demo.add_argument("--json", action="store_true")
+    demo.add_argument("--save", type=Path, default=None, metavar="DIR",
+                      help="also write the frame (frame.jpg, side by side), both eyes (left.png, right.png) and the "
+                      "simulated camera's calibration (calibration.yaml) to DIR, to try `measure` or POST /measure on")
 
     serve = sub.add_parser("serve", help="run the API service (settings from YARN_* variables)")
     serve.add_argument("--host", default="127.0.0.1")
@@ -277,6 +280,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     calib = hbvcam_truth()
     scene = demo_scene(args.seed)
     render = render_stereo(calib, scene)
+    if args.save is not None:
+        _save_demo(args.save, render.left, render.right, calib)
     result = measure_stereo(render.left, render.right, calib)
     if args.json:
         print(json.dumps({"truth_radius_mm": [b.package_radius_mm for b in scene.bobbins], **result.to_dict()}))
@@ -284,11 +289,35 @@ def cmd_demo(args: argparse.Namespace) -> int:
     print("Rendered a synthetic HBVCAM frame (3840x1080 side by side) of one creel and measured it:")
     for b in result.bobbins:
         truth = min(scene.bobbins, key=lambda t: float(np.linalg.norm(np.array(t.centre_mm) - b.center_mm)))
+        core = "not visible" if b.core_radius_mm is None else f"{b.core_radius_mm:.2f} mm"
+        margin = "-" if b.margin_mm is None else f"{b.margin_mm:.2f} mm"
         print(f"  bobbin at {b.distance_mm:6.1f} mm: radius {b.radius_mm:7.3f} +- {b.uncertainty_mm:.3f} mm "
-              f"(true {truth.package_radius_mm:.3f}), core {b.core_radius_mm or float('nan'):.2f} mm, "
-              f"margin {b.margin_mm or float('nan'):.2f} mm  {','.join(b.flags)}")
+              f"(true {truth.package_radius_mm:.3f}), core {core}, margin {margin}  {','.join(b.flags)}")
     print(f"measurement took {result.elapsed_ms:.1f} ms")
     return EXIT_OK
+
+
+def _save_demo(folder: Path, left: np.ndarray, right: np.ndarray, calib: StereoCalibration) -> None:
+    """The demo's frame as the camera gives it, both eyes, and the calibration to measure them with."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CommandError(f"--save {folder}: cannot create the folder: {exc.strerror}") from exc
+    for name, image in (("frame.jpg", np.hstack([left, right])), ("left.png", left), ("right.png", right)):
+        if not cv2.imwrite(str(folder / name), image, [cv2.IMWRITE_JPEG_QUALITY, 92]):
+            raise CommandError(f"--save: could not write {folder / name}")
+    save_calibration(calib, folder / "calibration.yaml")
+    print(f"saved frame.jpg, left.png, right.png and calibration.yaml in {folder}", file=sys.stderr)
+
+
+def demo_calibration(folder: Path) -> Path:
+    """The simulated camera's calibration as a file (``serve --demo`` gives it to POST /measure)."""
+    from app.simulation.synth import hbvcam_truth
+
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "demo-calibration.yaml"
+    save_calibration(hbvcam_truth(), path)
+    return path
 
 
 def _examples() -> Path:
@@ -300,11 +329,11 @@ def _examples() -> Path:
 
 def _demo_environment() -> str:
     """Settings of the demo, unless the environment sets them; returns the fresh writer key it made."""
-    import os
-
     examples = _examples()
     defaults = {"YARN_LAYOUT": str(examples / "layout.yaml"), "YARN_PATROL": str(examples / "patrol.yaml"),
                 "YARN_PUBLIC_READ": "true", "YARN_AUTO_UPGRADE": "true", "YARN_WORKER_ID": "demo-robot"}
+    if "YARN_CALIBRATION" not in os.environ:  # POST /measure measures with the simulated camera's calibration
+        defaults["YARN_CALIBRATION"] = str(demo_calibration(Path("data")))
     for name, value in defaults.items():
         os.environ.setdefault(name, value)
     os.environ.pop("YARN_WORKER_KEY", None)  # the demo always prints a key of its own
@@ -313,7 +342,6 @@ def _demo_environment() -> str:
 
 def _worker_key_for_serve() -> str:
     """The key the worker started by `serve` uses: YARN_WORKER_KEY, or a fresh writer key added to the API."""
-    import os
     import secrets
 
     from app.settings import hash_key

@@ -497,6 +497,17 @@ def test_serve_demo_fills_the_dashboard(tmp_path: Path) -> None:
         out = (tmp_path / "demo.log").read_text()
         key = out.split("writer key for POST requests (X-API-Key): ", 1)[1].split()[0]
         assert httpx.post(url + "/measurements", json={}, headers={"X-API-Key": key}).status_code == 422
+        # The demo's POST /measure measures with the simulated camera's calibration (it answered "no camera
+        # calibration"), on a frame that `yarn-margin demo --save` wrote.
+        saved = subprocess.run([sys.executable, "-m", "app.cli", "demo", "--save", str(tmp_path / "frame")],
+                               cwd=str(ROOT), env=env, capture_output=True, text=True, timeout=120)
+        assert saved.returncode == 0, saved.stderr
+        assert {p.name for p in (tmp_path / "frame").iterdir()} == {"frame.jpg", "left.png", "right.png",
+                                                                   "calibration.yaml"}
+        assert "core nan" not in saved.stdout
+        r = httpx.post(url + "/measure", headers={"X-API-Key": key}, timeout=120,
+                       files={"frame": ("frame.jpg", (tmp_path / "frame" / "frame.jpg").read_bytes(), "image/jpeg")})
+        assert r.status_code == 200 and len(r.json()["bobbins"]) >= 2, r.text
         worker_pid = int(out.split("worker started (pid ", 1)[1].split(")")[0])
     finally:
         proc.send_signal(signal.SIGTERM)
