@@ -130,7 +130,8 @@ def test_late_measurement_does_not_replace_the_state(server: Server) -> None:
 def test_validation_errors_name_the_field(server: Server) -> None:
     r = httpx.post(server.url + "/measurements", content=b"{not json",
                    headers={**W, "content-type": "application/json"})
-    _problem(r, 422)
+    body = _problem(r, 422)  # it read "1: JSON decode error", with field "1"
+    assert body["field"] == "body" and "not valid JSON" in body["detail"] and "at character 1" in body["detail"]
     body = _problem(httpx.post(server.url + "/measurements", json={"measurements": [
         {**_m("v1"), "radius_mm": -3}]}, headers=W), 422)
     assert body["field"] == "measurements.0.radius_mm"

@@ -96,6 +96,12 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(RequestValidationError)
     async def _validation(_request: Request, exc: RequestValidationError) -> JSONResponse:
         errors = exc.errors()
+        bad_json = next((e for e in errors if e.get("type") == "json_invalid"), None)
+        if bad_json is not None:  # its loc is ("body", <character position>), not a field
+            position = bad_json.get("loc", ("body", "?"))[-1]
+            reason = (bad_json.get("ctx") or {}).get("error", "not JSON")
+            return problem_response(422, "Invalid request", f"the body is not valid JSON: {reason} "
+                                    f"(at character {position})", "body", kind="invalid-json")
         first = errors[0] if errors else {"loc": (), "msg": "invalid request"}
         field = _field(tuple(first.get("loc", ())))
         detail = "; ".join(f"{_field(tuple(e.get('loc', ())))}: {e.get('msg')}" for e in errors[:10])
