@@ -1,8 +1,9 @@
 # Yarn Margin on one edge box: the API and the capture worker, sharing one volume for the database
 # and the worker's durable queue. Settings: docs/settings.md; camera and stations: docs/worker.md.
-#   YARN_WORKER_KEY=... YARN_WORKER_KEY_ENTRY=writer:<sha256> docker compose up -d
-# (make both with `yarn-margin keys new --role writer`). ./config holds the plant's layout.yaml, patrol.yaml
-# (camera.source: v4l2, device /dev/video0) and calibration; start from examples/ (docs/worker.md).
+#   YARN_WORKER_KEY=... YARN_WORKER_KEY_ENTRY=writer:<sha256> YARN_READER_KEY_ENTRY=reader:<sha256> docker compose up -d
+# (`yarn-margin keys new --role writer`, and `--role reader` for the MES and dashboard reads). ./config holds the
+# plant's layout.yaml, patrol.yaml (camera.source: v4l2, device /dev/video0) and calibration.yaml: see
+# config/README.md.
 services:
   api:
     build: .
@@ -10,7 +11,9 @@ services:
     command: ["yarn-margin", "serve", "--host", "0.0.0.0", "--port", "8000"]
     environment:
       YARN_LAYOUT: /config/layout.yaml
-      YARN_API_KEYS: ${YARN_WORKER_KEY_ENTRY:?set YARN_WORKER_KEY_ENTRY to the worker key's writer entry}
+      YARN_CALIBRATION: /config/calibration.yaml  # POST /measure
+      # The worker's writer key, and a reader key for the MES and the dashboard (optional: empty is skipped).
+      YARN_API_KEYS: ${YARN_WORKER_KEY_ENTRY:?set YARN_WORKER_KEY_ENTRY to the worker key's writer entry},${YARN_READER_KEY_ENTRY:-}
       YARN_AUTO_UPGRADE: "true"
     volumes:
       - yarn-data:/data
@@ -19,7 +22,9 @@ services:
       - "8000:8000"
     restart: unless-stopped
     healthcheck:
-      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/health/ready', timeout=5)"]
+      # The service itself (database, schema, layout), not the cameras: a stalled camera must not mark the
+      # API unhealthy (and restart it) while the MES read still works. The worker's check covers the camera.
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/health/ready?cameras=false', timeout=5)"]
       interval: 30s
       timeout: 10s
       retries: 3

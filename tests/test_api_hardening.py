@@ -290,3 +290,18 @@ def test_the_api_docs_work_without_internet(server: Server) -> None:
             assert asset.startswith("/"), f"{page} loads {asset} from outside the service"
             r = httpx.get(server.url + asset)
             assert r.status_code == 200 and len(r.content) > 1000, asset
+
+
+def test_readiness_of_the_service_alone_ignores_the_cameras(server: Server) -> None:
+    """The API container's health check: a stalled camera must not mark the API unhealthy."""
+    beat = httpx.post(server.url + "/workers/stalled-cam/heartbeat", json={
+        "camera_state": "stalled", "queue_length": 0}, headers=W)
+    assert beat.status_code == 200
+    try:
+        assert httpx.get(server.url + "/health/ready").status_code == 503
+        alone = httpx.get(server.url + "/health/ready", params={"cameras": "false"})
+        assert alone.status_code == 200 and alone.json()["checks"]["database"] == "ok", alone.text
+    finally:
+        from tests.conftest import ADMIN_KEY
+
+        httpx.delete(server.url + "/workers/stalled-cam", headers={"X-API-Key": ADMIN_KEY})

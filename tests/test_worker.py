@@ -544,6 +544,20 @@ def test_docker_files_name_real_entry_points() -> None:
         assert svc["restart"] == "unless-stopped" and "healthcheck" in svc
         assert any(v.startswith("yarn-data:") for v in svc["volumes"])
     assert "/dev/video0:/dev/video0" in services["worker"]["devices"]
+    # Issue 14: the API had no calibration, ./config was missing, reads needed the worker's key, and the API's
+    # health check failed with every stalled camera.
+    api_env = services["api"]["environment"]
+    assert api_env["YARN_CALIBRATION"] == "/config/calibration.yaml"
+    assert "YARN_READER_KEY_ENTRY" in api_env["YARN_API_KEYS"]
+    assert "/health/ready?cameras=false" in " ".join(services["api"]["healthcheck"]["test"])
+    assert "/health/ready'" in " ".join(services["worker"]["healthcheck"]["test"])
+    from app.layout import load_layout
+    from worker.plan import load_plan
+
+    layout, plan = load_layout(ROOT / "config" / "layout.yaml"), load_plan(ROOT / "config" / "patrol.yaml")
+    assert plan.camera.source == "v4l2" and plan.file.calibration == "/config/calibration.yaml"
+    assert all(s.spindle in layout.spindles for station in plan.stations for s in station.spindles)
+    assert (ROOT / "config" / "README.md").is_file()
     assert "yarn-data" in compose["volumes"]
     docker = [line for line in (ROOT / "Dockerfile").read_text().splitlines() if line and not line.startswith("#")]
     assert docker[0].startswith("FROM python:3.11-slim")

@@ -25,9 +25,12 @@ def health() -> dict[str, str]:
 
 
 @router.get("/health/ready", response_model=None)
-def ready(request: Request, settings: SettingsDep) -> JSONResponse | dict[str, object]:
+def ready(request: Request, settings: SettingsDep, cameras: bool = True) -> JSONResponse | dict[str, object]:
     """Readiness: a real query, the schema at head, a layout, and every reporting worker's camera giving fresh
-    frames (``app.camera_health``: failed, stalled, a stale last frame, or none since the worker started)."""
+    frames (``app.camera_health``: failed, stalled, a stale last frame, or none since the worker started).
+
+    ``cameras=false``: the service alone (the API container's health check: a stalled camera is the
+    worker's problem, and the MES read still works)."""
     checks: dict[str, str] = {}
     engine = request.app.state.engine
     try:
@@ -46,16 +49,19 @@ def ready(request: Request, settings: SettingsDep) -> JSONResponse | dict[str, o
         return problem_response(503, "Not ready", "layout: no shop layout loaded (YARN_LAYOUT)", kind="not-ready",
                                 extra={"failing": "layout"})
     checks["layout"] = "ok"
+    if not cameras:
+        checks["camera"] = "not checked (cameras=false)"
+        return {"status": "ready", "checks": checks, "workers": []}
     with request.app.state.sessionmaker() as session:
         beats = workers(session)
     now = datetime.now(UTC)
-    cameras = [_camera_summary(beat, now, settings.worker_frame_max_age_s) for beat in beats]
-    for beat, summary in zip(beats, cameras, strict=True):
+    summaries = [_camera_summary(beat, now, settings.worker_frame_max_age_s) for beat in beats]
+    for beat, summary in zip(beats, summaries, strict=True):
         if summary["problem"] is not None:
             return problem_response(503, "Not ready", f"camera: {summary['problem']}", kind="not-ready",
-                                    extra={"failing": "camera", "worker": beat.worker_id, "workers": cameras})
+                                    extra={"failing": "camera", "worker": beat.worker_id, "workers": summaries})
     checks["camera"] = "ok" if beats else "no worker has reported"
-    return {"status": "ready", "checks": checks, "workers": cameras}
+    return {"status": "ready", "checks": checks, "workers": summaries}
 
 
 def _camera_summary(beat: WorkerHeartbeat, now: datetime, max_age_s: float) -> dict[str, object]:
