@@ -17,6 +17,7 @@ from sqlalchemy import Engine
 
 from app import __version__
 from app.api import errors
+from app.api.deps import LoopReader
 from app.api.limits import BodyGate
 from app.api.routes import (
     admin,
@@ -77,6 +78,7 @@ def create_app(settings: Settings | None = None, *, refuse_old_schema: bool = Tr
         app.state.sessionmaker = make_sessionmaker(engine)
         app.state.write_sessionmaker = make_sessionmaker(engine, write=True)
         app.state.write_gate = WriteGate(settings.database_url)  # SQLite: one writer at a time, in turn
+        app.state.loop_reader = LoopReader.create(engine, settings.database_url)
         if app.state.schema.problem is None and layout is not None:
             with app.state.write_sessionmaker() as session:
                 sync_layout(session, layout)
@@ -93,6 +95,7 @@ def create_app(settings: Settings | None = None, *, refuse_old_schema: bool = Tr
         finally:
             app.state.measure_pool.shutdown(wait=False, cancel_futures=True)
             app.state.write_gate.close()
+            await app.state.loop_reader.close()
             engine.dispose()
 
     # FastAPIOffline: /docs and /redoc load Swagger UI and ReDoc from the service itself, not from a CDN

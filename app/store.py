@@ -8,8 +8,9 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from datetime import UTC, datetime
+from typing import Any, Protocol, cast
 
-from sqlalchemy import func, select
+from sqlalchemy import bindparam, func, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -231,7 +232,49 @@ def prediction_view(layout: Layout, spindle_id: str, model: fc.Filter | None, no
     )
 
 
-def margin_view(layout: Layout, spindle_id: str, state: SpindleState | None, now: datetime,
+class StateView(Protocol):
+    """What the margin view reads of a spindle's state: a SpindleState, or a row of ``margin_inputs``."""
+
+    measurement_id: int
+    measured_at: datetime
+    radius_mm: float
+    core_radius_mm: float | None
+    uncertainty_mm: float
+    flags: list[str]
+    method: str
+    source: str
+    shape: str | None
+    half_angle_deg: float | None
+
+
+_STATE_COLUMNS = ("measurement_id", "measured_at", "radius_mm", "core_radius_mm", "uncertainty_mm", "flags",
+                  "method", "source", "shape", "half_angle_deg")
+MARGIN_INPUTS = (
+    select(*(SpindleState.__table__.c[name] for name in _STATE_COLUMNS), SpindleForecast.state.label("forecast"))
+    .select_from(Spindle)
+    .outerjoin(SpindleState, SpindleState.spindle_id == Spindle.id)
+    .outerjoin(SpindleForecast, SpindleForecast.spindle_id == Spindle.id)
+    .where(Spindle.id == bindparam("spindle_id"))
+)
+
+
+def margin_inputs(session: Session, spindle_id: str) -> tuple[StateView | None, fc.Filter | None]:
+    """A spindle's state and run-out model in one primary-key query: the polled MES read.
+
+    On the session's connection with a Core statement, not ``session.get`` twice: the ORM's identity map
+    and loading cost several times the query itself at the MES's polling rates (bench/api_load.py)."""
+    return margin_inputs_of(session.connection().execute(MARGIN_INPUTS, {"spindle_id": spindle_id}).first())
+
+
+def margin_inputs_of(row: Any) -> tuple[StateView | None, fc.Filter | None]:
+    """The state and run-out model in a row of ``MARGIN_INPUTS`` (None: the spindle is not in the database)."""
+    if row is None:
+        return None, None
+    state = None if row.measurement_id is None else cast(StateView, row)
+    return state, None if row.forecast is None else fc.from_json(row.forecast)
+
+
+def margin_view(layout: Layout, spindle_id: str, state: StateView | None, now: datetime,
                 stale_after_s: float, model: fc.Filter | None = None) -> MarginPublic:
     """The MES view of one spindle from its latest state, the layout's bobbin type and its run-out model
     (pure)."""
@@ -244,7 +287,7 @@ def margin_view(layout: Layout, spindle_id: str, state: SpindleState | None, now
     return view
 
 
-def _margin_view(layout: Layout, spindle_id: str, state: SpindleState | None, now: datetime,
+def _margin_view(layout: Layout, spindle_id: str, state: StateView | None, now: datetime,
                  stale_after_s: float) -> MarginPublic:
     sp = layout.spindles[spindle_id]
     if state is None:

@@ -14,13 +14,19 @@ from dataclasses import dataclass
 from datetime import datetime
 from typing import Annotated
 
+import psycopg
 from fastapi import Depends, Header, Request
+from sqlalchemy import Engine
 from sqlalchemy.orm import Session
 
 from app.api.errors import Problem, clock_ahead
+from app.db.async_pg import AsyncReadPool
+from app.db.engine import SQLITE_LOOP_READ_TIMEOUT_MS, make_engine
+from app.forecast import Filter
 from app.layout import Layout
 from app.schemas import in_utc
 from app.settings import ROLES, Settings, hash_key
+from app.store import MARGIN_INPUTS, StateView, margin_inputs, margin_inputs_of
 from app.yarn import ahead_of_clock
 
 WRITE_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
@@ -71,7 +77,53 @@ def require_spindle(layout: Layout, spindle_id: str) -> None:
         raise Problem(404, "Not found", f"unknown spindle {spindle_id!r}", field="spindle_id", kind="unknown-spindle")
 
 
+class LoopReader:
+    """The polled margin read for an ``async`` route, done where it costs least and cannot stall the loop
+    (issue 14, bench/api_load.py).
+
+    - SQLite: right on the event loop, with an engine of its own. The read is a primary-key lookup in a
+      local file that in WAL mode never waits for writers; a thread-pool hop per request cost more than the
+      read and, with the GIL handed between the loop and the pool, tripled the tail (p99 78 ms against 24 ms
+      on the loop at 2,500 requests/s). That engine's busy timeout (SQLITE_LOOP_READ_TIMEOUT_MS, 50 ms)
+      bounds the rare wait such a read can have; past it the answer is a 503.
+    - PostgreSQL: a network round trip that a slow server could stretch, so never a blocking call on the
+      loop: asynchronous psycopg connections (``app.db.async_pg``)."""
+
+    def __init__(self, engine: Engine | None, pool: AsyncReadPool | None) -> None:
+        self.engine, self.pool = engine, pool
+
+    @classmethod
+    def create(cls, engine: Engine, url: str) -> LoopReader:
+        if engine.dialect.name == "sqlite":
+            return cls(make_engine(url, busy_timeout_ms=SQLITE_LOOP_READ_TIMEOUT_MS, pool_size=2), None)
+        return cls(None, AsyncReadPool(url, MARGIN_INPUTS))
+
+    async def margin_inputs(self, spindle_id: str) -> tuple[StateView | None, Filter | None]:
+        if self.pool is not None:
+            try:
+                row = await self.pool.fetch_one({"spindle_id": spindle_id})
+            except psycopg.OperationalError as exc:
+                raise Problem(503, "Service unavailable", "the database is unavailable; retry shortly",
+                              headers={"Retry-After": "10"}, kind="database-unavailable") from exc
+            return margin_inputs_of(row)
+        assert self.engine is not None
+        with Session(self.engine) as session:
+            return margin_inputs(session, spindle_id)
+
+    async def close(self) -> None:
+        if self.engine is not None:
+            self.engine.dispose()
+        if self.pool is not None:
+            await self.pool.close()
+
+
+async def get_loop_reader(request: Request) -> LoopReader:
+    reader: LoopReader = request.app.state.loop_reader
+    return reader
+
+
 SettingsDep = Annotated[Settings, Depends(get_settings)]
+LoopReaderDep = Annotated[LoopReader, Depends(get_loop_reader)]
 SessionDep = Annotated[Session, Depends(get_session)]
 LayoutDep = Annotated[Layout, Depends(get_layout)]
 

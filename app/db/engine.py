@@ -19,25 +19,30 @@ from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session, sessionmaker
 
 SQLITE_BUSY_TIMEOUT_MS = 5000
+# The polled margin read runs on the event loop on SQLite (app.api.deps.LoopReader): a read in WAL mode never
+# waits for writers, and this bounds the rare wait it can have (a checkpoint restarting the log, recovery)
+# so that it cannot stall the loop; past it the read is a 503, retried by the MES's next poll.
+SQLITE_LOOP_READ_TIMEOUT_MS = 50
 WRITE_OPTION = "yarn_write"  # execution option: this connection's transactions write (BEGIN IMMEDIATE)
 
 
-def make_engine(url: str) -> Engine:
+def make_engine(url: str, busy_timeout_ms: int = SQLITE_BUSY_TIMEOUT_MS, pool_size: int = 20) -> Engine:
+    """The service's engine; ``busy_timeout_ms`` and ``pool_size`` are SQLite's (PostgreSQL: as given)."""
     parsed = make_url(url)
     if parsed.get_backend_name() == "sqlite":
         if parsed.database and parsed.database != ":memory:":
             Path(parsed.database).parent.mkdir(parents=True, exist_ok=True)
         # A pool as large as the server's concurrency: an overflow connection is closed after each use, and
         # closing a SQLite connection in WAL mode costs a checkpoint attempt.
-        engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000},
-                               pool_size=20, max_overflow=20)
+        engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": busy_timeout_ms / 1000},
+                               pool_size=pool_size, max_overflow=pool_size)
 
         @event.listens_for(engine, "connect")
         def _sqlite_pragmas(dbapi_connection: Any, _record: Any) -> None:
             dbapi_connection.isolation_level = None  # SQLAlchemy emits BEGIN, below
             cur = dbapi_connection.cursor()
             cur.execute("PRAGMA journal_mode=WAL")
-            cur.execute(f"PRAGMA busy_timeout={SQLITE_BUSY_TIMEOUT_MS}")
+            cur.execute(f"PRAGMA busy_timeout={busy_timeout_ms}")
             cur.execute("PRAGMA foreign_keys=ON")
             cur.execute("PRAGMA synchronous=NORMAL")
             cur.close()

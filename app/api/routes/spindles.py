@@ -9,9 +9,9 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Body, Header, Query, Response
 from sqlalchemy import func, select
 
-from app import forecast as fc
 from app.api.deps import (
     LayoutDep,
+    LoopReaderDep,
     Reader,
     SessionDep,
     SettingsDep,
@@ -21,7 +21,7 @@ from app.api.deps import (
     require_spindle,
 )
 from app.api.errors import Problem, problem_responses
-from app.db.models import Measurement, SpindleForecast, SpindleState
+from app.db.models import Measurement
 from app.schemas import (
     MarginPublic,
     MeasurementPublic,
@@ -46,27 +46,25 @@ def none_match(if_none_match: str, etag: str) -> bool:
 
 
 @router.get("/spindles/{spindle_id}/margin", response_model=MarginPublic)
-async def margin(spindle_id: str, response: Response, layout: LayoutDep, session: SessionDep, settings: SettingsDep,
-                 _caller: Reader, if_none_match: Annotated[str | None, Header()] = None) -> MarginPublic | Response:
+async def margin(spindle_id: str, layout: LayoutDep, reader: LoopReaderDep,
+                 settings: SettingsDep, _caller: Reader, if_none_match: Annotated[str | None, Header()] = None
+                 ) -> Response:
     """The MES contract (docs/mes-api.md). A weak ETag names the measurement and status: while neither
     changes, a conditional poll gets 304 and no body.
 
-    Deliberately ``async`` with the one primary-key read inline: it takes a fraction of a millisecond, and
-    the thread-pool hops of a plain ``def`` endpoint (call and response validation) cost several times that
-    at the MES's polling rates (bench/api_load.py)."""
+    The polled read, kept lean (bench/api_load.py): one Core query by primary key (``store.margin_inputs``),
+    run where it costs least and cannot stall the loop (``deps.LoopReader``); and the view serialised once,
+    here, to the bytes of the answer (``response_model`` stays for the OpenAPI schema; FastAPI would otherwise
+    validate and serialise it a second time)."""
     require_spindle(layout, spindle_id)
-    state = session.get(SpindleState, spindle_id)
-    model = session.get(SpindleForecast, spindle_id)
-    view = margin_view(layout, spindle_id, state, datetime.now(UTC), settings.stale_after_s,
-                       fc.from_json(model.state) if model else None)
+    state, model = await reader.margin_inputs(spindle_id)
+    view = margin_view(layout, spindle_id, state, datetime.now(UTC), settings.stale_after_s, model)
     tag = hashlib.sha256(f"{spindle_id}|{state.measurement_id if state else 0}|{view.status}|"
                          f"{view.prediction_state}".encode()).hexdigest()
-    etag = f'W/"{tag[:20]}"'
-    headers = {"ETag": etag, "Cache-Control": "no-cache"}
-    if if_none_match is not None and none_match(if_none_match, etag):
+    headers = {"ETag": f'W/"{tag[:20]}"', "Cache-Control": "no-cache"}
+    if if_none_match is not None and none_match(if_none_match, headers["ETag"]):
         return Response(status_code=304, headers=headers)
-    response.headers.update(headers)
-    return view
+    return Response(view.model_dump_json(), media_type="application/json", headers=headers)
 
 
 @router.get("/spindles", response_model=Page[MarginPublic])
