@@ -23,6 +23,7 @@ from app.vision.measure import METHODS
 router = APIRouter(tags=["measure"], responses=problem_responses(400, 401, 403, 404, 413, 415, 422, 503))
 
 RETRY_AFTER_S = "5"
+MAX_ROIS = 16  # a frame holds one creel column or two: 1-4 bobbins each; more is a mistake or an abuse
 
 
 async def _read_limited(upload: UploadFile, name: str, limit: int) -> bytes:
@@ -73,6 +74,9 @@ async def measure(
         raise Problem(422, "Invalid request", "send frame, or both left and right", field="left" if left is None
                       else "right", kind="invalid-request")
     rois: list[list[int]] = []
+    if len(roi or []) > MAX_ROIS:
+        raise Problem(422, "Invalid request", f"at most {MAX_ROIS} roi per request (one per spindle in view); got "
+                      f"{len(roi or [])}", field="roi", kind="invalid-request")
     for text in roi or []:
         try:
             rois.append(Roi.parse(text).as_list())
