@@ -59,7 +59,7 @@ def test_measure_side_by_side_json(files) -> None:
     lines = proc.stdout.strip().splitlines()
     assert len(lines) == 1
     body = json.loads(lines[0])
-    assert set(body) == {"bobbins", "method", "elapsed_ms"}
+    assert set(body) == {"bobbins", "method", "elapsed_ms", "unmeasured"} and body["unmeasured"] == []
     assert body["method"] == "geometric" and len(body["bobbins"]) >= 2
     keys = {"radius_mm", "core_radius_mm", "core_source", "margin_mm", "distance_mm", "center_mm",
             "uncertainty_mm", "roi", "match_score", "flags", "shape", "shape_residual", "shape_reason",
