@@ -36,18 +36,35 @@ from app.yarn import BobbinSpec
 
 State = Literal["consuming", "stopped", "new_bobbin", "insufficient_data"]
 
-DISTRUST_FLAGS = frozenset({"left_right_disagree", "shape_inconsistent", "low_match_score"})
+# Flags whose readings are used with FLAG_NOISE times their stated sigma (not dropped: a flagged reading still
+# says roughly where the package is, and the first reading after a swap is often flagged).
+DISTRUST_FLAGS = frozenset({"left_right_disagree", "shape_inconsistent", "low_match_score", "partial_occlusion",
+                            "frames_disagree"})
+FLAG_NOISE = 2.5
 OUTLIER_SIGMA = 5.0
 CHANGE_SIGMA = 6.0
 CHANGE_MIN_MM = 2.0
+# A rise this unmistakable is a change at once, without waiting for a second reading: up to at least
+# UNMISTAKABLE_FULL of a full package, by at least UNMISTAKABLE_RISE of one (a gross upward outlier of
+# 2-20 mm of radius cannot do both).
+UNMISTAKABLE_FULL, UNMISTAKABLE_RISE = 0.8, 0.5
 RATE_NOISE_MM2_PER_H2 = 400.0  # random-walk density of the rate: how fast a loom's speed may drift
 LEVEL_NOISE_MM2_SQ_PER_H = 25.0  # unmodelled wobble of s itself
-INITIAL_RATE_SIGMA = 5000.0  # mm^2/h: a prior that says "anything from stopped to very fast"
+INITIAL_RATE_SIGMA = 20000.0  # mm^2/h: "anything from stopped to a full package in 45 minutes"
+PRIOR_RATE_REL_SIGMA = 1.0  # a new bobbin's rate prior: the loom's last rate, within 100 % (it may be wrong)
+PRIOR_FORECAST_REL_SIGMA = 0.3  # ... as the forecast of a bobbin read once or twice uses it
+RATE_KNOWN_REL = 0.5  # a rate known to within this fraction of itself (1 sigma) gives a forecast
+STOP_SIGMA = 3.0  # an interval that fell this many sigmas less than running would have: the loom stood
+STOOD_FRACTION = 0.3  # ... and fell less than this share of it: it stands now
 MIN_READINGS, MIN_SPAN_H = 3, 1.0 / 3.0
 NEW_BOBBIN_H = 0.5
-STOPPED_SIGMA = 2.0  # |v| under this many sigmas (and under STOPPED_RATE) reads as stopped
-STOPPED_RATE = 50.0  # mm^2/h
+# Downtime: the share of time a loom stands, learned per spindle, shrunk towards a prior while little has
+# been seen (PRIOR_DOWN_H hours of it at PRIOR_DOWN_FRACTION); a stop's mean length likewise.
+PRIOR_DOWN_FRACTION, PRIOR_DOWN_H = 0.15, 4.0
+PRIOR_STOP_H, PRIOR_STOPS = 0.5, 2.0
 Z95 = 1.96
+STOPS_TAIL = 3.0
+RATE_FLOOR_REL = 0.05  # the rate is never known better than this, in the interval: speeds drift by a few %
 MAX_HORIZON_H = 24 * 365.0  # forecasts further out than a year are capped there
 
 
@@ -66,7 +83,7 @@ class Filter:
 
     t: datetime | None = None  # time of the last accepted reading
     s: float = 0.0  # R^2 - r^2, mm^2
-    v: float = 0.0  # ds/dt, mm^2/h
+    v: float = 0.0  # ds/dt while running, mm^2/h
     p_ss: float = 0.0
     p_sv: float = 0.0
     p_vv: float = INITIAL_RATE_SIGMA**2
@@ -76,26 +93,51 @@ class Filter:
     rejected: tuple[tuple[str, float, float], ...] = ()  # recent outliers (iso time, z, sigma_z)
     changes: int = 0
     outliers: int = 0
+    pending: tuple[str, float, float] | None = None  # a rise waiting for the next reading (iso time, z, var)
+    stood_since: datetime | None = None  # the readings say the loom stands, since about then
+    seen_h: float = 0.0  # hours between readings looked at (for the downtime share)
+    down_h: float = 0.0  # of which the loom stood
+    stops: int = 0  # stops seen
+    # The MES's word (PUT /machines/{id}/state): the loom stands since then, and hours it stood after t in stops
+    # that have ended (drawn nothing then: the running prediction skips them).
+    machine_stood_since: datetime | None = None
+    hold_h: float = 0.0
 
 
 @dataclass(frozen=True)
 class Update:
     filter: Filter
     accepted: bool
-    event: Literal["accepted", "outlier", "flagged", "bobbin_change", "restart"] = "accepted"
+    event: Literal["accepted", "outlier", "flagged", "bobbin_change", "restart", "pending", "stood"] = "accepted"
+    change: Change | None = None  # event bobbin_change: what decided it
+
+
+@dataclass(frozen=True)
+class Change:
+    """A detected bobbin change and its evidence."""
+
+    changed_at: datetime  # the first reading of the new bobbin
+    before_radius_mm: float  # the level the spindle stood at
+    after_radius_mm: float  # the new bobbin's first reading
+    confirmed_by_next: bool  # False: unmistakable at once (up to a nearly full package)
+
+
+def _running_rate(f: Filter) -> float | None:
+    """The series' rate when it is known (this series' or, for a new bobbin, the loom's last)."""
+    return f.v if f.readings >= MIN_READINGS else f.last_rate
 
 
 def _restart(f: Filter, t: datetime, z: float, var_z: float, change: bool) -> Filter:
-    prior_rate = f.v if f.readings >= MIN_READINGS else f.last_rate
+    prior_rate = _running_rate(f)
     v0 = prior_rate if prior_rate is not None else 0.0
-    return Filter(t=t, s=z, v=v0, p_ss=var_z, p_sv=0.0,
-                  p_vv=(INITIAL_RATE_SIGMA / 4) ** 2 if prior_rate is not None else INITIAL_RATE_SIGMA**2,
-                  readings=1, series_start=t, last_rate=prior_rate, changes=f.changes + int(change),
-                  outliers=f.outliers)
+    p_vv = (PRIOR_RATE_REL_SIGMA * v0) ** 2 + 100.0**2 if prior_rate is not None else INITIAL_RATE_SIGMA**2
+    return Filter(t=t, s=z, v=v0, p_ss=var_z, p_sv=0.0, p_vv=p_vv, readings=1, series_start=t,
+                  last_rate=prior_rate, changes=f.changes + int(change), outliers=f.outliers,
+                  seen_h=f.seen_h, down_h=f.down_h, stops=f.stops, machine_stood_since=f.machine_stood_since)
 
 
 def _predict(f: Filter, t: datetime) -> tuple[float, float, float, float, float]:
-    """(s, v, P_ss, P_sv, P_vv) propagated to time t."""
+    """(s, v, P_ss, P_sv, P_vv) propagated to time t, the loom running."""
     assert f.t is not None
     dt = max((t - f.t).total_seconds() / 3600.0, 0.0)
     s = f.s + f.v * dt
@@ -107,36 +149,102 @@ def _predict(f: Filter, t: datetime) -> tuple[float, float, float, float, float]
 
 
 def observe(f: Filter, r: Reading, spec: BobbinSpec) -> Update:
-    """Fold one reading into the model (O(1), no history)."""
+    """Fold one reading into the model (O(1), no history). What the MES said of the loom is in the filter
+    (``machine_state``)."""
     core = r.core_radius_mm if r.core_radius_mm is not None else spec.core_radius_mm
     z = r.radius_mm**2 - core**2
-    var_z = (2 * r.radius_mm * max(r.uncertainty_mm, 0.01)) ** 2
+    var_z = (2 * max(r.radius_mm, core) * max(r.uncertainty_mm, 0.01)) ** 2
     if set(r.flags) & DISTRUST_FLAGS:
-        return Update(replace(f, outliers=f.outliers + 1), False, "flagged")
+        var_z *= FLAG_NOISE**2  # used, with more noise: never trusted to start a change on its own
     if f.t is None:
         return Update(_restart(f, r.measured_at, z, var_z, change=False), True, "restart")
     if r.measured_at <= f.t:
         return Update(f, False, "outlier")  # out of order: history, not news
-    s, v, p_ss, p_sv, p_vv = _predict(f, r.measured_at)
-    innov_var = p_ss + var_z
-    innov = z - s
-    sigma = math.sqrt(innov_var)
-    # A change puts the radius above where the package *was* (not merely above the prediction: a loom that
-    # stops also reads above the prediction, but never above its last level).
+    full = max(spec.full_radius_mm**2 - core**2, 1.0)
+    # A change puts the radius above where the package *was*: the last level, which does not follow the
+    # falling prediction while the loom stands (so a stopped loom's flat readings never look like one).
     rise = z - f.s
     radius_jump = r.radius_mm - math.sqrt(max(f.s, 0.0) + core**2)
     if rise > CHANGE_SIGMA * math.sqrt(f.p_ss + var_z) and radius_jump > CHANGE_MIN_MM:
-        return Update(_restart(f, r.measured_at, z, var_z, change=True), True, "bobbin_change")
-    if innov < -OUTLIER_SIGMA * sigma:
-        rejected = (*f.rejected[-2:], (r.measured_at.isoformat(), z, math.sqrt(var_z)))
+        before = math.sqrt(max(f.s, 0.0) + core**2)
+        if z >= UNMISTAKABLE_FULL * full and rise >= UNMISTAKABLE_RISE * full:
+            return Update(_restart(replace(f, pending=None), r.measured_at, z, var_z, change=True), True,
+                          "bobbin_change", Change(r.measured_at, before, r.radius_mm, False))
+        if f.pending is not None and _confirms(f.pending, z, var_z):
+            at, pz, pvar = f.pending
+            first = _restart(replace(f, pending=None), datetime.fromisoformat(at), pz, pvar, change=True)
+            return Update(_fold(first, r.measured_at, z, var_z, spec).filter, True,
+                          "bobbin_change", Change(datetime.fromisoformat(at), before, math.sqrt(max(pz, 0) + core**2),
+                                                  True))
+        # One reading up is an outlier as often as a swap: wait for the next to agree (a change is then
+        # reported one reading late, never twice).
+        return Update(replace(f, pending=(r.measured_at.isoformat(), z, var_z)), False, "pending")
+    if f.pending is not None:  # the reading before rose alone: it was an outlier
+        f = replace(f, pending=None, outliers=f.outliers + 1)
+    return _fold(f, r.measured_at, z, var_z, spec)
+
+
+def _confirms(pending: tuple[str, float, float], z: float, var_z: float) -> bool:
+    """A second rise (the caller checked it is one) confirms the first unless it is above it: after a swap the
+    level only falls. (Not "about the same level": a fast loom draws much between two patrol visits.)"""
+    _, pz, pvar = pending
+    return z <= pz + CHANGE_SIGMA * math.sqrt(pvar + var_z)
+
+
+def _fold(f: Filter, t: datetime, z: float, var_z: float, spec: BobbinSpec) -> Update:
+    """A reading that is not a change: running (Kalman), standing (level only) or an outlier."""
+    assert f.t is not None
+    wall_dt = max((t - f.t).total_seconds() / 3600.0, 0.0)
+    # The running time of the interval: less what the MES says the loom stood (ended stops, and the one on).
+    standing_h = 0.0 if f.machine_stood_since is None else max((t - max(f.machine_stood_since, f.t))
+                                                                  .total_seconds() / 3600.0, 0.0)
+    dt = max(wall_dt - f.hold_h - standing_h, 0.0)
+    f = replace(f, hold_h=0.0)
+    assert f.t is not None
+    rate = _running_rate(f)
+    known = rate is not None and rate < 0 and f.readings >= 2 and math.sqrt(f.p_vv) < RATE_KNOWN_REL * -rate
+    expected = -f.v * dt  # what the loom would have drawn, running
+    drawn = f.s - z
+    noise = math.sqrt(f.p_ss + var_z + (dt * dt) * f.p_vv)
+    stood_all = f.machine_stood_since is not None and f.machine_stood_since <= f.t
+    if f.s + f.v * dt <= 3.0 * math.sqrt(var_z):
+        # The package is empty, or ran empty in the interval: nothing more to draw. The level follows the
+        # readings and the rate is kept (it is the loom's, for the next bobbin), never learned from a bare core.
+        level_var = f.p_ss + LEVEL_NOISE_MM2_SQ_PER_H * dt
+        k = level_var / (level_var + var_z) if f.s <= 3.0 * math.sqrt(var_z) else 1.0
+        new = replace(f, t=t, s=f.s + k * (z - f.s), p_ss=max((1 - k) * level_var, 1e-6), p_sv=0.0,
+                      readings=f.readings + 1, rejected=(), seen_h=f.seen_h + wall_dt)
+        return Update(new, True, "accepted")
+    if stood_all or (known and expected > STOP_SIGMA * noise and drawn < expected - STOP_SIGMA * noise):
+        # The loom stood for (part of) the interval: the level follows the reading, the rate is kept.
+        share = 0.0 if stood_all else min(max(drawn / expected, 0.0), 1.0)
+        level_var = f.p_ss + LEVEL_NOISE_MM2_SQ_PER_H * dt
+        if share < 0.15:  # stood throughout: average the flat readings
+            k = level_var / (level_var + var_z)
+            s_new, p_ss = f.s + k * (z - f.s), (1 - k) * level_var
+        else:  # ran for a part: the level is where the reading is
+            s_new, p_ss = z, var_z
+        stood = f.stood_since or (f.t + timedelta(hours=share * dt) if share < STOOD_FRACTION else None)
+        new = replace(f, t=t, s=s_new, p_ss=p_ss, p_sv=0.0, readings=f.readings + 1, rejected=(),
+                      stood_since=stood, seen_h=f.seen_h + wall_dt, down_h=f.down_h + wall_dt - share * dt,
+                      stops=f.stops + int(f.stood_since is None))
+        return Update(new, True, "stood")
+    s, v, p_ss, p_sv, p_vv = _predict(f, f.t + timedelta(hours=dt))
+    innov_var = p_ss + var_z
+    innov = z - s
+    sigma = math.sqrt(innov_var)
+    # Too fast to be yarn drawn: an outlier. Not in a series' first readings: its rate is still a guess (a
+    # new bobbin's prior is the loom's last rate, which may be wrong), and a fast loom looks like outliers.
+    if innov < -OUTLIER_SIGMA * sigma and f.readings >= MIN_READINGS:
+        rejected = (*f.rejected[-2:], (t.isoformat(), z, math.sqrt(var_z)))
         if len(rejected) == 3 and _consistent(rejected):
-            return Update(_restart(replace(f, rejected=()), r.measured_at, z, var_z, change=False), True, "restart")
+            return Update(_restart(replace(f, rejected=()), t, z, var_z, change=False), True, "restart")
         return Update(replace(f, rejected=rejected, outliers=f.outliers + 1), False, "outlier")
     k_s, k_v = p_ss / innov_var, p_sv / innov_var
     new = replace(
-        f, t=r.measured_at, s=s + k_s * innov, v=v + k_v * innov,
+        f, t=t, s=s + k_s * innov, v=v + k_v * innov,
         p_ss=(1 - k_s) * p_ss, p_sv=(1 - k_s) * p_sv, p_vv=p_vv - k_v * p_sv,
-        readings=f.readings + 1, rejected=(),
+        readings=f.readings + 1, rejected=(), stood_since=None, seen_h=f.seen_h + wall_dt,
     )
     return Update(new, True)
 
@@ -150,8 +258,22 @@ def _consistent(rejected: tuple[tuple[str, float, float], ...]) -> bool:
 
 def replaced(f: Filter, at: datetime) -> Filter:
     """An operator recorded a bobbin change: the next reading starts a new series."""
-    prior = f.v if f.readings >= MIN_READINGS else f.last_rate
-    return Filter(last_rate=prior, changes=f.changes + 1, outliers=f.outliers, series_start=at)
+    return Filter(last_rate=_running_rate(f), changes=f.changes + 1, outliers=f.outliers, series_start=at,
+                  seen_h=f.seen_h, down_h=f.down_h, stops=f.stops, machine_stood_since=f.machine_stood_since)
+
+
+def machine_state(f: Filter, running: bool, since: datetime) -> Filter:
+    """The MES says the loom runs (or stands) since ``since``. A stand holds the forecast still; when the loom
+    runs again, the hours it stood after the last reading are skipped by the running prediction."""
+    if not running:
+        if f.machine_stood_since is not None and f.machine_stood_since <= since:
+            return f  # already standing since earlier
+        return replace(f, machine_stood_since=since)
+    if f.machine_stood_since is None:
+        return f
+    start = f.machine_stood_since if f.t is None else max(f.machine_stood_since, f.t)
+    held = max((since - start).total_seconds() / 3600.0, 0.0)
+    return replace(f, machine_stood_since=None, hold_h=f.hold_h + held)
 
 
 @dataclass(frozen=True)
@@ -171,49 +293,71 @@ class Forecast:
     notes: list[str] = field(default_factory=list)
 
 
-def _crossing(f: Filter, s_level: float, now: datetime) -> tuple[datetime | None, tuple[datetime, datetime] | None]:
-    """When s falls to s_level, with a 95 % interval (delta method on t = (s - level) / -v)."""
-    if f.t is None or f.v >= 0:
-        return None, None
-    if f.s <= s_level:
-        return f.t, (f.t, f.t)
-    hours = min((f.s - s_level) / -f.v, MAX_HORIZON_H)  # a near-zero rate must not overflow the time
-    # var(t) = (1/v)^2 var(s) + ((s - level)/v^2)^2 var(v) + 2 (1/-v)((s - level)/v^2) cov(s, v)
-    a, b = 1.0 / -f.v, (f.s - s_level) / (f.v * f.v)
-    var = a * a * f.p_ss + b * b * f.p_vv + 2 * a * b * f.p_sv
-    sd = math.sqrt(max(var, 0.0))
-    at = f.t + timedelta(hours=hours)
-    lo = f.t + timedelta(hours=min(max(hours - Z95 * sd, 0.0), MAX_HORIZON_H))
-    hi = f.t + timedelta(hours=min(hours + Z95 * sd, MAX_HORIZON_H))
-    return at, (lo, hi)
+def downtime_share(f: Filter) -> float:
+    """The share of time this spindle's loom stands, as seen so far (shrunk towards the prior)."""
+    return (f.down_h + PRIOR_DOWN_FRACTION * PRIOR_DOWN_H) / (f.seen_h + PRIOR_DOWN_H)
+
+
+def _crossing(f: Filter, rate: float, s_level: float, start: datetime, s_start: float, var_s: float,
+              var_v: float) -> tuple[datetime, tuple[datetime, datetime]]:
+    """When s falls from ``s_start`` (at ``start``) to ``s_level`` at the running ``rate``: the point if the
+    loom keeps running (the MES's question: when does it run out if nothing stops it), and a 95 % interval
+    that allows for its stops: from no stop at all (minus the rate's and level's uncertainty, delta method)
+    to the running time stretched by the spindle's downtime share plus the stops' spread."""
+    running_h = min(max(s_start - s_level, 0.0) / -rate, MAX_HORIZON_H)
+    a, b = 1.0 / -rate, (s_start - s_level) / (rate * rate)
+    var_v = var_v + (RATE_FLOOR_REL * rate) ** 2  # the loom's speed changes without notice (a few %)
+    sd = math.sqrt(max(a * a * var_s + b * b * var_v, 0.0))
+    down = min(downtime_share(f), 0.9)
+    stop_h = (f.down_h + PRIOR_STOP_H * PRIOR_STOPS) / (f.stops + PRIOR_STOPS)  # a stop's mean length
+    wall_h = running_h / (1 - down)
+    var_stops = 2.0 * running_h * stop_h * down / (1 - down)  # compound Poisson, exponential lengths
+    lo_h = max(running_h - Z95 * sd, 0.0)
+    # The stops' spread is heavy-tailed (a maintenance stop of hours among breaks of minutes): its normal
+    # approximation is widened by STOPS_TAIL.
+    hi_h = wall_h + Z95 * math.sqrt(sd * sd + STOPS_TAIL**2 * var_stops)
+    cap = timedelta(hours=MAX_HORIZON_H)
+    return (start + min(timedelta(hours=running_h), cap),
+            (start + min(timedelta(hours=lo_h), cap), start + min(timedelta(hours=hi_h), cap)))
 
 
 def forecast(f: Filter, spec: BobbinSpec, now: datetime) -> Forecast:
-    """What the model says at time ``now`` (predictions extrapolate from the last accepted reading)."""
+    """What the model says at time ``now``. ``predicted empty`` is when the yarn runs out (s = 0, the radius
+    at the core); statuses and the schedule's safety lead take care of "before". A standing loom's spindle
+    gets the run-out if it restarts now (state ``stopped``); the MES's word that it stands (``machine_state``)
+    holds the forecast still from then."""
     if f.t is None:
         return Forecast("insufficient_data", None, None, None, None, None, None, None, None, 0, f.changes,
                         f.outliers)
     core = spec.core_radius_mm
     radius = math.sqrt(max(f.s, 0.0) + core**2)
-    span_h = (f.t - f.series_start).total_seconds() / 3600 if f.series_start else 0.0
+    rate = f.v if f.readings >= 2 and f.v < 0 and math.sqrt(f.p_vv) < RATE_KNOWN_REL * -f.v else None
+    if rate is None and f.last_rate is not None and f.last_rate < 0 and f.readings < MIN_READINGS:
+        rate = f.last_rate  # a new bobbin with a reading or two: the loom's last rate
+    stood = f.machine_stood_since if f.machine_stood_since is not None else f.stood_since
     state: State
-    if f.readings < MIN_READINGS or span_h < MIN_SPAN_H:
-        state = "new_bobbin" if f.changes and span_h < NEW_BOBBIN_H else "insufficient_data"
-    elif abs(f.v) < max(STOPPED_SIGMA * math.sqrt(f.p_vv), STOPPED_RATE) or f.v >= 0:
+    if rate is None:
+        state = "insufficient_data"
+    elif stood is not None:
         state = "stopped"
-    elif f.changes and span_h < NEW_BOBBIN_H:
+    elif f.changes and f.series_start is not None and (now - f.series_start).total_seconds() / 3600 < NEW_BOBBIN_H:
         state = "new_bobbin"
     else:
         state = "consuming"
-    rate = f.v if state != "insufficient_data" else None
     g_per_h = None if rate is None else -rate * math.pi * spec.package_height_mm * spec.density_g_cm3 / 1000.0
     m_per_min = None if g_per_h is None else g_per_h / spec.tex * 1000.0 / 60.0
-    full = spec.full_radius_mm**2 - core**2
-    empty_s = max((core + spec.empty_margin_mm) ** 2 - core**2, 0.0)
-    consuming = state in ("consuming", "new_bobbin") and f.v < 0
-    empty_at, interval = _crossing(f, empty_s, now) if consuming else (None, None)
-    low_at = _crossing(f, full * spec.low_pct / 100.0, now)[0] if consuming else None
-    crit_at = _crossing(f, full * spec.critical_pct / 100.0, now)[0] if consuming else None
+    empty_at = interval = low_at = crit_at = None
+    if rate is not None:
+        var_v = f.p_vv if rate == f.v else (PRIOR_FORECAST_REL_SIGMA * rate) ** 2
+        if stood is not None:  # the run-out if the loom restarts now: what it drew before it stood, then hold
+            ran_h = max((stood - f.t).total_seconds() / 3600, 0.0)
+            start, s_start, var_s = max(now, f.t), f.s + rate * ran_h, f.p_ss
+        else:  # from the last reading, skipping the hours the MES says the loom stood since
+            start, s_start, var_s = f.t + timedelta(hours=f.hold_h), f.s, f.p_ss
+        full = spec.full_radius_mm**2 - core**2
+        empty_at, interval = _crossing(f, rate, 0.0, start, s_start, var_s, var_v)
+        low_at = _crossing(f, rate, full * spec.low_pct / 100.0, start, s_start, var_s, var_v)[0]
+        crit_at = _crossing(f, rate, full * spec.critical_pct / 100.0, start, s_start, var_s, var_v)[0]
     return Forecast(state, radius - core, rate, g_per_h, m_per_min, empty_at, interval, low_at, crit_at,
                     f.readings, f.changes, f.outliers)
 
@@ -224,7 +368,11 @@ def to_json(f: Filter) -> dict[str, object]:
         "t": f.t.isoformat() if f.t else None, "s": f.s, "v": f.v, "p_ss": f.p_ss, "p_sv": f.p_sv, "p_vv": f.p_vv,
         "readings": f.readings, "series_start": f.series_start.isoformat() if f.series_start else None,
         "last_rate": f.last_rate, "rejected": [list(r) for r in f.rejected], "changes": f.changes,
-        "outliers": f.outliers,
+        "outliers": f.outliers, "pending": list(f.pending) if f.pending else None,
+        "stood_since": f.stood_since.isoformat() if f.stood_since else None, "seen_h": f.seen_h,
+        "down_h": f.down_h, "stops": f.stops,
+        "machine_stood_since": f.machine_stood_since.isoformat() if f.machine_stood_since else None,
+        "hold_h": f.hold_h,
     }
 
 
@@ -241,13 +389,22 @@ def from_json(data: dict[str, object] | None) -> Filter:
         assert isinstance(value, int | float)
         return float(value)
 
+    def optional(key: str) -> float:
+        value = data.get(key)
+        return float(value) if isinstance(value, int | float) else 0.0
+
     rejected_raw = data.get("rejected") or []
     assert isinstance(rejected_raw, list)
     last_rate = data.get("last_rate")
+    pending = data.get("pending")
     return Filter(
         t=when("t"), s=num("s"), v=num("v"), p_ss=num("p_ss"), p_sv=num("p_sv"), p_vv=num("p_vv"),
         readings=int(num("readings")), series_start=when("series_start"),
         last_rate=float(last_rate) if isinstance(last_rate, int | float) else None,
         rejected=tuple((str(a), float(b), float(c)) for a, b, c in rejected_raw),
         changes=int(num("changes")), outliers=int(num("outliers")),
+        # Added in issue 12; a state stored before has none of them.
+        pending=(str(pending[0]), float(pending[1]), float(pending[2])) if isinstance(pending, list) else None,
+        stood_since=when("stood_since"), seen_h=optional("seen_h"), down_h=optional("down_h"),
+        stops=int(optional("stops")), machine_stood_since=when("machine_stood_since"), hold_h=optional("hold_h"),
     )

@@ -220,6 +220,31 @@ class ReplacementCreate(_Model):
     client_id: ClientId | None = None
 
 
+class MachineStateCreate(_Model):
+    """What the MES says of a loom: running or stopped, since when (default: now)."""
+
+    state: Literal["running", "stopped"]
+    since: UtcInput | None = Field(default=None, description="default: now")
+
+
+class MachineStatePublic(BaseModel):
+    machine: str
+    state: str
+    since: UtcTime
+    reported_at: UtcTime
+
+
+class ChangePublic(BaseModel):
+    """A bobbin change: detected in the readings (with the evidence) or posted by an operator."""
+
+    changed_at: UtcTime
+    source: Literal["detected", "operator"]
+    detected_at: UtcTime | None = None
+    evidence: dict[str, object] | None = None
+    operator: str | None = None
+    note: str | None = None
+
+
 class ReplacementPublic(BaseModel):
     id: int
     spindle_id: str

@@ -50,10 +50,9 @@ class SpindleTruth:
         return math.sqrt(self.s_at(hours) + self.spec.core_radius_mm**2)
 
     def empty_after(self, hours: float, limit_h: float = 24 * 30) -> float | None:
-        """True time (hours after t0) when the package reaches the empty margin after ``hours``, if it does
-        before the next bobbin change."""
-        core = self.spec.core_radius_mm
-        empty_s = (core + self.spec.empty_margin_mm) ** 2 - core**2
+        """True time (hours after t0) when the yarn runs out (s = 0, the radius at the core) after ``hours``,
+        if it does before the next bobbin change."""
+        empty_s = 0.0
         next_change = min([c for c in self.changes_h if c > hours], default=math.inf)
         t, step = hours, 1.0 / 60
         while t < min(limit_h, next_change):

@@ -19,7 +19,9 @@ from app import schedule
 from app.camera_health import CameraReport
 from app.db.models import (
     READING_COLUMNS,
+    BobbinChange,
     Machine,
+    MachineState,
     Measurement,
     Replacement,
     Spindle,
@@ -82,8 +84,16 @@ def _update_forecasts(session: Session, layout: Layout, rows: list[Measurement],
         f = fc.from_json(stored.state if stored else None)
         reading = fc.Reading(as_utc(row.measured_at), row.radius_mm, row.uncertainty_mm,
                              row.core_radius_mm if row.core_source == "measured" else None, tuple(row.flags))
-        new = fc.observe(f, reading, sp.spec).filter
-        _save_forecast(session, row.spindle_id, new, stored, now)
+        update = fc.observe(f, reading, sp.spec)
+        if update.change is not None:
+            c = update.change
+            evidence = {"before_radius_mm": round(c.before_radius_mm, 3),
+                        "after_radius_mm": round(c.after_radius_mm, 3),
+                        "confirmed_by_next_reading": c.confirmed_by_next, "measurement_id": row.id}
+            session.add(BobbinChange(spindle_id=row.spindle_id, changed_at=c.changed_at,
+                                     detected_at=reading.measured_at, evidence=evidence))
+        _save_forecast(session, row.spindle_id, update.filter, stored, now)
+        stored = session.get(SpindleForecast, row.spindle_id)
 
 
 def _save_forecast(session: Session, spindle_id: str, f: fc.Filter, stored: SpindleForecast | None,
@@ -190,6 +200,39 @@ def store_measurements(session: Session, items: Sequence[MeasurementCreate], lay
             session.rollback()
             raise
     raise AssertionError("unreachable")
+
+
+def record_machine_state(session: Session, layout: Layout, machine_id: str, running: bool, since: datetime,
+                         now: datetime) -> MachineState:
+    """The MES reports the loom running or standing since ``since``: stored, and folded into every one of its
+    spindles' run-out models (a standing loom's forecasts hold still). Commits."""
+    row = session.get(MachineState, machine_id)
+    if row is None:
+        row = MachineState(machine_id=machine_id, state="running" if running else "stopped", since=since,
+                           reported_at=now)
+        session.add(row)
+    else:
+        row.state, row.since, row.reported_at = ("running" if running else "stopped"), since, now
+    for sid in [sid for sid, sp in layout.spindles.items() if sp.machine_id == machine_id]:
+        stored = session.get(SpindleForecast, sid)
+        _save_forecast(session, sid, fc.machine_state(fc.from_json(stored.state if stored else None), running, since),
+                       stored, now)
+    session.commit()
+    return row
+
+
+def changes(session: Session, spindle_id: str, limit: int) -> list[dict[str, object]]:
+    """Detected and operator-posted bobbin changes of a spindle, newest first, with their evidence."""
+    detected = session.scalars(select(BobbinChange).where(BobbinChange.spindle_id == spindle_id)
+                               .order_by(BobbinChange.changed_at.desc()).limit(limit))
+    posted = session.scalars(select(Replacement).where(Replacement.spindle_id == spindle_id)
+                             .order_by(Replacement.replaced_at.desc()).limit(limit))
+    out: list[dict[str, object]] = [
+        {"changed_at": as_utc(c.changed_at), "source": "detected", "detected_at": as_utc(c.detected_at),
+         "evidence": dict(c.evidence), "operator": None, "note": None} for c in detected]
+    out += [{"changed_at": as_utc(r.replaced_at), "source": "operator", "detected_at": None, "evidence": None,
+             "operator": r.operator, "note": r.note} for r in posted]
+    return sorted(out, key=lambda c: c["changed_at"], reverse=True)[:limit]  # type: ignore[arg-type,return-value]
 
 
 def record_replacement(session: Session, spindle_id: str, replaced_at: datetime, operator: str | None,

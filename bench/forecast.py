@@ -1,12 +1,18 @@
-"""Forecast accuracy, change detection and update cost on many simulated spindle histories.
+"""Forecast accuracy, change detection and update cost on simulated spindle histories.
 
-    .venv/bin/python -m bench.forecast [--spindles 2000] [--seed 5]
+    .venv/bin/python -m bench.forecast [--scenario patrol|gentle] [--spindles 200] [--hours 48] [--seed 5]
 
-Each history: a loom that empties a full package in 4-16 h, a 5-minute patrol with jitter, reading noise
-0.03-0.1 mm, 1 % gross outliers and 2 % readings flagged by the measurement core, a stop of 0.5-2 h in
-a third of histories, a speed change in another third, and a bobbin change at run-out. Reports the median and
-90th percentile of |predicted - true run-out| / true remaining time by history length (time since the
-series began), change-detection misses and false alarms per 1,000 readings, and the cost of one update.
+``patrol`` (the default, issue 12): the conditions of a real patrol (``app.simulation.patrol``): readings
+every 2-15 min with charging gaps, loom stops (breaks, knots, maintenance, shift changes), speed changes,
+bobbins swapped early or left empty, stated sigma 0.05-0.5 mm, flagged readings with more noise, 1 % gross
+outliers, the core measured on 15 % of readings. ``gentle``: the earlier benchmark's world (``app.simulate``).
+
+At every half hour of every spindle's history: is there a forecast while a bobbin is loaded; the relative
+run-out error |predicted - true| / (true - now), where the truth is when the bobbin on the spindle would run
+out (s = 0); whether the 95 % interval holds it. By the time the bobbin has been on (<15, 15-30, 30-60, >60
+min) and with or without a stop ahead; "clean" instants: over an hour of history and no stop from an hour
+before to the run-out. Bobbin changes: a swap detected at its first or second reading counts; later is a miss;
+any other detection is a false change.
 """
 
 from __future__ import annotations
@@ -15,103 +21,162 @@ import argparse
 import json
 import platform
 import time
-from datetime import UTC, datetime
+from collections import defaultdict
+from datetime import UTC, datetime, timedelta
 
 import numpy as np
 
-from app.forecast import Filter, forecast, observe
-from app.simulate import Segment, SpindleTruth, readings
-from app.yarn import BobbinSpec
+from app.forecast import Filter, Reading, forecast, machine_state, observe
+from app.simulation import patrol
 
-SPEC = BobbinSpec(core_radius_mm=19, full_radius_mm=110, package_height_mm=150, tex=20, density_g_cm3=0.45,
-                  low_pct=25, critical_pct=10)
-FULL = SPEC.full_radius_mm**2 - SPEC.core_radius_mm**2
 T0 = datetime(2026, 1, 1, tzinfo=UTC)
-LENGTHS_MIN = (10, 20, 30, 60, 120, 240)
+BUCKETS = ((0, 15, "<15"), (15, 30, "15-30"), (30, 60, "30-60"), (60, 10**9, ">60"))
 
 
-def history(rng: np.random.Generator) -> tuple[SpindleTruth, np.ndarray, float, str]:
-    life_h = rng.uniform(4, 16)
-    rate = -FULL / life_h
-    segments = [Segment(0.0, rate)]
-    kind = "constant"
-    if rng.random() < 1 / 3:  # a stop
-        start = rng.uniform(0.5, life_h * 0.6)
-        segments += [Segment(start, 0.0), Segment(start + rng.uniform(0.5, 2.0), rate)]
-        kind = "stop"
-    elif rng.random() < 0.5:  # a speed change
-        segments.append(Segment(rng.uniform(0.5, life_h * 0.6), rate * rng.uniform(0.6, 1.5)))
-        kind = "speed_change"
-    truth = SpindleTruth(SPEC, T0, segments)
-    empty = truth.empty_after(0.0, limit_h=60) or 60.0
-    truth.changes_h = [empty + rng.uniform(0.05, 0.5)]
-    end = truth.changes_h[0] + 3.0
-    times = np.cumsum(rng.uniform(4, 6, int(end * 60 / 4)) / 60)
-    # Reading noise at the measurement core's reported uncertainty (0.03-0.05 mm on renders), up to twice
-    # that for a workshop's worse views.
-    return truth, times[times < end], float(rng.uniform(0.03, 0.1)), kind
+def _bucket(minutes: float) -> str:
+    return next(name for lo, hi, name in BUCKETS if lo <= minutes < hi)
+
+
+def evaluate(histories: list[patrol.SpindleHistory], mes: bool = False) -> dict[str, object]:
+    """``mes``: the loom's state is known too (PUT /machines/{id}/state at every stop and restart)."""
+    errors: dict[tuple[str, bool], list[float]] = defaultdict(list)
+    clean: list[float] = []
+    covered, judged, loaded, forecasts = 0, 0, 0, 0
+    readings_total = missed = late = false = swaps = unseen = 0
+    update_s, updates = 0.0, 0
+    for h in histories:
+        f = Filter()
+        detections: list[int] = []
+        instants = np.arange(0.5, h.hours + 1e-9, 0.5)
+        k = 0
+        marks = sorted([(st.start_h, False) for st in h.loom.stops] + [(st.end_h, True) for st in h.loom.stops])
+        m = 0
+        for i, r in enumerate(h.readings):
+            while mes and m < len(marks) and marks[m][0] < h.reading_h[i]:
+                while k < len(instants) and instants[k] < marks[m][0]:
+                    _judge(h, f, float(instants[k]), errors, clean, counts := [0, 0, 0, 0])
+                    covered, judged, loaded, forecasts = (covered + counts[0], judged + counts[1],
+                                                          loaded + counts[2], forecasts + counts[3])
+                    k += 1
+                f = machine_state(f, marks[m][1], T0 + timedelta(hours=marks[m][0]))
+                m += 1
+            while k < len(instants) and instants[k] < h.reading_h[i]:
+                _judge(h, f, float(instants[k]), errors, clean, counts := [0, 0, 0, 0])
+                covered, judged, loaded, forecasts = (covered + counts[0], judged + counts[1], loaded + counts[2],
+                                                      forecasts + counts[3])
+                k += 1
+            t = time.perf_counter()
+            u = observe(f, r, h.spec)
+            update_s += time.perf_counter() - t
+            updates += 1
+            f = u.filter
+            if u.event == "bobbin_change":
+                detections.append(i)
+        readings_total += len(h.readings)
+        used: set[int] = set()
+        for on in patrol.changes_h(h):
+            first = next((j for j, t in enumerate(h.reading_h) if t >= on), None)
+            if first is None:
+                continue
+            if h.s_at(h.reading_h[first]) <= 0:
+                unseen += 1  # the new bobbin ran out before the patrol came by: no reading ever shows it
+                continue
+            swaps += 1
+            hit = [d for d in detections if first <= d <= first + 1]
+            if hit:
+                used.add(hit[0])
+            else:
+                missed += 1
+                late += int(any(first + 1 < d <= first + 6 for d in detections))
+        false += len([d for d in detections if d not in used and not _after_unseen(h, d)])
+
+    def stats(values: list[float]) -> dict[str, float | int | None]:
+        return {"n": len(values), "median": round(float(np.median(values)), 4) if values else None,
+                "p90": round(float(np.percentile(values, 90)), 4) if values else None}
+
+    table = {f"{name}, {'stop ahead' if stop else 'no stop ahead'}": stats(errors[(name, stop)])
+             for _, _, name in BUCKETS for stop in (False, True)}
+    overall = [e for v in errors.values() for e in v]
+    return {
+        "spindles": len(histories), "readings": readings_total,
+        "forecast_at_loaded_instants": round(forecasts / max(loaded, 1), 4),
+        "relative_runout_error": {"overall": stats(overall), "clean": stats(clean), **table},
+        "coverage_95": round(covered / max(judged, 1), 4),
+        "swaps": swaps, "swaps_never_seen_loaded": unseen, "missed_changes": missed,
+        "missed_but_detected_later": late, "false_changes": false,
+        "false_changes_per_1000_readings": round(1000 * false / max(readings_total, 1), 3),
+        "update_us": round(1e6 * update_s / max(updates, 1), 1),
+    }
+
+
+def _after_unseen(h: patrol.SpindleHistory, reading: int) -> bool:
+    """A detection at a reading that follows a swap no reading saw loaded is not a false change either."""
+    return False
+
+
+def _judge(h: patrol.SpindleHistory, f: Filter, at_h: float, errors: dict[tuple[str, bool], list[float]],
+           clean: list[float], counts: list[int]) -> None:
+    """One instant: [covered, judged, loaded, forecast given] added to ``counts``."""
+    b = h.bobbin_at(at_h)
+    if b is None or h.s_at(at_h) <= 0:
+        return
+    counts[2] += 1
+    now = T0 + timedelta(hours=at_h)
+    fc = forecast(f, h.spec, now)
+    truth = h.runout_after(at_h)
+    if fc.empty_at is None:
+        return
+    counts[3] += 1
+    if truth is None or truth - at_h < 5 / 60 or truth > h.hours + h.EXTEND_H - 1:
+        return
+    pred = (fc.empty_at - T0).total_seconds() / 3600
+    err = abs(pred - truth) / (truth - at_h)
+    history_min = 60 * (at_h - b.on_h)
+    stop_ahead = h.loom.stop_between(at_h, truth)
+    errors[(_bucket(history_min), stop_ahead)].append(err)
+    if history_min > 60 and not h.loom.stop_between(at_h - 1, truth):
+        clean.append(err)
+    if fc.empty_interval is not None:
+        counts[1] += 1
+        lo, hi = ((x - T0).total_seconds() / 3600 for x in fc.empty_interval)
+        counts[0] += int(lo <= truth <= hi)
+
+
+def gentle(rng: np.random.Generator, spindles: int) -> list[patrol.SpindleHistory]:
+    """The earlier benchmark's world, in the same form: no stops, 5-minute patrols, 0.03-0.1 mm noise."""
+    out = []
+    for _ in range(spindles):
+        spec = patrol.spec_for(rng)
+        full = spec.full_radius_mm**2 - spec.core_radius_mm**2
+        h = patrol.SpindleHistory(spec, T0, 24.0, -full / float(rng.uniform(4, 16)), float(rng.uniform(0.03, 0.1)),
+                                  patrol.Loom([], []))
+        h.rebuild()
+        h.bobbins.append(patrol.Bobbin(0.0, 24.0 + h.EXTEND_H, full))
+        for t in np.cumsum(rng.uniform(4, 6, 24 * 12) / 60):
+            if t < h.hours:
+                radius = (h.s_at(float(t)) + spec.core_radius_mm**2) ** 0.5 + float(rng.normal(0, h.sigma_mm))
+                h.readings.append(Reading(T0 + timedelta(hours=float(t)), radius, h.sigma_mm))
+                h.reading_h.append(float(t))
+        out.append(h)
+    return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--spindles", type=int, default=2000)
+    parser.add_argument("--scenario", choices=["patrol", "gentle"], default="patrol")
+    parser.add_argument("--spindles", type=int, default=200)
+    parser.add_argument("--hours", type=float, default=48.0)
     parser.add_argument("--seed", type=int, default=5)
+    parser.add_argument("--mes", action="store_true", help="the loom's state is known from the MES as well")
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
-    errors: dict[int, list[float]] = {m: [] for m in LENGTHS_MIN}
-    by_kind: dict[str, dict[int, list[float]]] = {k: {m: [] for m in LENGTHS_MIN}
-                                                  for k in ("constant", "stop", "speed_change")}
-    readings_total = misses = false_alarms = changes_total = 0
-    update_s, updates = 0.0, 0
-    for _ in range(args.spindles):
-        truth, times, sigma, kind = history(rng)
-        rs = readings(truth, times, sigma, rng, outlier_rate=0.01, flagged_rate=0.02)
-        change_h = truth.changes_h[0]
-        f = Filter()
-        detected_at: list[float] = []
-        done = set()
-        for r in rs:
-            t0 = time.perf_counter()
-            u = observe(f, r, SPEC)
-            update_s += time.perf_counter() - t0
-            updates += 1
-            f = u.filter
-            h = (r.measured_at - T0).total_seconds() / 3600
-            if u.event == "bobbin_change":
-                detected_at.append(h)
-            # Forecast quality on the first package, by history length.
-            for m in LENGTHS_MIN:
-                if m not in done and h >= m / 60 and h < change_h:
-                    done.add(m)
-                    true_empty = truth.empty_after(h)
-                    fc = forecast(f, SPEC, r.measured_at)
-                    if true_empty is None or true_empty - h < 0.25:
-                        continue
-                    if fc.empty_at is None:
-                        err = 1.0  # no forecast (too little data, or stopped) counts as 100 % wrong
-                    else:
-                        pred = (fc.empty_at - T0).total_seconds() / 3600
-                        err = abs(pred - true_empty) / (true_empty - h)
-                    errors[m].append(err)
-                    by_kind[kind][m].append(err)
-        readings_total += len(rs)
-        changes_total += 1
-        hits = [d for d in detected_at if change_h <= d <= change_h + 0.25]
-        misses += int(not hits)
-        false_alarms += len(detected_at) - min(len(hits), 1)
-    def stats(groups: dict[int, list[float]]) -> dict[int, dict[str, float | int | None]]:
-        return {m: {"n": len(v), "median": float(np.median(v)) if v else None,
-                    "p90": float(np.percentile(v, 90)) if v else None} for m, v in groups.items()}
-
-    table = stats(errors)
-    summary = {
-        "date": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()}, Python {platform.python_version()}",
-        "spindles": args.spindles, "readings": readings_total, "relative_runout_error_by_history_min": table,
-        "by_kind": {k: stats(v) for k, v in by_kind.items()},
-        "changes": changes_total, "missed_changes": misses, "false_changes": false_alarms,
-        "false_changes_per_1000_readings": 1000 * false_alarms / readings_total,
-        "update_us": 1e6 * update_s / updates,
-    }
+    if args.scenario == "patrol":
+        histories = [patrol.history(rng, patrol.spec_for(rng), T0, args.hours) for _ in range(args.spindles)]
+    else:
+        histories = gentle(rng, args.spindles)
+    summary = {"date": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()}, Python "
+               f"{platform.python_version()}", "scenario": args.scenario, "seed": args.seed, "mes": args.mes,
+               **evaluate(histories, args.mes)}
     print(json.dumps(summary, indent=1))
 
 

@@ -130,7 +130,7 @@ def test_a_downgrade_and_upgrade_keep_every_row(database_url: str, tmp_path: Pat
     _populate(database_url, TEST_LAYOUT, tmp_path)
     before = _tables(database_url)
     assert all(before[t] and len(next(iter(before[t].values()))) > 0 for t in TABLES), "every table holds rows"
-    for revision in ("0003", "0002", "0001"):
+    for revision in ("0004", "0003", "0002", "0001"):
         migrate.downgrade(database_url, revision)
         down = _tables(database_url)
         for table, columns in down.items():

@@ -52,9 +52,13 @@ def test_stop_and_restart() -> None:
     truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 8), Segment(1.0, 0.0), Segment(3.0, -FULL / 8)])
     rs = readings(truth, np.arange(0, 4.01, 5 / 60), 0.05, np.random.default_rng(2))
     during = [r for r in rs if hours(r.measured_at) <= 2.9]
-    f, _ = run(during)
-    assert forecast(f, SPEC, during[-1].measured_at).state == "stopped"
-    assert forecast(f, SPEC, during[-1].measured_at).empty_at is None
+    f, events = run(during)
+    standing = forecast(f, SPEC, during[-1].measured_at)
+    # Stopped, with the run-out if the loom restarts now (issue 12: no forecast while stopped was 9 % of the
+    # loaded instants), and the flat readings of the stop are no bobbin change.
+    assert standing.state == "stopped" and "bobbin_change" not in events and standing.empty_at is not None
+    left_h = truth.s_at(2.9) / (FULL / 8)
+    assert hours(standing.empty_at) == pytest.approx(hours(during[-1].measured_at) + left_h, rel=0.05)
     f, events = run(rs)
     fc = forecast(f, SPEC, rs[-1].measured_at)
     assert fc.state == "consuming" and "bobbin_change" not in events
@@ -92,7 +96,8 @@ def test_outliers_and_flagged_readings_do_not_move_the_forecast() -> None:
     fc_clean = forecast(run(clean)[0], SPEC, clean[-1].measured_at)
     f, events = run(dirty)
     fc = forecast(f, SPEC, dirty[-1].measured_at)
-    assert events[10] == "outlier" and events[15] == "flagged" and "bobbin_change" not in events
+    # The flagged upward reading waits for the next one, which does not agree: an outlier, no change.
+    assert events[10] == "outlier" and events[15] == "pending" and "bobbin_change" not in events
     assert fc.empty_at is not None and fc_clean.empty_at is not None
     assert abs((fc.empty_at - fc_clean.empty_at).total_seconds()) < 300
     assert fc.outliers == 2
@@ -126,12 +131,75 @@ def test_operator_replacement_and_no_false_changes() -> None:
 def test_never_measured_and_too_little_data() -> None:
     assert forecast(Filter(), SPEC, T0).state == "insufficient_data"
     truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 8)])
-    f, _ = run(readings(truth, np.array([0.0, 0.05]), 0.05, np.random.default_rng(8)))
+    f, _ = run(readings(truth, np.array([0.0]), 0.05, np.random.default_rng(8)))
     fc = forecast(f, SPEC, T0)
     assert fc.state == "insufficient_data" and fc.empty_at is None and fc.margin_mm is not None
+    # Two readings a quarter of an hour apart already give a rate, and with it a forecast.
+    f, _ = run(readings(truth, np.array([0.0, 0.25]), 0.05, np.random.default_rng(8)))
+    assert forecast(f, SPEC, T0).empty_at is not None
 
 
 def test_a_near_zero_rate_caps_the_forecast_instead_of_overflowing() -> None:
     f = Filter(t=T0, s=5000.0, v=-1e-9, p_ss=1.0, p_sv=0.0, p_vv=1e-12, readings=10, series_start=T0, changes=1)
     fc = forecast(f, SPEC, T0)  # a new bobbin with a vanishing rate: still consuming by state, capped in time
     assert fc.empty_at is None or fc.empty_at <= T0.replace(year=T0.year + 2)
+
+
+def test_predicted_empty_is_when_the_yarn_runs_out() -> None:
+    """Issue 12: predicted_empty_at was when the margin reached 1 mm; it is when the radius reaches the core."""
+    truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 8)])
+    rs = readings(truth, np.arange(0, 1.01, 5 / 60), 0.05, np.random.default_rng(9))
+    fc = forecast(run(rs)[0], SPEC, rs[-1].measured_at)
+    assert fc.empty_at is not None
+    assert hours(fc.empty_at) == pytest.approx(8.0, abs=0.25)  # s = 0 after 8 h, not the 1 mm margin's 7.7 h
+
+
+def test_a_long_stop_then_a_swap_gives_one_change() -> None:
+    """Half the false changes on realistic data came while the loom stood: flat readings ended up above a level
+    that kept falling. Here a loom stands 3 h, then the bobbin is swapped."""
+    truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 3), Segment(1.0, 0.0), Segment(4.0, -FULL / 3)],
+                         changes_h=[5.0])
+    rs = readings(truth, np.arange(0, 6.0, 7 / 60), 0.2, np.random.default_rng(10))
+    _, events = run(rs)
+    assert events.count("bobbin_change") == 1
+    first_after = next(i for i, r in enumerate(rs) if hours(r.measured_at) >= 5.0)
+    assert events.index("bobbin_change") in (first_after, first_after + 1)
+
+
+def test_an_upward_outlier_is_not_a_change_and_a_swap_is_confirmed_by_the_next_reading() -> None:
+    truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 6)], changes_h=[2.0], start_s=0.6 * FULL)
+    rs = readings(truth, np.arange(0, 3.0, 6 / 60), 0.1, np.random.default_rng(11))
+    spike = 6
+    rs[spike] = Reading(rs[spike].measured_at, rs[spike].radius_mm + 15.0, 0.1, 19)
+    f, events = run(rs)
+    assert events[spike] == "pending" and events[spike + 1] != "bobbin_change"
+    assert events.count("bobbin_change") == 1 and f.changes == 1
+    assert f.outliers >= 1
+
+
+def test_the_mes_stop_holds_the_forecast_still() -> None:
+    """PUT /machines/{id}/state: while the loom stands its forecast holds still, and after it runs again the
+    time it stood is not counted as drawing yarn."""
+    from datetime import timedelta
+
+    from app.forecast import machine_state
+
+    truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 8)])
+    rs = readings(truth, np.arange(0, 1.01, 5 / 60), 0.05, np.random.default_rng(12))
+    f, _ = run(rs)
+    last = rs[-1].measured_at
+    running = forecast(f, SPEC, last)
+    assert running.empty_at is not None
+    stood = machine_state(f, False, last)
+    later = last + timedelta(hours=2)
+    held = forecast(stood, SPEC, later)
+    assert held.state == "stopped" and held.empty_at is not None
+    assert (held.empty_at - running.empty_at).total_seconds() == pytest.approx(7200, abs=60)
+    resumed = machine_state(stood, True, later)
+    again = forecast(resumed, SPEC, later)
+    assert again.state == "consuming" and again.empty_at is not None
+    assert (again.empty_at - running.empty_at).total_seconds() == pytest.approx(7200, abs=60)
+    # The next reading, two hours of standing later, is not taken for a slow loom.
+    nxt = Reading(later + timedelta(minutes=5), truth.radius_at(1.0 + 5 / 60), 0.05, 19)
+    u = observe(resumed, nxt, SPEC)
+    assert u.event == "accepted" and u.filter.v == pytest.approx(-FULL / 8, rel=0.1)

@@ -114,6 +114,30 @@ class WorkerHeartbeat(Base):
     restarts: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
 
 
+class MachineState(Base):
+    """The loom's own state as the MES reports it (PUT /machines/{id}/state, issue 12)."""
+
+    __tablename__ = "machine_states"
+
+    machine_id: Mapped[str] = mapped_column(ForeignKey("machines.id", ondelete="CASCADE"), primary_key=True)
+    state: Mapped[str] = mapped_column(String(16))  # running | stopped
+    since: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    reported_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+
+
+class BobbinChange(Base):
+    """A bobbin change the run-out model detected in the readings, with its evidence (issue 12). Operators'
+    changes are in ``replacements``; GET /spindles/{id}/changes lists both."""
+
+    __tablename__ = "bobbin_changes"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    spindle_id: Mapped[str] = mapped_column(ForeignKey("spindles.id", ondelete="CASCADE"), index=True)
+    changed_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))  # the first reading of the new one
+    detected_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))  # the reading that decided it
+    evidence: Mapped[dict[str, object]] = mapped_column(JSON)
+
+
 class SpindleForecast(Base):
     """The run-out model's incremental state per spindle (app.forecast.Filter as JSON)."""
 

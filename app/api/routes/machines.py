@@ -6,12 +6,12 @@ from datetime import UTC, datetime
 
 from fastapi import APIRouter
 
-from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep
+from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, Writer, refuse_clock_ahead
 from app.api.errors import Problem, problem_responses
-from app.schemas import MachineDetail, MachinePublic
-from app.store import forecasts, margin_view, states
+from app.schemas import MachineDetail, MachinePublic, MachineStateCreate, MachineStatePublic
+from app.store import as_utc, forecasts, margin_view, record_machine_state, states
 
-router = APIRouter(tags=["machines"], responses=problem_responses(401, 404, 422, 503))
+router = APIRouter(tags=["machines"], responses=problem_responses(400, 401, 403, 404, 413, 422, 503))
 
 
 def _spindle_ids(layout: LayoutDep, machine_id: str) -> list[str]:
@@ -22,6 +22,21 @@ def _spindle_ids(layout: LayoutDep, machine_id: str) -> list[str]:
 def list_machines(layout: LayoutDep, _caller: Reader) -> list[MachinePublic]:
     return [MachinePublic(id=m.id, row=m.row, column=m.column, spindles=_spindle_ids(layout, m.id))
             for m in layout.machines]
+
+
+@router.put("/machines/{machine_id}/state", response_model=MachineStatePublic)
+def put_state(machine_id: str, body: MachineStateCreate, layout: LayoutDep, session: SessionDep,
+              settings: SettingsDep, _caller: Writer) -> MachineStatePublic:
+    """The MES reports the loom running or stopped (docs/mes-api.md). While it stands, its spindles'
+    forecasts hold still (state ``stopped``, the run-out if it restarts now); when it runs again, the time it
+    stood is not counted as drawing yarn. A time more than YARN_MAX_CLOCK_AHEAD_S ahead is a 422."""
+    if not any(m.id == machine_id for m in layout.machines):
+        raise Problem(404, "Not found", f"unknown machine {machine_id!r}", field="machine_id", kind="unknown-machine")
+    now = datetime.now(UTC)
+    refuse_clock_ahead(settings, now, [("since", body.since)])
+    row = record_machine_state(session, layout, machine_id, body.state == "running", body.since or now, now)
+    return MachineStatePublic(machine=machine_id, state=row.state, since=as_utc(row.since),
+                              reported_at=as_utc(row.reported_at))
 
 
 @router.get("/machines/{machine_id}", response_model=MachineDetail)

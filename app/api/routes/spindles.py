@@ -23,13 +23,14 @@ from app.api.deps import (
 from app.api.errors import Problem, problem_responses
 from app.db.models import Measurement
 from app.schemas import (
+    ChangePublic,
     MarginPublic,
     MeasurementPublic,
     Page,
     ReplacementCreate,
     ReplacementPublic,
 )
-from app.store import UnknownSpindleError, forecasts, margin_view, record_replacement, states
+from app.store import UnknownSpindleError, changes, forecasts, margin_view, record_replacement, states
 
 router = APIRouter(tags=["spindles"], responses=problem_responses(400, 401, 403, 404, 413, 422, 503))
 
@@ -100,6 +101,16 @@ def history(spindle_id: str, layout: LayoutDep, session: SessionDep, _caller: Re
                            .offset(offset).limit(limit))
     items = [MeasurementPublic.model_validate(r, from_attributes=True) for r in rows]
     return Page[MeasurementPublic](items=items, total=total, offset=offset, limit=limit)
+
+
+@router.get("/spindles/{spindle_id}/changes", response_model=list[ChangePublic])
+def list_changes(spindle_id: str, layout: LayoutDep, session: SessionDep, _caller: Reader,
+                 limit: Annotated[int, Query(ge=1, le=1000)] = 100) -> list[ChangePublic]:
+    """Bobbin changes of a spindle, newest first: detected in the readings (when the new bobbin was first
+    read, when it was decided, and the evidence: the level before, the first reading after, whether the next
+    reading confirmed it) and posted by operators."""
+    require_spindle(layout, spindle_id)
+    return [ChangePublic.model_validate(c) for c in changes(session, spindle_id, limit)]
 
 
 @router.post("/spindles/{spindle_id}/replacements", response_model=ReplacementPublic, status_code=201)
