@@ -53,7 +53,7 @@ LEVEL_NOISE_MM2_SQ_PER_H = 25.0  # unmodelled wobble of s itself
 INITIAL_RATE_SIGMA = 20000.0  # mm^2/h: "anything from stopped to a full package in 45 minutes"
 PRIOR_RATE_REL_SIGMA = 1.0  # a new bobbin's rate prior: the loom's last rate, within 100 % (it may be wrong)
 PRIOR_FORECAST_REL_SIGMA = 0.3  # ... as the forecast of a bobbin read once or twice uses it
-RATE_KNOWN_REL = 0.5  # a rate known to within this fraction of itself (1 sigma) gives a forecast
+RATE_KNOWN_REL = 1.0  # a rate whose 1-sigma band excludes zero gives a forecast (with an interval to match)
 STOP_SIGMA = 3.0  # an interval that fell this many sigmas less than running would have: the loom stood
 STOOD_FRACTION = 0.3  # ... and fell less than this share of it: it stands now
 MIN_READINGS, MIN_SPAN_H = 3, 1.0 / 3.0
@@ -236,9 +236,20 @@ def _fold(f: Filter, t: datetime, z: float, var_z: float, spec: BobbinSpec) -> U
     # Too fast to be yarn drawn: an outlier. Not in a series' first readings: its rate is still a guess (a
     # new bobbin's prior is the loom's last rate, which may be wrong), and a fast loom looks like outliers.
     if innov < -OUTLIER_SIGMA * sigma and f.readings >= MIN_READINGS:
+        if f.rejected and z <= f.rejected[-1][1] + 3.0 * max(f.rejected[-1][2], math.sqrt(var_z)):
+            # Two readings in a row far below the prediction, the second not above the first: not two
+            # outliers (1 % of readings each) but a model that is behind (a loom faster than it thought). The
+            # level moves to the reading and the rate is opened up to be learned again; the count of outliers
+            # gives back the one it took.
+            _, prev_z, _ = f.rejected[-1]
+            prev_t = datetime.fromisoformat(f.rejected[-1][0])
+            pair_h = max((t - prev_t).total_seconds() / 3600.0, 1e-3)
+            v_new = min(f.v, (z - prev_z) / pair_h) if z < prev_z else f.v
+            new = replace(f, t=t, s=z, v=v_new, p_ss=var_z, p_sv=0.0,
+                          p_vv=max(f.p_vv, (PRIOR_RATE_REL_SIGMA * v_new) ** 2), rejected=(),
+                          readings=f.readings + 1, outliers=max(f.outliers - 1, 0), seen_h=f.seen_h + wall_dt)
+            return Update(new, True, "restart")
         rejected = (*f.rejected[-2:], (t.isoformat(), z, math.sqrt(var_z)))
-        if len(rejected) == 3 and _consistent(rejected):
-            return Update(_restart(replace(f, rejected=()), t, z, var_z, change=False), True, "restart")
         return Update(replace(f, rejected=rejected, outliers=f.outliers + 1), False, "outlier")
     k_s, k_v = p_ss / innov_var, p_sv / innov_var
     new = replace(
@@ -247,13 +258,6 @@ def _fold(f: Filter, t: datetime, z: float, var_z: float, spec: BobbinSpec) -> U
         readings=f.readings + 1, rejected=(), stood_since=None, seen_h=f.seen_h + wall_dt,
     )
     return Update(new, True)
-
-
-def _consistent(rejected: tuple[tuple[str, float, float], ...]) -> bool:
-    """Three rejected readings that agree with each other (a straight, falling line within their noise)."""
-    zs = [z for _, z, _ in rejected]
-    sig = max(s for _, _, s in rejected)
-    return max(zs) - min(zs) < 6 * sig + 0.2 * abs(zs[0]) and zs[-1] <= zs[0] + 3 * sig
 
 
 def replaced(f: Filter, at: datetime) -> Filter:
