@@ -11,7 +11,7 @@ from datetime import datetime, timedelta
 import numpy as np
 
 from app.forecast import Reading
-from app.yarn import BobbinSpec
+from app.yarn import BobbinSpec, radius_left_mm
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,7 @@ class SpindleTruth:
         return max(s, 0.0)
 
     def radius_at(self, hours: float) -> float:
-        return math.sqrt(self.s_at(hours) + self.spec.core_radius_mm**2)
+        return radius_left_mm(self.spec.core_radius_mm, self.s_at(hours), 0.0)
 
     def empty_after(self, hours: float, limit_h: float = 24 * 30) -> float | None:
         """True time (hours after t0) when the yarn runs out (s = 0, the radius at the core) after ``hours``,

@@ -41,6 +41,13 @@ class BobbinSpec:
     empty_margin_mm: float = 1.0
 
 
+def radius_left_mm(core_radius_mm: float, s_start_mm2: float, drawn_mm2: float) -> float:
+    """The project's one depletion law (every simulator uses it: the forecasting histories, the demo's
+    simulated shop): a loom draws yarn at a linear speed, so ``s = R^2 - r_core^2`` (the package's cross-section
+    over pi) falls by what it drew, and the radius is what is left over the core (never below the core)."""
+    return math.sqrt(core_radius_mm**2 + max(s_start_mm2 - drawn_mm2, 0.0))
+
+
 def remaining_mass_g(radius_mm: float, core_radius_mm: float, spec: BobbinSpec) -> float:
     area_mm2 = math.pi * max(radius_mm**2 - core_radius_mm**2, 0.0)
     return spec.density_g_cm3 * area_mm2 * spec.package_height_mm / 1000.0

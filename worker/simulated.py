@@ -9,7 +9,6 @@ station (bobbins stacked in slots ``slot_pitch_mm`` apart at ``distance_mm``) is
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,6 +18,7 @@ from numpy.typing import NDArray
 from app.layout import Layout
 from app.simulation.synth import Bobbin, Imaging, Scene, bobbin_roi, render_stereo
 from app.vision.camera import StereoCalibration
+from app.yarn import radius_left_mm
 
 EPOCH_S = 1_767_225_600.0  # 2026-01-01T00:00:00Z: phases count from here
 CORE_STUB_MM = 20.0  # core tube showing above and below the package
@@ -45,7 +45,7 @@ class SimulatedSpindle:
         if into >= self.empty_after_s:
             return self.core_radius_mm + 0.5
         full_area = self.full_radius_mm**2 - self.core_radius_mm**2
-        return math.sqrt(self.core_radius_mm**2 + full_area * (1.0 - into / self.empty_after_s))
+        return radius_left_mm(self.core_radius_mm, full_area, full_area * into / self.empty_after_s)
 
 
 def shop_spindles(layout: Layout, seed: int = 1, package_hours: tuple[float, float] = (2.0, 8.0),

@@ -18,7 +18,7 @@ from datetime import datetime, timedelta
 import numpy as np
 
 from app.forecast import Reading
-from app.yarn import BobbinSpec
+from app.yarn import BobbinSpec, radius_left_mm
 
 SHIFT_HOURS = (6.0, 14.0, 22.0)
 
@@ -200,7 +200,7 @@ def _read(h: SpindleHistory, rng: np.random.Generator) -> None:
     for t in _patrol_times(rng, h.hours):
         if h.bobbin_at(t) is None:
             continue  # between taking one off and putting the next on
-        radius = math.sqrt(h.s_at(t) + core**2)
+        radius = radius_left_mm(core, h.s_at(t), 0.0)
         noise, flags = h.sigma_mm, []
         u = rng.random()
         if u < 0.05:
