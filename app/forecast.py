@@ -102,6 +102,7 @@ class Filter:
     # that have ended (drawn nothing then: the running prediction skips them).
     machine_stood_since: datetime | None = None
     hold_h: float = 0.0
+    learned: int = 0  # running intervals this series has learned its rate from
 
 
 @dataclass(frozen=True)
@@ -201,8 +202,7 @@ def _fold(f: Filter, t: datetime, z: float, var_z: float, spec: BobbinSpec) -> U
     dt = max(wall_dt - f.hold_h - standing_h, 0.0)
     f = replace(f, hold_h=0.0)
     assert f.t is not None
-    rate = _running_rate(f)
-    known = rate is not None and rate < 0 and f.readings >= 2 and math.sqrt(f.p_vv) < RATE_KNOWN_REL * -rate
+    known = f.learned >= 2 and f.v < 0 and math.sqrt(f.p_vv) < RATE_KNOWN_REL * -f.v
     expected = -f.v * dt  # what the loom would have drawn, running
     drawn = f.s - z
     noise = math.sqrt(f.p_ss + var_z + (dt * dt) * f.p_vv)
@@ -215,7 +215,15 @@ def _fold(f: Filter, t: datetime, z: float, var_z: float, spec: BobbinSpec) -> U
         new = replace(f, t=t, s=f.s + k * (z - f.s), p_ss=max((1 - k) * level_var, 1e-6), p_sv=0.0,
                       readings=f.readings + 1, rejected=(), seen_h=f.seen_h + wall_dt)
         return Update(new, True, "accepted")
-    if stood_all or (known and expected > STOP_SIGMA * noise and drawn < expected - STOP_SIGMA * noise):
+    # A new bobbin whose readings are flat before the series has seen it run: its loom stands (its last rate
+    # says how much it would have drawn), rather than runs at a rate near zero. (Left to the Kalman gain, the
+    # flat readings taught the new series a rate of zero, and no forecast for hours.)
+    young = (f.learned < 2 and f.last_rate is not None and f.last_rate < 0
+             and -f.last_rate * dt > STOP_SIGMA * math.sqrt(f.p_ss + var_z)
+             and drawn < STOOD_FRACTION * -f.last_rate * dt)
+    if young:
+        expected = -f.last_rate * dt  # type: ignore[operator]
+    if stood_all or young or (known and expected > STOP_SIGMA * noise and drawn < expected - STOP_SIGMA * noise):
         # The loom stood for (part of) the interval: the level follows the reading, the rate is kept.
         share = 0.0 if stood_all else min(max(drawn / expected, 0.0), 1.0)
         level_var = f.p_ss + LEVEL_NOISE_MM2_SQ_PER_H * dt
@@ -255,7 +263,7 @@ def _fold(f: Filter, t: datetime, z: float, var_z: float, spec: BobbinSpec) -> U
     new = replace(
         f, t=t, s=s + k_s * innov, v=v + k_v * innov,
         p_ss=(1 - k_s) * p_ss, p_sv=(1 - k_s) * p_sv, p_vv=p_vv - k_v * p_sv,
-        readings=f.readings + 1, rejected=(), stood_since=None, seen_h=f.seen_h + wall_dt,
+        readings=f.readings + 1, rejected=(), stood_since=None, seen_h=f.seen_h + wall_dt, learned=f.learned + 1,
     )
     return Update(new, True)
 
@@ -335,9 +343,9 @@ def forecast(f: Filter, spec: BobbinSpec, now: datetime) -> Forecast:
                         f.outliers)
     core = spec.core_radius_mm
     radius = math.sqrt(max(f.s, 0.0) + core**2)
-    rate = f.v if f.readings >= 2 and f.v < 0 and math.sqrt(f.p_vv) < RATE_KNOWN_REL * -f.v else None
-    if rate is None and f.last_rate is not None and f.last_rate < 0 and f.readings < MIN_READINGS:
-        rate = f.last_rate  # a new bobbin with a reading or two: the loom's last rate
+    rate = f.v if f.learned >= 1 and f.v < 0 and math.sqrt(f.p_vv) < RATE_KNOWN_REL * -f.v else None
+    if rate is None and f.last_rate is not None and f.last_rate < 0 and f.learned < 2:
+        rate = f.last_rate  # a new bobbin not yet seen running: the loom's last rate
     stood = f.machine_stood_since if f.machine_stood_since is not None else f.stood_since
     state: State
     if rate is None:
@@ -376,7 +384,7 @@ def to_json(f: Filter) -> dict[str, object]:
         "stood_since": f.stood_since.isoformat() if f.stood_since else None, "seen_h": f.seen_h,
         "down_h": f.down_h, "stops": f.stops,
         "machine_stood_since": f.machine_stood_since.isoformat() if f.machine_stood_since else None,
-        "hold_h": f.hold_h,
+        "hold_h": f.hold_h, "learned": f.learned,
     }
 
 
@@ -411,4 +419,5 @@ def from_json(data: dict[str, object] | None) -> Filter:
         pending=(str(pending[0]), float(pending[1]), float(pending[2])) if isinstance(pending, list) else None,
         stood_since=when("stood_since"), seen_h=optional("seen_h"), down_h=optional("down_h"),
         stops=int(optional("stops")), machine_stood_since=when("machine_stood_since"), hold_h=optional("hold_h"),
+        learned=int(optional("learned")) if "learned" in data else int(num("readings")),
     )
