@@ -51,7 +51,7 @@ UNMISTAKABLE_FULL, UNMISTAKABLE_RISE = 0.8, 0.5
 RATE_NOISE_MM2_PER_H2 = 400.0  # random-walk density of the rate: how fast a loom's speed may drift
 LEVEL_NOISE_MM2_SQ_PER_H = 25.0  # unmodelled wobble of s itself
 INITIAL_RATE_SIGMA = 20000.0  # mm^2/h: "anything from stopped to a full package in 45 minutes"
-PRIOR_RATE_REL_SIGMA = 1.0  # a new bobbin's rate prior: the loom's last rate, within 100 % (it may be wrong)
+PRIOR_RATE_REL_SIGMA = 0.5  # a new bobbin's rate prior: the loom's last rate, within 50 % (it may be wrong)
 PRIOR_FORECAST_REL_SIGMA = 0.3  # ... as the forecast of a bobbin read once or twice uses it
 RATE_KNOWN_REL = 1.0  # a rate whose 1-sigma band excludes zero gives a forecast (with an interval to match)
 STOP_SIGMA = 3.0  # an interval that fell this many sigmas less than running would have: the loom stood
@@ -219,7 +219,7 @@ def _fold(f: Filter, t: datetime, z: float, var_z: float, spec: BobbinSpec) -> U
     # says how much it would have drawn), rather than runs at a rate near zero. (Left to the Kalman gain, the
     # flat readings taught the new series a rate of zero, and no forecast for hours.)
     young = (f.learned < 2 and f.last_rate is not None and f.last_rate < 0
-             and -f.last_rate * dt > STOP_SIGMA * math.sqrt(f.p_ss + var_z)
+             and -f.last_rate * dt > STOP_SIGMA * math.sqrt(min(f.p_ss, var_z) + var_z)
              and drawn < STOOD_FRACTION * -f.last_rate * dt)
     if young:
         expected = -f.last_rate * dt  # type: ignore[operator]
