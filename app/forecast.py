@@ -63,8 +63,10 @@ NEW_BOBBIN_H = 0.5
 PRIOR_DOWN_FRACTION, PRIOR_DOWN_H = 0.15, 4.0
 PRIOR_STOP_H, PRIOR_STOPS = 0.5, 2.0
 Z95 = 1.96
-STOPS_TAIL = 3.0
-RATE_FLOOR_REL = 0.05  # the rate is never known better than this, in the interval: speeds drift by a few %
+STOPS_TAIL = 3.5
+# The rate is never taken as known better than this in the interval: speeds drift by up to 8 %, and short
+# stops hidden between visits bias a few series' rates slow (the 5th percentile of estimated/true is 0.64).
+RATE_FLOOR_REL = 0.2
 MAX_HORIZON_H = 24 * 365.0  # forecasts further out than a year are capped there
 
 
