@@ -66,3 +66,38 @@ def test_detected_and_posted_changes_are_listed_with_evidence(server: Server) ->
     assert detected["evidence"]["confirmed_by_next_reading"] is False
     assert body[0]["operator"] == "ana" and body[0]["note"] == "by hand"
     assert httpx.get(server.url + "/spindles/nope/changes", headers=W).status_code == 404
+
+
+def test_the_service_forecasts_as_the_pure_model_does(server: Server) -> None:
+    """A realistic patrol history (issue 12's conditions) replayed through POST /measurements gives the same
+    prediction as the pure model fed the same readings: the stored state round-trips exactly."""
+    import numpy as np
+
+    from app.forecast import Filter, forecast, observe
+    from app.simulation import patrol
+    from app.yarn import BobbinSpec
+
+    spec = BobbinSpec(core_radius_mm=19, full_radius_mm=110, package_height_mm=150, tex=20, density_g_cm3=0.45,
+                      low_pct=25, critical_pct=10)
+    end = datetime.now(UTC) - timedelta(minutes=1)
+    history = patrol.history(np.random.default_rng(3), spec, end - timedelta(hours=8), hours=8.0)
+    readings = [r for r in history.readings if r.measured_at <= end]
+    batch = [{"client_id": f"replay-{i}", "spindle_id": "M1-4", "measured_at": r.measured_at.isoformat(),
+              "radius_mm": r.radius_mm, "uncertainty_mm": r.uncertainty_mm, "flags": list(r.flags),
+              **({"core_radius_mm": r.core_radius_mm, "core_source": "measured"} if r.core_radius_mm else {})}
+             for i, r in enumerate(readings)]
+    assert len(batch) > 40
+    r = httpx.post(server.url + "/measurements", json={"measurements": batch}, headers=W)
+    assert r.status_code == 201, r.text
+    served = httpx.get(server.url + "/spindles/M1-4/prediction", headers=W).json()
+    f = Filter()
+    for reading in readings:
+        f = observe(f, reading, spec).filter
+    pure = forecast(f, spec, datetime.now(UTC))
+    assert served["state"] == pure.state and served["readings"] == pure.readings
+    assert served["bobbin_changes"] == pure.changes and served["outliers"] == pure.outliers
+    if pure.empty_at is None:
+        assert served["predicted_empty_at"] is None
+    else:
+        got = datetime.fromisoformat(served["predicted_empty_at"].replace("Z", "+00:00"))
+        assert abs((got - pure.empty_at).total_seconds()) < 60, (got, pure.empty_at)  # "now" differs by a moment
