@@ -48,6 +48,7 @@ CHANGE_MIN_MM = 2.0
 # UNMISTAKABLE_FULL of a full package, by at least UNMISTAKABLE_RISE of one (a gross upward outlier of
 # 2-20 mm of radius cannot do both).
 UNMISTAKABLE_FULL, UNMISTAKABLE_RISE = 0.8, 0.5
+DRAWN_FROM_MIN_FULL = 0.1  # see _drawn_from: the next reading must show this share of a full package
 RATE_NOISE_MM2_PER_H2 = 400.0  # random-walk density of the rate: how fast a loom's speed may drift
 LEVEL_NOISE_MM2_SQ_PER_H = 25.0  # unmodelled wobble of s itself
 INITIAL_RATE_SIGMA = 20000.0  # mm^2/h: "anything from stopped to a full package in 45 minutes"
@@ -182,9 +183,34 @@ def observe(f: Filter, r: Reading, spec: BobbinSpec) -> Update:
         # One reading up is an outlier as often as a swap: wait for the next to agree (a change is then
         # reported one reading late, never twice).
         return Update(replace(f, pending=(r.measured_at.isoformat(), z, var_z)), False, "pending")
-    if f.pending is not None:  # the reading before rose alone: it was an outlier
-        f = replace(f, pending=None, outliers=f.outliers + 1)
+    if f.pending is not None:
+        at, pz, pvar = f.pending
+        if _drawn_from(f, at, pz, pvar, r.measured_at, z, var_z, full):
+            before = math.sqrt(max(f.s, 0.0) + core**2)
+            first = _restart(replace(f, pending=None), datetime.fromisoformat(at), pz, pvar, change=True)
+            return Update(_fold(first, r.measured_at, z, var_z, spec).filter, True, "bobbin_change",
+                          Change(datetime.fromisoformat(at), before, math.sqrt(max(pz, 0) + core**2), True))
+        f = replace(f, pending=None, outliers=f.outliers + 1)  # the reading before rose alone: an outlier
     return _fold(f, r.measured_at, z, var_z, spec)
+
+
+def _drawn_from(f: Filter, at: str, pz: float, pvar: float, t: datetime, z: float, var_z: float,
+                full: float) -> bool:
+    """A rise the next reading did not repeat is still a change when the old bobbin cannot explain it: after
+    a gap (the robot charging) in which the loom, at its well-known rate, would have emptied the old bobbin,
+    and with the next reading exactly where the risen one is after the loom drew at that rate. (Without the
+    gap condition this caught a few more late-read swaps but doubled the false changes.)"""
+    if f.t is None or f.learned < MIN_READINGS or f.v >= 0 or math.sqrt(f.p_vv) > 0.2 * -f.v:
+        return False
+    if z < max(CHANGE_SIGMA * math.sqrt(var_z), DRAWN_FROM_MIN_FULL * full):
+        return False  # a bare core (an empty spindle standing) reads like anything drawn down to nothing
+    pending_at = datetime.fromisoformat(at)
+    gap = max((pending_at - f.t).total_seconds() / 3600.0, 0.0)
+    if f.s + f.v * gap > 0:
+        return False  # the old bobbin, running, would still hold yarn: a standing loom explains the level
+    dt = max((t - pending_at).total_seconds() / 3600.0, 0.0)
+    tol = 3.0 * math.sqrt(pvar + var_z + (dt * 0.2 * f.v) ** 2)
+    return abs(z - (pz + f.v * dt)) < tol
 
 
 def _confirms(pending: tuple[str, float, float], z: float, var_z: float) -> bool:

@@ -78,6 +78,8 @@ def evaluate(histories: list[patrol.SpindleHistory], mes: bool = False) -> dict[
             first = next((j for j, t in enumerate(h.reading_h) if t >= on), None)
             if first is None:
                 continue
+            if first == 0:
+                continue  # swapped before the data's first reading: nothing to detect it against
             if h.s_at(h.reading_h[first]) <= 0:
                 unseen += 1  # the new bobbin ran out before the patrol came by: no reading ever shows it
                 continue

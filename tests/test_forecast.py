@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from datetime import UTC, datetime
 
 import numpy as np
@@ -203,3 +204,18 @@ def test_the_mes_stop_holds_the_forecast_still() -> None:
     nxt = Reading(later + timedelta(minutes=5), truth.radius_at(1.0 + 5 / 60), 0.05, 19)
     u = observe(resumed, nxt, SPEC)
     assert u.event == "accepted" and u.filter.v == pytest.approx(-FULL / 8, rel=0.1)
+
+
+def test_a_swap_read_late_on_a_fast_loom_is_still_found() -> None:
+    """The robot charged for an hour; meanwhile a fast loom emptied its bobbin and drew a new one down to
+    near the old level. The first reading rises a little; the next is below the old level, but exactly the
+    risen one less what the loom draws: a change, found at the second reading."""
+    from datetime import timedelta
+
+    rate = FULL / 1.0  # a package lasts an hour
+    rs = [Reading(T0 + timedelta(minutes=6 * k), math.sqrt((0.85 * FULL - rate * k / 10) + 19**2), 0.05, 19)
+          for k in range(6)]  # s from 0.85 to 0.35 of a full package
+    rs += [Reading(T0 + timedelta(hours=1.5), math.sqrt(0.4 * FULL + 19**2), 0.05, 19),
+           Reading(T0 + timedelta(hours=1.6), math.sqrt(0.3 * FULL + 19**2), 0.05, 19)]
+    _, events = run(rs)
+    assert events[6] == "pending" and events[7] == "bobbin_change"
