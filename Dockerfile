@@ -5,13 +5,11 @@ ENV PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1 PIP_NO_CACHE_DIR=1 \
     YARN_DATABASE_URL=sqlite:////data/yarn-margin.db YARN_QUEUE_PATH=/data/worker-queue.db
 
 WORKDIR /opt/yarn-margin
-COPY pyproject.toml README.md alembic.ini ./
+COPY pyproject.toml README.md ./
 COPY app ./app
 COPY worker ./worker
-COPY migrations ./migrations
-COPY examples ./examples
-# Editable: the service finds its Alembic migrations and examples/ next to the package, in this folder.
-RUN pip install -e . \
+# Not editable: the migrations and the example shop ship inside the package (app/migrations, app/examples).
+RUN pip install . \
     && useradd --system --uid 10001 --home-dir /data --shell /usr/sbin/nologin yarn \
     && mkdir -p /data && chown yarn /data
 

@@ -321,9 +321,9 @@ def demo_calibration(folder: Path) -> Path:
 
 
 def _examples() -> Path:
-    folder = Path(__file__).resolve().parent.parent / "examples"
+    folder = Path(__file__).resolve().parent / "examples"  # shipped inside the package
     if not (folder / "layout.yaml").is_file() or not (folder / "patrol.yaml").is_file():
-        raise CommandError(f"--demo needs the example files in {folder} (run it from a source checkout)")
+        raise CommandError(f"--demo needs the example files in {folder} (the package is incomplete: reinstall it)")
     return folder
 
 

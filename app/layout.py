@@ -2,7 +2,7 @@
 
 Unknown keys are errors, and every error names its line:
 ``layout.yaml line 14: machines[2].spindles[0].position: Input should be less than or equal to 4``.
-See ``examples/layout.yaml`` and ``docs/layout.md``.
+See ``app/examples/layout.yaml`` and ``docs/layout.md``.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-# The shop layout for docker-compose (mounted at /config/layout.yaml): a copy of examples/layout.yaml;
+# The shop layout for docker-compose (mounted at /config/layout.yaml): a copy of app/examples/layout.yaml;
 # replace it with the plant's machines and spindles (docs/layout.md).
 # An example shop: 6 aisle rows of 12 looms, each creel holding 4 bobbins (positions 1-4 from the top).
 # Schema and every key: docs/layout.md.

@@ -34,7 +34,7 @@ def test_status(radius, age, expected) -> None:
 
 
 def test_example_layout_loads() -> None:
-    layout = load_layout(ROOT / "examples" / "layout.yaml")
+    layout = load_layout(ROOT / "app" / "examples" / "layout.yaml")
     assert len(layout.machines) == 72 and len(layout.spindles) == 288
     sp = layout.spindles["L06-12-4"]
     assert sp.bobbin_type == "polyester-150d" and sp.position == 4 and sp.row == 6

@@ -398,10 +398,11 @@ def test_example_patrol_plan_is_valid_and_current() -> None:
     from app.simulation.synth import hbvcam_truth
     from worker.simulated import example_plan
 
-    plan = load_plan(ROOT / "examples" / "patrol.yaml")
-    layout = load_layout(ROOT / "examples" / "layout.yaml")
+    plan = load_plan(ROOT / "app" / "examples" / "patrol.yaml")
+    layout = load_layout(ROOT / "app" / "examples" / "layout.yaml")
     assert set(plan.spindle_ids()) == set(layout.spindles)
-    assert (ROOT / "examples" / "patrol.yaml").read_text() == example_plan(layout, hbvcam_truth(), "layout.yaml")
+    shipped = (ROOT / "app" / "examples" / "patrol.yaml").read_text()
+    assert shipped == example_plan(layout, hbvcam_truth(), "layout.yaml")
     # The simulated camera renders a station before its first frame: its watchdog allows for that (on a
     # loaded 2-core machine the 10-15 s of a real camera killed every render, and the demo never measured).
     assert plan.camera.source == "simulated" and plan.camera.watchdog_policy().startup_grace_s >= 120

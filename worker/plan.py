@@ -2,7 +2,7 @@
 
 A YAML file validated by pydantic; unknown keys are errors and every error names its line
 (``patrol.yaml line 31: stations[2].spindles[0].roi: ...``). Paths in the file are relative to the file.
-See ``examples/patrol.yaml`` and ``docs/worker.md``.
+See ``app/examples/patrol.yaml`` and ``docs/worker.md``.
 """
 
 from __future__ import annotations

@@ -145,9 +145,9 @@ def main() -> None:
     from app.simulation.synth import hbvcam_truth
 
     parser = argparse.ArgumentParser(description="write the example patrol plan for the simulated camera")
-    parser.add_argument("--layout", default="examples/layout.yaml")
+    parser.add_argument("--layout", default="app/examples/layout.yaml")
     parser.add_argument("--layout-ref", default="layout.yaml", help="the layout path as the plan names it")
-    parser.add_argument("--out", default="examples/patrol.yaml")
+    parser.add_argument("--out", default="app/examples/patrol.yaml")
     args = parser.parse_args()
     text = example_plan(load_layout(args.layout), hbvcam_truth(), args.layout_ref)
     with open(args.out, "w", encoding="utf-8") as f:

@@ -71,7 +71,7 @@ def _outside_transaction(conn: Connection, statement: str) -> None:
     statement SQLAlchemy runs)."""
     dbapi = conn.connection.dbapi_connection
     assert dbapi is not None
-    dbapi.execute(statement)  # type: ignore[attr-defined]
+    dbapi.execute(statement)
 
 
 if context.is_offline_mode():
