@@ -57,7 +57,7 @@ PRIOR_FORECAST_REL_SIGMA = 0.3  # ... as the forecast of a bobbin read once or t
 RATE_KNOWN_REL = 1.0  # a rate whose 1-sigma band excludes zero gives a forecast (with an interval to match)
 STOP_SIGMA = 3.0  # an interval that fell this many sigmas less than running would have: the loom stood
 STOOD_FRACTION = 0.3  # ... and fell less than this share of it: it stands now
-MIN_READINGS, MIN_SPAN_H = 3, 1.0 / 3.0
+MIN_READINGS = 3
 NEW_BOBBIN_H = 0.5
 # Downtime: the share of time a loom stands, learned per spindle, shrunk towards a prior while little has
 # been seen (PRIOR_DOWN_H hours of it at PRIOR_DOWN_FRACTION); a stop's mean length likewise.
@@ -112,7 +112,7 @@ class Filter:
 class Update:
     filter: Filter
     accepted: bool
-    event: Literal["accepted", "outlier", "flagged", "bobbin_change", "restart", "pending", "stood"] = "accepted"
+    event: Literal["accepted", "outlier", "bobbin_change", "restart", "pending", "stood"] = "accepted"
     change: Change | None = None  # event bobbin_change: what decided it
 
 
@@ -170,28 +170,32 @@ def observe(f: Filter, r: Reading, spec: BobbinSpec) -> Update:
     rise = z - f.s
     radius_jump = r.radius_mm - math.sqrt(max(f.s, 0.0) + core**2)
     if rise > CHANGE_SIGMA * math.sqrt(f.p_ss + var_z) and radius_jump > CHANGE_MIN_MM:
-        before = math.sqrt(max(f.s, 0.0) + core**2)
         if z >= UNMISTAKABLE_FULL * full and rise >= UNMISTAKABLE_RISE * full:
+            before = math.sqrt(max(f.s, 0.0) + core**2)
             return Update(_restart(replace(f, pending=None), r.measured_at, z, var_z, change=True), True,
                           "bobbin_change", Change(r.measured_at, before, r.radius_mm, False))
         if f.pending is not None and _confirms(f.pending, z, var_z):
-            at, pz, pvar = f.pending
-            first = _restart(replace(f, pending=None), datetime.fromisoformat(at), pz, pvar, change=True)
-            return Update(_fold(first, r.measured_at, z, var_z, spec).filter, True,
-                          "bobbin_change", Change(datetime.fromisoformat(at), before, math.sqrt(max(pz, 0) + core**2),
-                                                  True))
+            return _pending_confirmed(f, r.measured_at, z, var_z, spec, core)
         # One reading up is an outlier as often as a swap: wait for the next to agree (a change is then
         # reported one reading late, never twice).
         return Update(replace(f, pending=(r.measured_at.isoformat(), z, var_z)), False, "pending")
     if f.pending is not None:
         at, pz, pvar = f.pending
         if _drawn_from(f, at, pz, pvar, r.measured_at, z, var_z, full):
-            before = math.sqrt(max(f.s, 0.0) + core**2)
-            first = _restart(replace(f, pending=None), datetime.fromisoformat(at), pz, pvar, change=True)
-            return Update(_fold(first, r.measured_at, z, var_z, spec).filter, True, "bobbin_change",
-                          Change(datetime.fromisoformat(at), before, math.sqrt(max(pz, 0) + core**2), True))
+            return _pending_confirmed(f, r.measured_at, z, var_z, spec, core)
         f = replace(f, pending=None, outliers=f.outliers + 1)  # the reading before rose alone: an outlier
     return _fold(f, r.measured_at, z, var_z, spec)
+
+
+def _pending_confirmed(f: Filter, t: datetime, z: float, var_z: float, spec: BobbinSpec, core: float) -> Update:
+    """The pending rise was a bobbin change: the new series starts at it, and this reading is its second."""
+    assert f.pending is not None
+    at, pz, pvar = f.pending
+    changed_at = datetime.fromisoformat(at)
+    first = _restart(replace(f, pending=None), changed_at, pz, pvar, change=True)
+    before = math.sqrt(max(f.s, 0.0) + core**2)
+    return Update(_fold(first, t, z, var_z, spec).filter, True, "bobbin_change",
+                  Change(changed_at, before, math.sqrt(max(pz, 0.0) + core**2), True))
 
 
 def _drawn_from(f: Filter, at: str, pz: float, pvar: float, t: datetime, z: float, var_z: float,

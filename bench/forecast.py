@@ -41,7 +41,7 @@ def evaluate(histories: list[patrol.SpindleHistory], mes: bool = False) -> dict[
     """``mes``: the loom's state is known too (PUT /machines/{id}/state at every stop and restart)."""
     errors: dict[tuple[str, bool], list[float]] = defaultdict(list)
     clean: list[float] = []
-    covered, judged, loaded, forecasts = 0, 0, 0, 0
+    tally = [0, 0, 0, 0]  # instants: interval holds the truth, interval judged, bobbin loaded, forecast given
     readings_total = missed = late = false = swaps = unseen = 0
     update_s, updates = 0.0, 0
     for h in histories:
@@ -53,18 +53,10 @@ def evaluate(histories: list[patrol.SpindleHistory], mes: bool = False) -> dict[
         m = 0
         for i, r in enumerate(h.readings):
             while mes and m < len(marks) and marks[m][0] < h.reading_h[i]:
-                while k < len(instants) and instants[k] < marks[m][0]:
-                    _judge(h, f, float(instants[k]), errors, clean, counts := [0, 0, 0, 0])
-                    covered, judged, loaded, forecasts = (covered + counts[0], judged + counts[1],
-                                                          loaded + counts[2], forecasts + counts[3])
-                    k += 1
+                k = _judge_until(h, f, instants, k, marks[m][0], errors, clean, tally)
                 f = machine_state(f, marks[m][1], T0 + timedelta(hours=marks[m][0]))
                 m += 1
-            while k < len(instants) and instants[k] < h.reading_h[i]:
-                _judge(h, f, float(instants[k]), errors, clean, counts := [0, 0, 0, 0])
-                covered, judged, loaded, forecasts = (covered + counts[0], judged + counts[1], loaded + counts[2],
-                                                      forecasts + counts[3])
-                k += 1
+            k = _judge_until(h, f, instants, k, h.reading_h[i], errors, clean, tally)
             t = time.perf_counter()
             u = observe(f, r, h.spec)
             update_s += time.perf_counter() - t
@@ -90,7 +82,7 @@ def evaluate(histories: list[patrol.SpindleHistory], mes: bool = False) -> dict[
             else:
                 missed += 1
                 late += int(any(first + 1 < d <= first + 6 for d in detections))
-        false += len([d for d in detections if d not in used and not _after_unseen(h, d)])
+        false += len([d for d in detections if d not in used])
 
     def stats(values: list[float]) -> dict[str, float | int | None]:
         return {"n": len(values), "median": round(float(np.median(values)), 4) if values else None,
@@ -101,9 +93,9 @@ def evaluate(histories: list[patrol.SpindleHistory], mes: bool = False) -> dict[
     overall = [e for v in errors.values() for e in v]
     return {
         "spindles": len(histories), "readings": readings_total,
-        "forecast_at_loaded_instants": round(forecasts / max(loaded, 1), 4),
+        "forecast_at_loaded_instants": round(tally[3] / max(tally[2], 1), 4),
         "relative_runout_error": {"overall": stats(overall), "clean": stats(clean), **table},
-        "coverage_95": round(covered / max(judged, 1), 4),
+        "coverage_95": round(tally[0] / max(tally[1], 1), 4),
         "swaps": swaps, "swaps_never_seen_loaded": unseen, "missed_changes": missed,
         "missed_but_detected_later": late, "false_changes": false,
         "false_changes_per_1000_readings": round(1000 * false / max(readings_total, 1), 3),
@@ -111,9 +103,13 @@ def evaluate(histories: list[patrol.SpindleHistory], mes: bool = False) -> dict[
     }
 
 
-def _after_unseen(h: patrol.SpindleHistory, reading: int) -> bool:
-    """A detection at a reading that follows a swap no reading saw loaded is not a false change either."""
-    return False
+def _judge_until(h: patrol.SpindleHistory, f: Filter, instants: np.ndarray, k: int, at_h: float,
+                 errors: dict[tuple[str, bool], list[float]], clean: list[float], tally: list[int]) -> int:
+    """Judge the filter's forecast at every instant from ``instants[k]`` up to ``at_h``; the next index."""
+    while k < len(instants) and instants[k] < at_h:
+        _judge(h, f, float(instants[k]), errors, clean, tally)
+        k += 1
+    return k
 
 
 def _judge(h: patrol.SpindleHistory, f: Filter, at_h: float, errors: dict[tuple[str, bool], list[float]],

@@ -10,7 +10,6 @@ while it runs (here at a per-spindle rate times the loom's speed factor) and sta
 
 from __future__ import annotations
 
-import bisect
 import math
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta
@@ -36,9 +35,6 @@ class Loom:
 
     stops: list[Stop]
     speed_changes: list[tuple[float, float]]  # (from hour, factor)
-
-    def running(self, h: float) -> bool:
-        return not any(s.start_h <= h < s.end_h for s in self.stops)
 
     def speed(self, h: float) -> float:
         factor = 1.0
@@ -221,12 +217,6 @@ def _read(h: SpindleHistory, rng: np.random.Generator) -> None:
 def changes_h(h: SpindleHistory) -> list[float]:
     """When each bobbin after the first was put on."""
     return [b.on_h for b in h.bobbins[1:]]
-
-
-def readings_after(h: SpindleHistory, at_h: float, n: int) -> list[float]:
-    """The hours of the first ``n`` readings at or after ``at_h``."""
-    i = bisect.bisect_left(h.reading_h, at_h)
-    return h.reading_h[i:i + n]
 
 
 def spec_for(rng: np.random.Generator) -> BobbinSpec:
