@@ -105,6 +105,13 @@ class Layout(_Strict):
     machines: list[MachineSpec]
     spindles: dict[str, Spindle]
 
+    def machine(self, machine_id: str) -> MachineSpec | None:
+        return next((m for m in self.machines if m.id == machine_id), None)
+
+    def spindles_of(self, machine_id: str) -> list[str]:
+        """The ids of a machine's spindles, in layout order."""
+        return [sid for sid, sp in self.spindles.items() if sp.machine_id == machine_id]
+
     @classmethod
     def from_file_model(cls, f: LayoutFile) -> Layout:
         spindles: dict[str, Spindle] = {}

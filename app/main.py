@@ -14,6 +14,7 @@ from typing import Any
 from fastapi import FastAPI
 from fastapi_offline import FastAPIOffline
 from sqlalchemy import Engine
+from sqlalchemy.orm import Session, sessionmaker
 
 from app import __version__
 from app.api import errors
@@ -80,9 +81,7 @@ def create_app(settings: Settings | None = None, *, refuse_old_schema: bool = Tr
         app.state.write_gate = WriteGate(settings.database_url)  # SQLite: one writer at a time, in turn
         app.state.loop_reader = LoopReader.create(engine, settings.database_url)
         if app.state.schema.problem is None and layout is not None:
-            with app.state.write_sessionmaker() as session:
-                sync_layout(session, layout)
-                session.commit()
+            _sync_layout(app.state.write_sessionmaker, layout)
         # spawn, not fork: the server process holds threads and sockets a forked child must not inherit.
         # Each measurement process dies with the server, even when it is killed with SIGKILL (issue 13).
         app.state.measure_pool = ProcessPoolExecutor(settings.measure_workers, mp_context=get_context("spawn"),
@@ -118,6 +117,13 @@ def create_app(settings: Settings | None = None, *, refuse_old_schema: bool = Tr
     return app
 
 
+def _sync_layout(write_sessionmaker: sessionmaker[Session], layout: Layout) -> None:
+    """The layout's machines and spindles into the database, in one write transaction."""
+    with write_sessionmaker() as session:
+        sync_layout(session, layout)
+        session.commit()
+
+
 class _SchemaGate:
     """Whether the schema is at head. Once it is, it stays so for this process (the service never
     downgrades); while it is not, it is checked again at most every RECHECK_S, and the layout is synced
@@ -129,7 +135,7 @@ class _SchemaGate:
         self.problem, self.settings, self.layout = problem, settings, layout
         self._checked_at = time.monotonic()
 
-    def current(self, engine: Engine) -> str | None:
+    def current(self, engine: Engine, write_sessionmaker: sessionmaker[Session]) -> str | None:
         if self.problem is None or time.monotonic() - self._checked_at < self.RECHECK_S:
             return self.problem
         self._checked_at = time.monotonic()
@@ -142,9 +148,7 @@ class _SchemaGate:
             log.warning("schema check failed: %s: %s", type(exc).__name__, exc)
             return self.problem
         if self.layout is not None:
-            with make_sessionmaker(engine, write=True)() as session:
-                sync_layout(session, self.layout)
-                session.commit()
+            _sync_layout(write_sessionmaker, self.layout)
         log.info("schema is at head now: serving")
         self.problem = None
         return None
@@ -162,7 +166,8 @@ class _SchemaGuard:
         if scope["type"] != "http" or self.gate.problem is None or scope["path"] in self.OPEN:
             await self.app(scope, receive, send)
             return
-        problem = self.gate.current(scope["app"].state.engine)
+        state = scope["app"].state
+        problem = self.gate.current(state.engine, state.write_sessionmaker)
         if problem is None:
             await self.app(scope, receive, send)
             return

@@ -93,7 +93,6 @@ def _update_forecasts(session: Session, layout: Layout, rows: list[Measurement],
             session.add(BobbinChange(spindle_id=row.spindle_id, changed_at=c.changed_at,
                                      detected_at=reading.measured_at, evidence=evidence))
         _save_forecast(session, row.spindle_id, update.filter, stored, now)
-        stored = session.get(SpindleForecast, row.spindle_id)
 
 
 def _save_forecast(session: Session, spindle_id: str, f: fc.Filter, stored: SpindleForecast | None,
@@ -213,7 +212,7 @@ def record_machine_state(session: Session, layout: Layout, machine_id: str, runn
         session.add(row)
     else:
         row.state, row.since, row.reported_at = ("running" if running else "stopped"), since, now
-    for sid in [sid for sid, sp in layout.spindles.items() if sp.machine_id == machine_id]:
+    for sid in layout.spindles_of(machine_id):
         stored = session.get(SpindleForecast, sid)
         _save_forecast(session, sid, fc.machine_state(fc.from_json(stored.state if stored else None), running, since),
                        stored, now)

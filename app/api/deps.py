@@ -141,6 +141,16 @@ def presented_key(x_api_key: str | None, authorization: str | None) -> str | Non
     return None
 
 
+def missing_key() -> Problem:
+    return Problem(401, "Unauthorized", "an API key is required (header X-API-Key or Authorization: Bearer)",
+                   kind="missing-key", headers={"WWW-Authenticate": "Bearer"})
+
+
+def invalid_key() -> Problem:
+    return Problem(401, "Unauthorized", "the API key is not valid", kind="invalid-key",
+                   headers={"WWW-Authenticate": "Bearer"})
+
+
 def role_of(settings: Settings, key: str) -> str | None:
     digest = hash_key(key)
     role = None
@@ -156,8 +166,7 @@ def _caller(settings: Settings, x_api_key: str | None, authorization: str | None
         return None
     role = role_of(settings, key)
     if role is None:
-        raise Problem(401, "Unauthorized", "the API key is not valid", kind="invalid-key",
-                      headers={"WWW-Authenticate": "Bearer"})
+        raise invalid_key()
     return Caller(role)
 
 
@@ -168,8 +177,7 @@ async def require_reader(settings: SettingsDep, x_api_key: Annotated[str | None,
         return caller
     if settings.public_read:
         return Caller(None)
-    raise Problem(401, "Unauthorized", "an API key is required (header X-API-Key or Authorization: Bearer)",
-                  kind="missing-key", headers={"WWW-Authenticate": "Bearer"})
+    raise missing_key()
 
 
 def _require(role: str):  # type: ignore[no-untyped-def]
@@ -177,8 +185,7 @@ def _require(role: str):  # type: ignore[no-untyped-def]
             authorization: Annotated[str | None, Header()] = None) -> Caller:
         caller = _caller(settings, x_api_key, authorization)
         if caller is None:
-            raise Problem(401, "Unauthorized", "an API key is required (header X-API-Key or Authorization: Bearer)",
-                          kind="missing-key", headers={"WWW-Authenticate": "Bearer"})
+            raise missing_key()
         allowed = set(ROLES[ROLES.index(role):])  # a role may do what every role before it may
         if caller.role not in allowed:
             raise Problem(403, "Forbidden", f"this needs the {role} role; the key has {caller.role}",

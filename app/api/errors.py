@@ -56,6 +56,9 @@ class Problem(Exception):
         self.headers = headers or {}
         self.kind = kind or title.lower().replace(" ", "-")
 
+    def response(self) -> JSONResponse:
+        return problem_response(self.status, self.title, self.detail, self.field, self.headers, self.kind)
+
 
 def clock_ahead(field: str, stamp: datetime, now: datetime, max_ahead_s: float) -> Problem:
     """The 422 for a time stamp from the future: how far ahead, of which clock, and what allows it."""
@@ -91,7 +94,7 @@ def _field(loc: tuple[Any, ...]) -> str:
 def install(app: FastAPI) -> None:
     @app.exception_handler(Problem)
     async def _problem(_request: Request, exc: Problem) -> JSONResponse:
-        return problem_response(exc.status, exc.title, exc.detail, exc.field, exc.headers, exc.kind)
+        return exc.response()
 
     @app.exception_handler(RequestValidationError)
     async def _validation(_request: Request, exc: RequestValidationError) -> JSONResponse:

@@ -20,7 +20,7 @@ from typing import Any
 
 from starlette.exceptions import HTTPException
 
-from app.api.deps import WRITE_METHODS, presented_key, role_of
+from app.api.deps import WRITE_METHODS, invalid_key, missing_key, presented_key, role_of
 from app.api.errors import problem_response
 from app.settings import Settings
 
@@ -71,11 +71,9 @@ def _refusal(settings: Settings, path: str, headers: dict[str, str]) -> Any:
     """The response that refuses this write before its body is read, or None."""
     key = presented_key(headers.get("x-api-key"), headers.get("authorization"))
     if key is None:
-        return problem_response(401, "Unauthorized", "an API key is required (header X-API-Key or Authorization: "
-                                "Bearer)", kind="missing-key", headers={"WWW-Authenticate": "Bearer"})
+        return missing_key().response()
     if role_of(settings, key) is None:
-        return problem_response(401, "Unauthorized", "the API key is not valid", kind="invalid-key",
-                                headers={"WWW-Authenticate": "Bearer"})
+        return invalid_key().response()
     declared = headers.get("content-length")
     if declared is not None:
         if not declared.isdigit():

@@ -219,11 +219,11 @@ def load_calibration(path: str | Path, extrinsics: str | Path | None = None) -> 
         values.update(found_values)
         sizes.update(found_sizes)
         rms = found_rms if found_rms is not None else rms
+    where = f"{intr}" + (f" + {extr}" if extr else "")
     missing = [k for k in ("M1", "D1", "M2", "D2", "R", "T") if values.get(k) is None]
     if missing:
-        where = f"{intr}" + (f" + {extr}" if extr else "")
         raise CalibrationError(f"calibration {where} lacks key(s) {', '.join(missing)}")
-    _check_shapes(values, f"{intr}" + (f" + {extr}" if extr else ""))
+    _check_shapes(values, where)
     width, height = sizes.get("image_width"), sizes.get("image_height")
     image_size = (width, height) if width and height else None
     rect = None

@@ -8,19 +8,24 @@ from fastapi import APIRouter
 
 from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, Writer, refuse_clock_ahead
 from app.api.errors import Problem, problem_responses
+from app.layout import Layout, MachineSpec
 from app.schemas import MachineDetail, MachinePublic, MachineStateCreate, MachineStatePublic
 from app.store import as_utc, forecasts, margin_view, record_machine_state, states
 
 router = APIRouter(tags=["machines"], responses=problem_responses(400, 401, 403, 404, 413, 422, 503))
 
 
-def _spindle_ids(layout: LayoutDep, machine_id: str) -> list[str]:
-    return [sid for sid, sp in layout.spindles.items() if sp.machine_id == machine_id]
+def _require_machine(layout: Layout, machine_id: str) -> MachineSpec:
+    """The layout's machine, or a 404 naming it."""
+    machine = layout.machine(machine_id)
+    if machine is None:
+        raise Problem(404, "Not found", f"unknown machine {machine_id!r}", field="machine_id", kind="unknown-machine")
+    return machine
 
 
 @router.get("/machines", response_model=list[MachinePublic])
 def list_machines(layout: LayoutDep, _caller: Reader) -> list[MachinePublic]:
-    return [MachinePublic(id=m.id, row=m.row, column=m.column, spindles=_spindle_ids(layout, m.id))
+    return [MachinePublic(id=m.id, row=m.row, column=m.column, spindles=layout.spindles_of(m.id))
             for m in layout.machines]
 
 
@@ -30,8 +35,7 @@ def put_state(machine_id: str, body: MachineStateCreate, layout: LayoutDep, sess
     """The MES reports the loom running or stopped (docs/mes-api.md). While it stands, its spindles'
     forecasts hold still (state ``stopped``, the run-out if it restarts now); when it runs again, the time it
     stood is not counted as drawing yarn. A time more than YARN_MAX_CLOCK_AHEAD_S ahead is a 422."""
-    if not any(m.id == machine_id for m in layout.machines):
-        raise Problem(404, "Not found", f"unknown machine {machine_id!r}", field="machine_id", kind="unknown-machine")
+    _require_machine(layout, machine_id)
     now = datetime.now(UTC)
     refuse_clock_ahead(settings, now, [("since", body.since)])
     row = record_machine_state(session, layout, machine_id, body.state == "running", body.since or now, now)
@@ -42,10 +46,8 @@ def put_state(machine_id: str, body: MachineStateCreate, layout: LayoutDep, sess
 @router.get("/machines/{machine_id}", response_model=MachineDetail)
 def get_machine(machine_id: str, layout: LayoutDep, session: SessionDep, settings: SettingsDep,
                 _caller: Reader) -> MachineDetail:
-    machine = next((m for m in layout.machines if m.id == machine_id), None)
-    if machine is None:
-        raise Problem(404, "Not found", f"unknown machine {machine_id!r}", field="machine_id", kind="unknown-machine")
-    ids = _spindle_ids(layout, machine_id)
+    machine = _require_machine(layout, machine_id)
+    ids = layout.spindles_of(machine_id)
     found, models = states(session, ids), forecasts(session, ids)
     now = datetime.now(UTC)
     views = [margin_view(layout, sid, found.get(sid), now, settings.stale_after_s, models.get(sid)) for sid in ids]
