@@ -335,6 +335,9 @@ class Forecast:
     changes: int
     outliers: int
     notes: list[str] = field(default_factory=list)
+    # Where the run-out line starts: the time and s (mm^2) the crossings are counted from (the last reading,
+    # after the hours the loom stood; or now, for a loom standing now). None without a rate.
+    line_from: tuple[datetime, float] | None = None
 
 
 def downtime_share(f: Filter) -> float:
@@ -391,6 +394,7 @@ def forecast(f: Filter, spec: BobbinSpec, now: datetime) -> Forecast:
     g_per_h = None if rate is None else -rate * math.pi * spec.package_height_mm * spec.density_g_cm3 / 1000.0
     m_per_min = None if g_per_h is None else g_per_h / spec.tex * 1000.0 / 60.0
     empty_at = interval = low_at = crit_at = None
+    line_from = None
     if rate is not None:
         var_v = f.p_vv if rate == f.v else (PRIOR_FORECAST_REL_SIGMA * rate) ** 2
         if stood is not None:  # the run-out if the loom restarts now: what it drew before it stood, then hold
@@ -402,8 +406,9 @@ def forecast(f: Filter, spec: BobbinSpec, now: datetime) -> Forecast:
         empty_at, interval = _crossing(f, rate, 0.0, start, s_start, var_s, var_v)
         low_at = _crossing(f, rate, full * spec.low_pct / 100.0, start, s_start, var_s, var_v)[0]
         crit_at = _crossing(f, rate, full * spec.critical_pct / 100.0, start, s_start, var_s, var_v)[0]
+        line_from = (start, s_start)
     return Forecast(state, radius - core, rate, g_per_h, m_per_min, empty_at, interval, low_at, crit_at,
-                    f.readings, f.changes, f.outliers)
+                    f.readings, f.changes, f.outliers, line_from=line_from)
 
 
 def to_json(f: Filter) -> dict[str, object]:

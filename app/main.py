@@ -12,6 +12,7 @@ from multiprocessing import get_context
 from typing import Any
 
 from fastapi import FastAPI
+from fastapi.staticfiles import StaticFiles
 from fastapi_offline import FastAPIOffline
 from sqlalchemy import Engine
 from sqlalchemy.orm import Session, sessionmaker
@@ -30,6 +31,7 @@ from app.api.routes import (
     metrics,
     predictions,
     spindles,
+    ui,
     workers,
 )
 from app.db.engine import make_engine, make_sessionmaker
@@ -108,8 +110,9 @@ def create_app(settings: Settings | None = None, *, refuse_old_schema: bool = Tr
     app.state.schema = _SchemaGate(schema_problem, settings, layout)
     errors.install(app)
     for module in (health, spindles, predictions, machines, measurements, measure, dashboard, metrics, admin,
-                   workers):
+                   workers, ui):
         app.include_router(module.router)
+    app.mount("/ui/static", StaticFiles(directory=ui.STATIC_DIR), name="ui-static")
 
     app.add_middleware(BodyGate)
     app.add_middleware(_SchemaGuard, gate=app.state.schema)

@@ -10,11 +10,13 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+from app.vision import draw
 from app.vision.camera import StereoCalibration, load_calibration, split_side_by_side
 from app.vision.errors import CalibrationError, VisionError
 from app.vision.imageio import decode_image
 from app.vision.localise import Roi
 from app.vision.measure import MeasureOptions, measure_stereo
+from app.vision.trace import Trace
 
 
 @lru_cache(maxsize=4)
@@ -37,8 +39,16 @@ def _uploaded(data: bytes, name: str) -> StereoCalibration:
 
 def run(images: dict[str, bytes], calibration_path: str | None, calibration_bytes: bytes | None,
         rois: list[list[int]], method: str, core_radius_mm: float | None, max_pixels: int,
-        calibration_name: str = "the uploaded calibration") -> dict[str, Any]:
-    """Returns ``{"result": <measure JSON>}`` or ``{"error": message, "kind": ...}``."""
+        calibration_name: str = "the uploaded calibration", picture_max_bytes: int | None = None
+        ) -> dict[str, Any]:
+    """Returns ``{"result": <measure JSON>}`` or ``{"error": message, "kind": ...}``.
+
+    With ``picture_max_bytes`` (``overlay=true``), either also carries ``"picture"``: what the measurement
+    saw, drawn as ``measure --debug`` draws it (``app.vision.draw``), one JPEG for the frame, as
+    ``{"jpeg": bytes, "width": int, "height": int}``. A failure has its picture too: that is when it matters."""
+    traces: list[Trace] | None = [] if picture_max_bytes is not None else None
+    eyes: tuple[Any, Any] | None = None
+    outcome: dict[str, Any]
     try:
         if calibration_bytes is not None:
             calib = _uploaded(calibration_bytes, calibration_name)
@@ -48,14 +58,19 @@ def run(images: dict[str, bytes], calibration_path: str | None, calibration_byte
             return {"error": "no camera calibration: configure YARN_CALIBRATION or upload one as 'calibration'",
                     "kind": "no-calibration", "field": "calibration"}
         if "frame" in images:
-            left, right = split_side_by_side(decode_image(images["frame"], "frame", max_pixels))
+            eyes = split_side_by_side(decode_image(images["frame"], "frame", max_pixels))
         else:
-            left = decode_image(images["left"], "left", max_pixels)
-            right = decode_image(images["right"], "right", max_pixels)
+            eyes = (decode_image(images["left"], "left", max_pixels),
+                    decode_image(images["right"], "right", max_pixels))
         options = MeasureOptions(method=method, core_radius_mm=core_radius_mm)
-        result = measure_stereo(left, right, calib, rois=[Roi(*r) for r in rois] or None, options=options)
-        return {"result": result.to_dict()}
+        result = measure_stereo(eyes[0], eyes[1], calib, rois=[Roi(*r) for r in rois] or None, options=options,
+                                traces=traces)
+        outcome = {"result": result.to_dict()}
     except CalibrationError as exc:
         return {"error": str(exc), "kind": type(exc).__name__, "field": "calibration"}
     except VisionError as exc:
-        return {"error": str(exc), "kind": type(exc).__name__}
+        outcome = {"error": str(exc), "kind": type(exc).__name__}
+    if traces is not None and eyes is not None and picture_max_bytes is not None:
+        jpeg, width, height = draw.encode_jpeg(draw.render(Trace.merged(traces), eyes[0], eyes[1]), picture_max_bytes)
+        outcome["picture"] = {"jpeg": jpeg, "width": width, "height": height}
+    return outcome

@@ -112,6 +112,7 @@ class MeasurementPublic(BaseModel):
     shape: str | None = None
     half_angle_deg: float | None = None
     radius_profile_mm: dict[str, float] | None = None
+    picture_url: str | None = Field(default=None, description="the annotated picture of an ad-hoc reading")
     yarn_volume_cm3: float | None = None
 
 

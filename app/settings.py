@@ -63,6 +63,15 @@ class Settings(BaseSettings):
     worker_frame_max_age_s: float = Field(
         default=60.0, gt=0, description="/health/ready fails when the worker's last frame is older than this"
     )
+    picture_max_bytes: int = Field(
+        default=1_000_000, ge=20_000, le=20_000_000,
+        description="an ad-hoc measurement's annotated picture is re-encoded smaller until it fits in this",
+    )
+    pictures_kept: int = Field(
+        default=500, ge=0, le=100_000,
+        description="annotated pictures kept for ad-hoc readings stored under a spindle; the oldest go first",
+    )
+    ui_poll_s: float = Field(default=5.0, ge=0.5, le=300, description="how often the shop page asks for news")
 
     patrol: Path | None = Field(default=None, description="patrol plan YAML; `serve` then runs the worker too")
     api_url: str = Field(default="http://127.0.0.1:8000", pattern=r"^https?://",

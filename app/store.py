@@ -7,10 +7,11 @@ nothing. Idempotency is by ``client_id``: a retried batch returns the ids stored
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any, Protocol, cast
 
-from sqlalchemy import bindparam, func, select
+from sqlalchemy import bindparam, delete, func, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -23,6 +24,7 @@ from app.db.models import (
     Machine,
     MachineState,
     Measurement,
+    MeasurementPicture,
     Replacement,
     Spindle,
     SpindleForecast,
@@ -201,6 +203,52 @@ def store_measurements(session: Session, items: Sequence[MeasurementCreate], lay
     raise AssertionError("unreachable")
 
 
+@dataclass(frozen=True)
+class Picture:
+    """An annotated picture of what a measurement saw (``app.vision.draw``)."""
+
+    media_type: str
+    width: int
+    height: int
+    data: bytes
+
+
+def store_with_picture(session: Session, item: MeasurementCreate, layout: Layout | None, picture: Picture | None,
+                       kept: int) -> StoredItem:
+    """Store one ad-hoc reading and its picture in one transaction, then keep only the newest ``kept``
+    pictures (their readings stay); commits. Either both are stored or neither."""
+    now = utcnow()
+    try:
+        [out] = _insert(session, [item], now, layout)
+        if picture is not None and kept > 0 and out.created:
+            session.add(MeasurementPicture(measurement_id=out.id, media_type=picture.media_type, width=picture.width,
+                                           height=picture.height, data=picture.data, created_at=now))
+            session.flush()
+            newest = (select(MeasurementPicture.measurement_id)
+                      .order_by(MeasurementPicture.created_at.desc(), MeasurementPicture.measurement_id.desc())
+                      .limit(kept))
+            session.execute(delete(MeasurementPicture).where(MeasurementPicture.measurement_id.not_in(newest)))
+        session.commit()
+        return out
+    except Exception:
+        session.rollback()
+        raise
+
+
+def picture_of(session: Session, measurement_id: int) -> Picture | None:
+    row = session.get(MeasurementPicture, measurement_id)
+    return None if row is None else Picture(row.media_type, row.width, row.height, row.data)
+
+
+def with_pictures(session: Session, measurement_ids: Iterable[int]) -> set[int]:
+    """Which of these measurements have a stored picture."""
+    ids = list(measurement_ids)
+    if not ids:
+        return set()
+    return set(session.scalars(select(MeasurementPicture.measurement_id)
+                               .where(MeasurementPicture.measurement_id.in_(ids))))
+
+
 def record_machine_state(session: Session, layout: Layout, machine_id: str, running: bool, since: datetime,
                          now: datetime) -> MachineState:
     """The MES reports the loom running or standing since ``since``: stored, and folded into every one of its
@@ -232,6 +280,14 @@ def changes(session: Session, spindle_id: str, limit: int) -> list[dict[str, obj
     out += [{"changed_at": as_utc(r.replaced_at), "source": "operator", "detected_at": None, "evidence": None,
              "operator": r.operator, "note": r.note} for r in posted]
     return sorted(out, key=lambda c: c["changed_at"], reverse=True)[:limit]  # type: ignore[arg-type,return-value]
+
+
+def readings_since(session: Session, spindle_id: str, since: datetime, limit: int) -> list[Measurement]:
+    """A spindle's readings measured at or after ``since``, oldest first, at most the newest ``limit``."""
+    rows = list(session.scalars(select(Measurement).where(Measurement.spindle_id == spindle_id,
+                                                          Measurement.measured_at >= since)
+                                .order_by(Measurement.measured_at.desc(), Measurement.id.desc()).limit(limit)))
+    return rows[::-1]
 
 
 def record_replacement(session: Session, spindle_id: str, replaced_at: datetime, operator: str | None,

@@ -118,13 +118,14 @@ class Server:
     folder: Path
 
 
-def start_server(database_url: str, folder: Path, port: int | None = None, **env: str) -> Server:
+def start_server(database_url: str, folder: Path, port: int | None = None, layout_text: str = TEST_LAYOUT,
+                 **env: str) -> Server:
     from app.settings import hash_key
     from app.simulation.synth import hbvcam_truth
     from app.vision.camera import save_calibration
 
     layout = folder / "layout.yaml"
-    layout.write_text(TEST_LAYOUT)
+    layout.write_text(layout_text)
     calib = folder / "calib.yaml"
     save_calibration(hbvcam_truth(), calib)
     port = port or free_port()

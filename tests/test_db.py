@@ -15,7 +15,7 @@ from app.db.engine import make_engine
 from app.db.models import Base
 
 TABLES = {"machines", "spindles", "measurements", "spindle_state", "replacements", "worker_heartbeats",
-          "spindle_forecast"}
+          "spindle_forecast", "machine_states", "bobbin_changes", "measurement_pictures"}
 
 
 def test_upgrade_downgrade_upgrade(database_url: str) -> None:
@@ -72,7 +72,15 @@ def _populate(database_url: str, layout_yaml: str, folder: Path) -> None:
     from app.db.engine import make_sessionmaker
     from app.layout import load_layout
     from app.schemas import MeasurementCreate, WorkerHeartbeatCreate
-    from app.store import record_heartbeat, record_replacement, store_measurements, sync_layout
+    from app.store import (
+        Picture,
+        record_heartbeat,
+        record_machine_state,
+        record_replacement,
+        store_measurements,
+        store_with_picture,
+        sync_layout,
+    )
 
     path = folder / "layout.yaml"
     path.write_text(layout_yaml)
@@ -90,6 +98,16 @@ def _populate(database_url: str, layout_yaml: str, folder: Path) -> None:
                                        shape="cylinder", camera_id="cam", station=f"S-{sid}")
                      for i in range(4) for sid in layout.spindles]
             store_measurements(session, items, layout)
+            # A new bobbin on M3-1, confirmed by the next reading: a detected change.
+            store_measurements(session, [MeasurementCreate(client_id=f"new-{i}", spindle_id="M3-1",
+                                                           measured_at=t0 + timedelta(minutes=40 + 10 * i),
+                                                           radius_mm=105.0 - i, uncertainty_mm=0.05)
+                                         for i in range(2)], layout)
+            store_with_picture(session, MeasurementCreate(client_id="adhoc-1", spindle_id="M1-1", source="adhoc",
+                                                          measured_at=t0 + timedelta(hours=1), radius_mm=70.0,
+                                                          uncertainty_mm=0.05), layout,
+                               Picture("image/jpeg", 4, 2, b"\xff\xd8 not really a picture"), kept=10)
+            record_machine_state(session, layout, "M2", False, t0 + timedelta(hours=1), t0 + timedelta(hours=1))
             record_replacement(session, "M1-4", t0 + timedelta(hours=2), "ana", "swap", "rep-1")
             record_heartbeat(session, "robot-1", WorkerHeartbeatCreate(camera_state="running", queue_length=3,
                                                                        last_station="S-M1-1", frames=12),
@@ -130,7 +148,7 @@ def test_a_downgrade_and_upgrade_keep_every_row(database_url: str, tmp_path: Pat
     _populate(database_url, TEST_LAYOUT, tmp_path)
     before = _tables(database_url)
     assert all(before[t] and len(next(iter(before[t].values()))) > 0 for t in TABLES), "every table holds rows"
-    for revision in ("0004", "0003", "0002", "0001"):
+    for revision in ("0005", "0004", "0003", "0002", "0001"):
         migrate.downgrade(database_url, revision)
         down = _tables(database_url)
         for table, columns in down.items():

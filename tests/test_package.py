@@ -25,7 +25,8 @@ def test_a_plain_install_upgrades_the_database_and_serves_the_demo(tmp_path: Pat
     wheel = next(wheels.glob("yarn_margin-*.whl"))
     names = set(zipfile.ZipFile(wheel).namelist())
     assert "app/migrations/env.py" in names and "app/examples/layout.yaml" in names
-    assert any(n.startswith("app/migrations/versions/0005") for n in names)
+    assert {"app/ui/templates/shop.html", "app/ui/static/shop.js", "app/ui/static/ui.css"} <= names
+    assert any(n.startswith("app/migrations/versions/0006") for n in names)
     site = tmp_path / "site"
     installed = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site),
                                 str(wheel)], capture_output=True, text=True, timeout=300)
@@ -40,7 +41,7 @@ def test_a_plain_install_upgrades_the_database_and_serves_the_demo(tmp_path: Pat
     env["YARN_DATABASE_URL"] = f"sqlite:///{empty / 'shop.db'}"
     up = subprocess.run([sys.executable, "-m", "app.cli", "db", "upgrade"], cwd=empty, env=env, capture_output=True,
                         text=True, timeout=120)
-    assert up.returncode == 0 and "(head 0005)" in up.stdout, up.stdout + up.stderr
+    assert up.returncode == 0 and "(head 0006)" in up.stdout, up.stdout + up.stderr
     del env["YARN_DATABASE_URL"]
     port = free_port()
     log = open(tmp_path / "demo.log", "wb")  # noqa: SIM115 - closed with the process
@@ -59,6 +60,9 @@ def test_a_plain_install_upgrades_the_database_and_serves_the_demo(tmp_path: Pat
             assert time.monotonic() < deadline, (tmp_path / "demo.log").read_text()[-3000:]
             time.sleep(0.5)
         assert r.json()["total"] == 288  # the example shop, from inside the package
+        page = httpx.get(f"http://127.0.0.1:{port}/ui", timeout=5)
+        assert page.status_code == 200 and "shop.js" in page.text  # the pages ship inside it too
+        assert httpx.get(f"http://127.0.0.1:{port}/ui/static/shop.js", timeout=5).status_code == 200
         assert (empty / "data" / "yarn-margin.db").is_file()
     finally:
         demo.send_signal(signal.SIGTERM)

@@ -50,14 +50,17 @@ class Problem(Exception):
     """An error to return as problem details."""
 
     def __init__(self, status: int, title: str, detail: str, field: str | None = None,
-                 headers: dict[str, str] | None = None, kind: str | None = None) -> None:
+                 headers: dict[str, str] | None = None, kind: str | None = None,
+                 extra: dict[str, Any] | None = None) -> None:
         super().__init__(detail)
         self.status, self.title, self.detail, self.field = status, title, detail, field
         self.headers = headers or {}
         self.kind = kind or title.lower().replace(" ", "-")
+        self.extra = extra  # members beyond RFC 9457's (a failed measurement's picture)
 
     def response(self) -> JSONResponse:
-        return problem_response(self.status, self.title, self.detail, self.field, self.headers, self.kind)
+        return problem_response(self.status, self.title, self.detail, self.field, self.headers, self.kind,
+                                self.extra)
 
 
 def clock_ahead(field: str, stamp: datetime, now: datetime, max_ahead_s: float) -> Problem:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from datetime import datetime
 
-from sqlalchemy import JSON, DateTime, Float, ForeignKey, Index, Integer, String, UniqueConstraint
+from sqlalchemy import JSON, DateTime, Float, ForeignKey, Index, Integer, LargeBinary, String, UniqueConstraint
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
 
@@ -146,3 +146,18 @@ class SpindleForecast(Base):
     spindle_id: Mapped[str] = mapped_column(ForeignKey("spindles.id", ondelete="CASCADE"), primary_key=True)
     state: Mapped[dict[str, object]] = mapped_column(JSON)
     updated_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+
+
+class MeasurementPicture(Base):
+    """The annotated picture of an ad-hoc measurement stored under a spindle (POST /measure with
+    ``overlay=true``, issue 16): what the measurement saw, drawn by ``app.vision.draw``. Bounded in size
+    (YARN_PICTURE_MAX_BYTES) and count (YARN_PICTURES_KEPT: the oldest go first)."""
+
+    __tablename__ = "measurement_pictures"
+
+    measurement_id: Mapped[int] = mapped_column(ForeignKey("measurements.id", ondelete="CASCADE"), primary_key=True)
+    media_type: Mapped[str] = mapped_column(String(32))
+    width: Mapped[int] = mapped_column(Integer)
+    height: Mapped[int] = mapped_column(Integer)
+    data: Mapped[bytes] = mapped_column(LargeBinary)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), index=True)

@@ -48,5 +48,21 @@ def render(trace: Trace, left: NDArray[np.uint8], right: NDArray[np.uint8], scal
     return np.vstack([header, both])
 
 
+def encode_jpeg(picture: NDArray[np.uint8], max_bytes: int) -> tuple[bytes, int, int]:
+    """The picture as JPEG bytes of at most ``max_bytes``, with its (width, height).
+
+    Quality goes down first (90, 75, 60: thin coloured lines stay readable to 60), then the size by
+    halves: a picture that says what was measured is worth more than a sharp one that is too big to keep.
+    Raises ``ValueError`` when even a 1/16 scale at quality 60 does not fit (``max_bytes`` absurdly small)."""
+    image = picture
+    for _ in range(5):
+        for quality in (90, 75, 60):
+            ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, quality])
+            if ok and buf.size <= max_bytes:
+                return buf.tobytes(), int(image.shape[1]), int(image.shape[0])
+        image = cv2.resize(image, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
+    raise ValueError(f"the picture does not fit in {max_bytes} bytes even at 1/16 scale")
+
+
 def _bgr(image: NDArray[np.uint8]) -> NDArray[np.uint8]:
     return cv2.cvtColor(image, cv2.COLOR_GRAY2BGR) if image.ndim == 2 else image.copy()

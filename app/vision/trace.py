@@ -63,3 +63,9 @@ class Trace:
 
     def note(self, text: str) -> None:
         self.notes.append(text)
+
+    @classmethod
+    def merged(cls, traces: list[Trace]) -> Trace:
+        """One trace with the marks and notes of all (a frame measured in several ROIs: one picture)."""
+        return cls([b for t in traces for b in t.boxes], [p for t in traces for p in t.points],
+                   [ln for t in traces for ln in t.lines], [n for t in traces for n in t.notes])

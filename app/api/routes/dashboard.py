@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 from datetime import UTC, datetime, timedelta
+from typing import Annotated, Any
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Header, Response
 
 from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep
 from app.api.errors import problem_responses
-from app.api.routes.predictions import build_plan
+from app.api.etags import conditional, weak_etag
+from app.api.views import build_plan
 from app.schemas import DashboardMachine, DashboardPublic, WorkerPublic
 from app.store import forecasts, last_measurement_at, margin_view, prediction_view, states, workers
 
@@ -18,10 +20,23 @@ router = APIRouter(tags=["dashboard"], responses=problem_responses(401, 422, 503
 _URGENCY = {"empty": 0, "critical": 1, "low": 2, "stale": 3, "unknown": 4, "ok": 5}
 ATTENTION_LIMIT = 20
 PLAN_HORIZON = timedelta(hours=4)
+# What changes with the clock alone and not with the shop: left out of the ETag, so that a poll gets its
+# 304 until a reading, a status, a forecast, a plan or a worker's report changes (the page ages readings
+# itself from measured_at).
+_CLOCK_ONLY: Any = {"generated_at": True, "attention": {"__all__": {"age_s"}},
+                    "machines": {"__all__": {"spindles": {"__all__": {"age_s"}}}}}
 
 
 @router.get("/dashboard", response_model=DashboardPublic)
-def dashboard(layout: LayoutDep, session: SessionDep, settings: SettingsDep, _caller: Reader) -> DashboardPublic:
+def dashboard(layout: LayoutDep, session: SessionDep, settings: SettingsDep, _caller: Reader,
+              if_none_match: Annotated[str | None, Header()] = None) -> Response:
+    """The operators' screen in one document (the shop page, ``/ui``, polls it). A weak ETag names
+    everything but the clock: a conditional poll gets 304 and no body until something changes."""
+    view = _dashboard(layout, session, settings)
+    return conditional(view.model_dump_json(), weak_etag(view.model_dump_json(exclude=_CLOCK_ONLY)), if_none_match)
+
+
+def _dashboard(layout: LayoutDep, session: SessionDep, settings: SettingsDep) -> DashboardPublic:
     now = datetime.now(UTC)
     found, models = states(session, layout.spindles), forecasts(session, layout.spindles)
     views = {sid: margin_view(layout, sid, found.get(sid), now, settings.stale_after_s, models.get(sid))

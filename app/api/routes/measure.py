@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import base64
 import uuid
 from datetime import UTC, datetime
 from typing import Annotated, Any
@@ -14,7 +15,7 @@ from app import measure_job
 from app.api.deps import LayoutDep, SettingsDep, Writer, require_spindle, write_session
 from app.api.errors import Problem, problem_responses
 from app.schemas import MeasurementCreate
-from app.store import store_measurements
+from app.store import Picture, store_with_picture
 from app.vision.errors import InputError
 from app.vision.imageio import image_dimensions, sniff_format
 from app.vision.localise import Roi
@@ -59,9 +60,14 @@ async def measure(
     spindle_id: Annotated[str | None, Form()] = None,
     method: Annotated[str, Form()] = "geometric",
     core_radius_mm: Annotated[float | None, Form(gt=0)] = None,
+    overlay: Annotated[bool, Form(description="also return the annotated picture of what was measured")] = False,
 ) -> dict[str, Any]:
     """Measure an uploaded pair. The work runs in a process pool; beyond YARN_MEASURE_QUEUE requests in
-    flight the answer is 503 with Retry-After, so that ad-hoc measurements never stall the MES polls."""
+    flight the answer is 503 with Retry-After, so that ad-hoc measurements never stall the MES polls.
+
+    With ``overlay=true`` the answer (and a failed measurement's 422) also carries ``picture``: both eyes
+    with what each stage saw drawn on them, as ``measure --debug`` draws it, a JPEG in base64. Stored under
+    a spindle, the picture is kept with the reading (``picture.url``; YARN_PICTURES_KEPT)."""
     if method not in METHODS:
         raise Problem(422, "Invalid request", f"method must be one of {', '.join(METHODS)}", field="method",
                       kind="invalid-request")
@@ -107,20 +113,23 @@ async def measure(
             state.measure_pool, measure_job.run, images,
             str(settings.calibration) if settings.calibration else None, calib_bytes, rois, method, core_radius_mm,
             settings.max_upload_pixels, f"calibration upload {calibration.filename!r}" if calibration is not None
-            else "the uploaded calibration")
+            else "the uploaded calibration", settings.picture_max_bytes if overlay else None)
     finally:
         state.measure_in_flight -= 1
+    picture = _picture(outcome.get("picture"))
     if "error" in outcome:
         state.metrics.measure_failures.labels(outcome.get("kind", "error")).inc()
         raise Problem(422, "Measurement failed", outcome["error"], field=outcome.get("field"),
-                      kind="measurement-failed")
+                      kind="measurement-failed", extra=None if picture is None else {"picture": _public(picture)})
     result: dict[str, Any] = outcome["result"]
+    if picture is not None:
+        result["picture"] = _public(picture)
     result["stored_ids"] = []
     if spindle_id is not None:
         if len(result["bobbins"]) != 1:
             raise Problem(422, "Measurement failed", f"{len(result['bobbins'])} bobbins found; to store a "
                           "measurement for one spindle, give the ROI of that spindle", field="roi",
-                          kind="ambiguous")
+                          kind="ambiguous", extra=None if picture is None else {"picture": _public(picture)})
         b = result["bobbins"][0]
         item = MeasurementCreate(
             client_id=f"adhoc-{uuid.uuid4()}", spindle_id=spindle_id, measured_at=datetime.now(UTC),
@@ -130,7 +139,19 @@ async def measure(
             half_angle_deg=b["half_angle_deg"], radius_profile_mm=b["radius_profile_mm"],
             yarn_volume_cm3=b["yarn_volume_cm3"])
         async with write_session(request) as session:  # not for the whole request: measuring takes seconds
-            stored = await run_in_threadpool(store_measurements, session, [item], layout)
+            stored = await run_in_threadpool(store_with_picture, session, item, layout, picture,
+                                             settings.pictures_kept)
         state.metrics.measurements_stored.inc(1)
-        result["stored_ids"] = [s.id for s in stored]
+        result["stored_ids"] = [stored.id]
+        if picture is not None and settings.pictures_kept > 0:
+            result["picture"]["url"] = f"/measurements/{stored.id}/picture"
     return result
+
+
+def _picture(drawn: dict[str, Any] | None) -> Picture | None:
+    return None if drawn is None else Picture("image/jpeg", drawn["width"], drawn["height"], drawn["jpeg"])
+
+
+def _public(picture: Picture) -> dict[str, Any]:
+    return {"media_type": picture.media_type, "width": picture.width, "height": picture.height,
+            "data_base64": base64.b64encode(picture.data).decode("ascii"), "url": None}

@@ -6,12 +6,14 @@ from datetime import UTC, datetime
 
 from fastapi import APIRouter, Request, Response
 
-from app.api.deps import LayoutDep, SessionDep, SettingsDep, Writer, refuse_clock_ahead
+from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, Writer, refuse_clock_ahead
 from app.api.errors import Problem, problem_responses
 from app.schemas import BatchResult, MeasurementBatch
-from app.store import UnknownSpindleError, store_measurements
+from app.store import UnknownSpindleError, picture_of, store_measurements
 
 router = APIRouter(tags=["measurements"], responses=problem_responses(400, 401, 403, 404, 413, 422, 503))
+
+PICTURE_CACHE = "private, max-age=86400, immutable"  # a stored picture never changes; it may be deleted
 
 
 @router.post("/measurements", response_model=BatchResult, status_code=201)
@@ -37,3 +39,17 @@ def post_measurements(batch: MeasurementBatch, request: Request, response: Respo
     if created == 0:
         response.status_code = 200
     return BatchResult(stored=created, duplicates=len(items) - created, items=items)
+
+
+@router.get("/measurements/{measurement_id}/picture", response_class=Response,
+            responses={200: {"content": {"image/jpeg": {}}, "description": "the annotated picture"}})
+def picture(measurement_id: int, session: SessionDep, _caller: Reader) -> Response:
+    """The annotated picture of an ad-hoc measurement stored with ``overlay=true`` (``POST /measure``):
+    both eyes with what each stage saw. 404 when the reading has none, or its picture was among the
+    oldest beyond YARN_PICTURES_KEPT."""
+    found = picture_of(session, measurement_id)
+    if found is None:
+        raise Problem(404, "Not found", f"measurement {measurement_id} has no stored picture (only ad-hoc readings "
+                      "measured with overlay=true have one, and only the newest YARN_PICTURES_KEPT are kept)",
+                      field="measurement_id", kind="no-picture")
+    return Response(found.data, media_type=found.media_type, headers={"Cache-Control": PICTURE_CACHE})

@@ -8,13 +8,11 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query
 
-from app import schedule
 from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, query_time, require_spindle
 from app.api.errors import Problem, problem_responses
-from app.forecast import Filter
-from app.schemas import JobPublic, PredictionPublic, SchedulePublic, VisitPublic
-from app.settings import Settings
-from app.store import dues, forecasts, prediction_view
+from app.api.views import build_plan
+from app.schemas import PredictionPublic, SchedulePublic, VisitPublic
+from app.store import forecasts, prediction_view
 
 router = APIRouter(tags=["predictions"], responses=problem_responses(401, 404, 422, 503))
 
@@ -54,22 +52,6 @@ def predictions(layout: LayoutDep, session: SessionDep, _caller: Reader, before:
     views = [prediction_view(layout, sid, model, now) for sid, model in forecasts(session, ids).items()]
     soon = [v for v in views if v.predicted_empty_at is not None and v.predicted_empty_at < limit]
     return sorted(soon, key=lambda v: v.predicted_empty_at or limit)
-
-
-def build_plan(layout: LayoutDep, models: dict[str, Filter], settings: Settings, horizon: timedelta
-               ) -> SchedulePublic:
-    """The plan from every spindle's run-out model (``store.forecasts``)."""
-    now = datetime.now(UTC)
-    visits = schedule.plan(dues(layout, models, now), now, horizon,
-                           timedelta(seconds=settings.safety_lead_s), timedelta(seconds=settings.group_window_s))
-    return SchedulePublic(generated_at=now, horizon_s=horizon.total_seconds(), visits=[_visit(v) for v in visits])
-
-
-def _visit(v: schedule.Visit) -> VisitPublic:
-    return VisitPublic(machine=v.machine_id, row=v.row, column=v.column, due_at=v.due_at,
-                       machine_stops_at=v.machine_stops_at,
-                       jobs=[JobPublic(spindle=j.spindle_id, predicted_empty_at=j.empty_at, due_at=j.due_at)
-                             for j in v.jobs])
 
 
 @router.get("/schedule", response_model=SchedulePublic)

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import hashlib
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Body, Header, Query, Response
 from sqlalchemy import func, select
 
+from app import forecast as fc
 from app.api.deps import (
     LayoutDep,
     LoopReaderDep,
@@ -21,6 +21,7 @@ from app.api.deps import (
     require_spindle,
 )
 from app.api.errors import Problem, problem_responses
+from app.api.etags import conditional, weak_etag
 from app.db.models import Measurement
 from app.schemas import (
     ChangePublic,
@@ -30,20 +31,23 @@ from app.schemas import (
     ReplacementCreate,
     ReplacementPublic,
 )
-from app.store import UnknownSpindleError, changes, forecasts, margin_view, record_replacement, states
+from app.store import (
+    UnknownSpindleError,
+    as_utc,
+    changes,
+    forecasts,
+    margin_view,
+    readings_since,
+    record_replacement,
+    states,
+    with_pictures,
+)
+from app.ui.chart import ChartChange, ChartForecast, ChartReading, spindle_chart
 
 router = APIRouter(tags=["spindles"], responses=problem_responses(400, 401, 403, 404, 413, 422, 503))
 
+CHART_READINGS = 2000  # a month of patrols every 20 min is ~2,200: the picture stays under ~1 MB
 StatusName = Literal["ok", "low", "critical", "empty", "stale", "unknown"]
-
-
-def none_match(if_none_match: str, etag: str) -> bool:
-    """RFC 9110 13.1.2: ``*`` matches any current representation, and the list's tags compare weakly
-    (``W/"x"`` and ``"x"`` are the same tag), so a client that drops the ``W/`` still gets its 304."""
-    if if_none_match.strip() == "*":
-        return True
-    opaque = etag.removeprefix("W/")
-    return any(tag.strip().removeprefix("W/") == opaque for tag in if_none_match.split(","))
 
 
 @router.get("/spindles/{spindle_id}/margin", response_model=MarginPublic)
@@ -60,12 +64,8 @@ async def margin(spindle_id: str, layout: LayoutDep, reader: LoopReaderDep,
     require_spindle(layout, spindle_id)
     state, model = await reader.margin_inputs(spindle_id)
     view = margin_view(layout, spindle_id, state, datetime.now(UTC), settings.stale_after_s, model)
-    tag = hashlib.sha256(f"{spindle_id}|{state.measurement_id if state else 0}|{view.status}|"
-                         f"{view.prediction_state}".encode()).hexdigest()
-    headers = {"ETag": f'W/"{tag[:20]}"', "Cache-Control": "no-cache"}
-    if if_none_match is not None and none_match(if_none_match, headers["ETag"]):
-        return Response(status_code=304, headers=headers)
-    return Response(view.model_dump_json(), media_type="application/json", headers=headers)
+    tag = weak_etag(f"{spindle_id}|{state.measurement_id if state else 0}|{view.status}|{view.prediction_state}")
+    return conditional(view.model_dump_json(), tag, if_none_match)
 
 
 @router.get("/spindles", response_model=Page[MarginPublic])
@@ -100,7 +100,43 @@ def history(spindle_id: str, layout: LayoutDep, session: SessionDep, _caller: Re
     rows = session.scalars(q.order_by(Measurement.measured_at.desc(), Measurement.id.desc())
                            .offset(offset).limit(limit))
     items = [MeasurementPublic.model_validate(r, from_attributes=True) for r in rows]
+    pictured = with_pictures(session, [m.id for m in items if m.source == "adhoc"])
+    for m in items:
+        if m.id in pictured:
+            m.picture_url = f"/measurements/{m.id}/picture"
     return Page[MeasurementPublic](items=items, total=total, offset=offset, limit=limit)
+
+
+@router.get("/spindles/{spindle_id}/chart.svg", response_class=Response,
+            responses={200: {"content": {"image/svg+xml": {}}, "description": "the chart"}})
+def chart(spindle_id: str, layout: LayoutDep, session: SessionDep, _caller: Reader,
+          hours: Annotated[float, Query(gt=0, le=24 * 30, description="how far back the readings go")] = 48.0,
+          ) -> Response:
+    """The spindle's package radius against time as SVG (the spindle page, ``/ui/spindles/{id}``): the
+    readings of the last ``hours`` with ±2 sigma bars, flagged ones marked, bobbin changes, and the forecast
+    to run-out with its 95 % interval. At most the newest CHART_READINGS readings are drawn."""
+    require_spindle(layout, spindle_id)
+    sp = layout.spindles[spindle_id]
+    now = datetime.now(UTC)
+    rows = readings_since(session, spindle_id, now - timedelta(hours=hours), CHART_READINGS)
+    # The axis starts at the first reading in the window (a young history is not a dot at the right edge).
+    start = max(now - timedelta(hours=hours), as_utc(rows[0].measured_at) - timedelta(minutes=10)) if rows \
+        else now - timedelta(hours=hours)
+    pictured = with_pictures(session, [r.id for r in rows if r.source == "adhoc"])
+    readings = [ChartReading(as_utc(r.measured_at), r.radius_mm, r.uncertainty_mm, tuple(r.flags or ()),
+                             f"/measurements/{r.id}/picture" if r.id in pictured else None) for r in rows]
+    found = [ChartChange(c["changed_at"], str(c["source"])) for c in changes(session, spindle_id, CHART_READINGS)]  # type: ignore[arg-type]
+    f = fc.forecast(forecasts(session, [spindle_id]).get(spindle_id) or fc.Filter(), sp.spec, now)
+    line = None
+    end = now + max((now - start) / 4, timedelta(minutes=10))
+    if f.line_from is not None and f.empty_at is not None:
+        earliest, latest = f.empty_interval or (None, None)
+        line = ChartForecast(f.line_from[0], f.line_from[1], f.empty_at, earliest, latest)
+        # Run-out in view when it is within the window's length ahead; a far one is cut at the edge.
+        end = max(end, min(latest or f.empty_at, now + timedelta(hours=hours)))
+    svg = spindle_chart(readings, found, sp.spec.core_radius_mm, sp.spec.full_radius_mm, line, start, end,
+                        f"{spindle_id}: package radius over the last {hours:g} h, with the forecast")
+    return Response(svg, media_type="image/svg+xml", headers={"Cache-Control": "no-cache"})
 
 
 @router.get("/spindles/{spindle_id}/changes", response_model=list[ChangePublic])

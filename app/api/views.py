@@ -1,0 +1,28 @@
+"""Public views the routes share, built from the domain's results (not a route: routes never import routes)."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime, timedelta
+
+from app import schedule
+from app.forecast import Filter
+from app.layout import Layout
+from app.schemas import JobPublic, SchedulePublic, VisitPublic
+from app.settings import Settings
+from app.store import dues
+
+
+def build_plan(layout: Layout, models: dict[str, Filter], settings: Settings, horizon: timedelta
+               ) -> SchedulePublic:
+    """The plan from every spindle's run-out model (``store.forecasts``)."""
+    now = datetime.now(UTC)
+    visits = schedule.plan(dues(layout, models, now), now, horizon,
+                           timedelta(seconds=settings.safety_lead_s), timedelta(seconds=settings.group_window_s))
+    return SchedulePublic(generated_at=now, horizon_s=horizon.total_seconds(), visits=[_visit(v) for v in visits])
+
+
+def _visit(v: schedule.Visit) -> VisitPublic:
+    return VisitPublic(machine=v.machine_id, row=v.row, column=v.column, due_at=v.due_at,
+                       machine_stops_at=v.machine_stops_at,
+                       jobs=[JobPublic(spindle=j.spindle_id, predicted_empty_at=j.empty_at, due_at=j.due_at)
+                             for j in v.jobs])
