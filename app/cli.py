@@ -395,7 +395,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         print(f"worker started (pid {worker.pid}): {len(plan.stations)} stations, camera {plan.camera.source}",
               flush=True)
     if demo_key is not None:
-        print(f"Yarn Margin demo: dashboard http://{args.host}:{args.port}/dashboard (reads need no key)\n"
+        print(f"Yarn Margin demo: the shop page http://{args.host}:{args.port}/ui (reads need no key; JSON: "
+              "/dashboard)\n"
               f"writer key for POST requests (X-API-Key): {demo_key}", flush=True)
     # uvicorn re-raises the SIGTERM it shut down on once it is done; with the default handler that would
     # end this process before the finally block could stop the worker (found orphaned workers this way).

@@ -12,6 +12,7 @@ from multiprocessing import get_context
 from typing import Any
 
 from fastapi import FastAPI
+from fastapi.middleware.gzip import GZipMiddleware
 from fastapi.staticfiles import StaticFiles
 from fastapi_offline import FastAPIOffline
 from sqlalchemy import Engine
@@ -43,6 +44,7 @@ from app.settings import Settings, SettingsError, load_settings
 from app.store import sync_layout
 
 log = logging.getLogger("yarn_margin")
+GZIP_MIN_BYTES = 4096
 
 
 def _prepare_database(settings: Settings) -> None:
@@ -115,6 +117,9 @@ def create_app(settings: Settings | None = None, *, refuse_old_schema: bool = Tr
     app.mount("/ui/static", StaticFiles(directory=ui.STATIC_DIR), name="ui-static")
 
     app.add_middleware(BodyGate)
+    # The dashboard (the shop page's poll) is ~190 KB of JSON for 288 spindles, ~25 KB compressed: shop-floor
+    # Wi-Fi carries a tenth. The MES margin read (~600 bytes) stays under the minimum and is never compressed.
+    app.add_middleware(GZipMiddleware, minimum_size=GZIP_MIN_BYTES)
     app.add_middleware(_SchemaGuard, gate=app.state.schema)
     app.add_middleware(_RequestMetrics, metrics=app.state.metrics)
     return app

@@ -71,6 +71,11 @@ def run(images: dict[str, bytes], calibration_path: str | None, calibration_byte
     except VisionError as exc:
         outcome = {"error": str(exc), "kind": type(exc).__name__}
     if traces is not None and eyes is not None and picture_max_bytes is not None:
-        jpeg, width, height = draw.encode_jpeg(draw.render(Trace.merged(traces), eyes[0], eyes[1]), picture_max_bytes)
-        outcome["picture"] = {"jpeg": jpeg, "width": width, "height": height}
+        try:
+            jpeg, width, height = draw.encode_jpeg(draw.render(Trace.merged(traces), eyes[0], eyes[1]),
+                                                   picture_max_bytes)
+        except ValueError as exc:  # cannot happen above the setting's 20 kB floor; never lose the reading for it
+            outcome["picture_problem"] = str(exc)
+        else:
+            outcome["picture"] = {"jpeg": jpeg, "width": width, "height": height}
     return outcome

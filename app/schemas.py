@@ -27,6 +27,16 @@ def iso_utc(value: datetime | None) -> str | None:
 UtcTime = Annotated[datetime, PlainSerializer(iso_utc, return_type=str)]
 
 
+def iso_utc_second(value: datetime | None) -> str | None:
+    """A forecast time to the second: its uncertainty is minutes, and microseconds in every one of 288
+    spindles' predictions were 6 % of the dashboard."""
+    return iso_utc(None if value is None else value.replace(microsecond=0))
+
+
+# Every predicted time the API returns (run-out, its interval, low and critical, due times): to the second.
+UtcPredicted = Annotated[datetime, PlainSerializer(iso_utc_second, return_type=str)]
+
+
 def in_utc(value: datetime) -> datetime:
     """A time zone aware time, in UTC. The ends of the calendar with an offset (0001-01-01T00:00+14:00)
     have no UTC form: that is a ValueError, so the client gets a 422, not a 500 from the database layer."""
@@ -150,8 +160,8 @@ class MarginPublic(BaseModel):
     shape: str | None = None  # cylinder | cone | unknown, as last measured; radius_mm is mid-height for a cone
     half_angle_deg: float | None = None
     prediction_state: Literal["consuming", "stopped", "new_bobbin", "insufficient_data"] = "insufficient_data"
-    predicted_empty_at: UtcTime | None = None
-    predicted_empty_interval: list[UtcTime] | None = None  # [earliest, latest], 95 %
+    predicted_empty_at: UtcPredicted | None = None
+    predicted_empty_interval: list[UtcPredicted] | None = None  # [earliest, latest], 95 %
 
 
 class PredictionPublic(BaseModel):
@@ -163,10 +173,10 @@ class PredictionPublic(BaseModel):
     rate_mm2_per_h: float | None
     rate_g_per_h: float | None
     rate_m_per_min: float | None
-    predicted_empty_at: UtcTime | None
-    predicted_empty_interval: list[UtcTime] | None
-    low_at: UtcTime | None
-    critical_at: UtcTime | None
+    predicted_empty_at: UtcPredicted | None
+    predicted_empty_interval: list[UtcPredicted] | None
+    low_at: UtcPredicted | None
+    critical_at: UtcPredicted | None
     readings: int
     bobbin_changes: int
     outliers: int
@@ -174,16 +184,16 @@ class PredictionPublic(BaseModel):
 
 class JobPublic(BaseModel):
     spindle: str
-    predicted_empty_at: UtcTime
-    due_at: UtcTime
+    predicted_empty_at: UtcPredicted
+    due_at: UtcPredicted
 
 
 class VisitPublic(BaseModel):
     machine: str
     row: int
     column: int
-    due_at: UtcTime
-    machine_stops_at: UtcTime
+    due_at: UtcPredicted
+    machine_stops_at: UtcPredicted
     jobs: list[JobPublic]
 
 

@@ -161,7 +161,7 @@ def test_upload_form_returns_the_annotated_picture(shop: Server, browser: Any, d
     box = _wait("the result", lambda: next((b for b in browser.find_elements(By.ID, "measure-result")
                                              if b.get_attribute("data-outcome")), None), timeout_s=60)
     assert box.get_attribute("data-outcome") == "measured", box.text
-    assert "Stored as reading" in box.text
+    assert "Stored as reading" in box.text and "null" not in box.text
     width = _wait("the picture to decode", lambda: browser.execute_script(
         "const i = document.getElementById('measure-picture'); return i.complete && i.naturalWidth"))
     assert width == 1920, "both eyes at half size: the picture of what was measured"

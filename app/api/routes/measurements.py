@@ -1,10 +1,11 @@
-"""Batches of measurements from the capture worker, idempotent by client id."""
+"""Batches of measurements from the capture worker, idempotent by client id; the picture of an ad-hoc reading."""
 
 from __future__ import annotations
 
 from datetime import UTC, datetime
+from typing import Annotated
 
-from fastapi import APIRouter, Request, Response
+from fastapi import APIRouter, Path, Request, Response
 
 from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, Writer, refuse_clock_ahead
 from app.api.errors import Problem, problem_responses
@@ -14,6 +15,9 @@ from app.store import UnknownSpindleError, picture_of, store_measurements
 router = APIRouter(tags=["measurements"], responses=problem_responses(400, 401, 403, 404, 413, 422, 503))
 
 PICTURE_CACHE = "private, max-age=86400, immutable"  # a stored picture never changes; it may be deleted
+# A measurement id as the database holds it (a 32-bit integer on PostgreSQL): a larger one is a 422, not a
+# driver error.
+MeasurementId = Annotated[int, Path(ge=1, le=2**31 - 1)]
 
 
 @router.post("/measurements", response_model=BatchResult, status_code=201)
@@ -43,7 +47,7 @@ def post_measurements(batch: MeasurementBatch, request: Request, response: Respo
 
 @router.get("/measurements/{measurement_id}/picture", response_class=Response,
             responses={200: {"content": {"image/jpeg": {}}, "description": "the annotated picture"}})
-def picture(measurement_id: int, session: SessionDep, _caller: Reader) -> Response:
+def picture(measurement_id: MeasurementId, session: SessionDep, _caller: Reader) -> Response:
     """The annotated picture of an ad-hoc measurement stored with ``overlay=true`` (``POST /measure``):
     both eyes with what each stage saw. 404 when the reading has none, or its picture was among the
     oldest beyond YARN_PICTURES_KEPT."""

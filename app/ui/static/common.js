@@ -66,13 +66,15 @@ const Yarn = (() => {
     const s = Math.abs(seconds);
     if (short) {  // for a 100-pixel cell: 45s, 12m, 3h10, 2.1d
       if (s < 90) return Math.round(s) + "s";
-      if (s < 5400) return Math.round(s / 60) + "m";
-      if (s < 172800) { const h = Math.floor(s / 3600); return h + "h" + String(Math.round((s - h * 3600) / 60)).padStart(2, "0"); }
+      const minutes = Math.round(s / 60);
+      if (minutes < 90) return minutes + "m";
+      if (s < 172800) return Math.floor(minutes / 60) + "h" + String(minutes % 60).padStart(2, "0");
       return (s / 86400).toFixed(1) + "d";
     }
     if (s < 90) return Math.round(s) + " s";
-    if (s < 5400) return Math.round(s / 60) + " min";
-    if (s < 172800) { const h = Math.floor(s / 3600); return h + " h " + Math.round((s - h * 3600) / 60) + " min"; }
+    const minutes = Math.round(s / 60);
+    if (minutes < 90) return minutes + " min";
+    if (s < 172800) return Math.floor(minutes / 60) + " h " + (minutes % 60) + " min";
     return (s / 86400).toFixed(1) + " d";
   }
 

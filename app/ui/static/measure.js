@@ -12,7 +12,8 @@
       Yarn.el("thead", {}, Yarn.el("tr", {}, ...["bobbin", "radius mm", "core mm", "margin mm", "distance mm", "shape", "flags"].map((t) => Yarn.el("th", {}, t)))),
       Yarn.el("tbody", {}, ...rows));
     const stored = result.stored_ids.length ? Yarn.el("p", {}, `Stored as reading ${result.stored_ids.join(", ")}.`) : null;
-    return [Yarn.el("p", {class: "ok"}, `Measured in ${Math.round(result.elapsed_ms)} ms with ${result.method}.`), table, stored];
+    return [Yarn.el("p", {class: "ok"}, `Measured in ${Math.round(result.elapsed_ms)} ms with ${result.method}.`), table, stored]
+      .filter((node) => node !== null);
   }
 
   function picture(p) {
