@@ -13,7 +13,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from datetime import datetime
 
-FAULT_STATES = {"failed": "cannot be opened or read", "stalled": "gives no good frame (frozen, hung or dead)"}
+from app.vocabulary import CameraState
+
+FAULT_STATES: dict[str, str] = {CameraState.FAILED: "cannot be opened or read",
+                CameraState.STALLED: "gives no good frame (frozen, hung or dead)"}
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from app.vision.imageio import IMAGE_SUFFIXES, read_image
 from app.vision.localise import Roi, load_template, save_template, template_from_image
 from app.vision.measure import METHODS, MeasureOptions, measure_stereo
 from app.vision.trace import Trace
+from app.vocabulary import Method
 from worker.plan import PatrolPlan, load_plan
 
 EXIT_OK, EXIT_INPUT, EXIT_USAGE = 0, 1, 2
@@ -104,7 +105,7 @@ def build_parser() -> _Parser:
     meas.add_argument("--swap-halves", action="store_true", help="the frame carries the right eye on the left")
     meas.add_argument("--roi", type=_roi, action="append", default=None, metavar="X,Y,W,H",
                       help="region of one spindle in the raw left image (repeat per spindle)")
-    meas.add_argument("--method", choices=METHODS, default="geometric")
+    meas.add_argument("--method", choices=METHODS, default=Method.GEOMETRIC)
     meas.add_argument("--core-radius-mm", type=_positive, default=None,
                       help="core radius to use where the core tube does not show")
     meas.add_argument("--working-range-mm", type=_range, default=(540.0, 671.0), metavar="MIN,MAX",

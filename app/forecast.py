@@ -32,14 +32,14 @@ from dataclasses import dataclass, field, replace
 from datetime import datetime, timedelta
 from typing import Literal
 
+from app.vocabulary import DISTRUSTED, PredictionState
 from app.yarn import BobbinSpec
 
-State = Literal["consuming", "stopped", "new_bobbin", "insufficient_data"]
+State = PredictionState
 
 # Flags whose readings are used with FLAG_NOISE times their stated sigma (not dropped: a flagged reading still
 # says roughly where the package is, and the first reading after a swap is often flagged).
-DISTRUST_FLAGS = frozenset({"left_right_disagree", "shape_inconsistent", "low_match_score", "partial_occlusion",
-                            "frames_disagree"})
+DISTRUST_FLAGS = DISTRUSTED
 FLAG_NOISE = 2.5
 OUTLIER_SIGMA = 5.0
 CHANGE_SIGMA = 6.0
@@ -374,7 +374,7 @@ def forecast(f: Filter, spec: BobbinSpec, now: datetime) -> Forecast:
     gets the run-out if it restarts now (state ``stopped``); the MES's word that it stands (``machine_state``)
     holds the forecast still from then."""
     if f.t is None:
-        return Forecast("insufficient_data", None, None, None, None, None, None, None, None, 0, f.changes,
+        return Forecast(PredictionState.INSUFFICIENT_DATA, None, None, None, None, None, None, None, None, 0, f.changes,
                         f.outliers)
     core = spec.core_radius_mm
     radius = math.sqrt(max(f.s, 0.0) + core**2)
@@ -384,13 +384,13 @@ def forecast(f: Filter, spec: BobbinSpec, now: datetime) -> Forecast:
     stood = f.machine_stood_since if f.machine_stood_since is not None else f.stood_since
     state: State
     if rate is None:
-        state = "insufficient_data"
+        state = PredictionState.INSUFFICIENT_DATA
     elif stood is not None:
-        state = "stopped"
+        state = PredictionState.STOPPED
     elif f.changes and f.series_start is not None and (now - f.series_start).total_seconds() / 3600 < NEW_BOBBIN_H:
-        state = "new_bobbin"
+        state = PredictionState.NEW_BOBBIN
     else:
-        state = "consuming"
+        state = PredictionState.CONSUMING
     g_per_h = None if rate is None else -rate * math.pi * spec.package_height_mm * spec.density_g_cm3 / 1000.0
     m_per_min = None if g_per_h is None else g_per_h / spec.tex * 1000.0 / 60.0
     empty_at = interval = low_at = crit_at = None

@@ -8,10 +8,10 @@ See ``app/examples/layout.yaml`` and ``docs/layout.md``.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from app.vocabulary import Shape
 from app.yamlfile import parse_yaml_model, read_text
 from app.yarn import BobbinSpec
 
@@ -26,10 +26,12 @@ class BobbinType(_Strict):
     package_height_mm: float = Field(gt=0)
     tex: float = Field(gt=0, description="yarn linear density, grams per 1000 m")
     density_g_cm3: float = Field(gt=0, le=2.0, description="package density")
-    shape: Literal["cylinder", "cone"] = "cylinder"
+    shape: Shape = Field(default=Shape.CYLINDER, description="cylinder or cone")
 
     @model_validator(mode="after")
     def _core_inside(self) -> BobbinType:
+        if self.shape == Shape.UNKNOWN:
+            raise ValueError("shape must be cylinder or cone: a bobbin type declares what it winds")
         if self.core_radius_mm >= self.full_radius_mm:
             raise ValueError("core_radius_mm must be smaller than full_radius_mm")
         return self

@@ -11,6 +11,7 @@ from datetime import datetime, timedelta
 import numpy as np
 
 from app.forecast import Reading
+from app.vocabulary import Flag
 from app.yarn import BobbinSpec, radius_left_mm
 
 
@@ -73,7 +74,7 @@ def readings(truth: SpindleTruth, times_h: np.ndarray, sigma_mm: float, rng: np.
             radius -= rng.uniform(5, 30)  # a neighbour's silhouette, a hand in front: far too small
         if rng.random() < flagged_rate:
             radius += rng.normal(0, 10)
-            flags = ("left_right_disagree",)
+            flags = (Flag.LEFT_RIGHT_DISAGREE,)
         out.append(Reading(truth.t0 + timedelta(hours=float(t)), max(radius, 1.0), sigma_mm,
                            truth.spec.core_radius_mm, flags))
     return out

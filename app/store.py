@@ -18,6 +18,7 @@ from sqlalchemy.orm import Session
 from app import forecast as fc
 from app import schedule
 from app.camera_health import CameraReport
+from app.contract import READING_FIELDS
 from app.db.models import (
     READING_COLUMNS,
     BobbinChange,
@@ -33,6 +34,7 @@ from app.db.models import (
 )
 from app.layout import Layout
 from app.schemas import MarginPublic, MeasurementCreate, PredictionPublic, StoredItem, WorkerHeartbeatCreate
+from app.vocabulary import CoreSource, MachineRun, Status
 from app.yarn import margin_pct, remaining_length_m, remaining_mass_g, shape_flags, status_of
 
 
@@ -85,7 +87,7 @@ def _update_forecasts(session: Session, layout: Layout, rows: list[Measurement],
         stored = session.get(SpindleForecast, row.spindle_id)
         f = fc.from_json(stored.state if stored else None)
         reading = fc.Reading(as_utc(row.measured_at), row.radius_mm, row.uncertainty_mm,
-                             row.core_radius_mm if row.core_source == "measured" else None, tuple(row.flags))
+                             row.core_radius_mm if row.core_source == CoreSource.MEASURED else None, tuple(row.flags))
         update = fc.observe(f, reading, sp.spec)
         if update.change is not None:
             c = update.change
@@ -137,15 +139,9 @@ def _insert(session: Session, items: Sequence[MeasurementCreate], now: datetime,
         flags = list(m.flags)
         if layout is not None and m.spindle_id in layout.spindles:
             flags += [f for f in shape_flags(m.shape, layout.spindles[m.spindle_id].shape) if f not in flags]
-        row = Measurement(
-            client_id=m.client_id, spindle_id=m.spindle_id, measured_at=m.measured_at.astimezone(UTC),
-            received_at=now, radius_mm=m.radius_mm, core_radius_mm=m.core_radius_mm, core_source=m.core_source,
-            margin_mm=m.margin_mm, uncertainty_mm=m.uncertainty_mm, distance_mm=m.distance_mm,
-            flags=flags, method=m.method, source=m.source, camera_id=m.camera_id, station=m.station,
-            shape=m.shape, half_angle_deg=m.half_angle_deg,
-            radius_profile_mm=None if m.radius_profile_mm is None else m.radius_profile_mm.model_dump(),
-            yarn_volume_cm3=m.yarn_volume_cm3,
-        )
+        row = Measurement(**{**m.model_dump(include=set(READING_FIELDS)), "flags": flags},
+                          client_id=m.client_id, spindle_id=m.spindle_id, measured_at=m.measured_at.astimezone(UTC),
+                          received_at=now, source=m.source, camera_id=m.camera_id, station=m.station)
         session.add(row)
         session.flush()
         seen[m.client_id] = row.id
@@ -255,11 +251,11 @@ def record_machine_state(session: Session, layout: Layout, machine_id: str, runn
     spindles' run-out models (a standing loom's forecasts hold still). Commits."""
     row = session.get(MachineState, machine_id)
     if row is None:
-        row = MachineState(machine_id=machine_id, state="running" if running else "stopped", since=since,
-                           reported_at=now)
+        row = MachineState(machine_id=machine_id, state=MachineRun.RUNNING if running else MachineRun.STOPPED,
+                           since=since, reported_at=now)
         session.add(row)
     else:
-        row.state, row.since, row.reported_at = ("running" if running else "stopped"), since, now
+        row.state, row.since, row.reported_at = (MachineRun.RUNNING if running else MachineRun.STOPPED), since, now
     for sid in layout.spindles_of(machine_id):
         stored = session.get(SpindleForecast, sid)
         _save_forecast(session, sid, fc.machine_state(fc.from_json(stored.state if stored else None), running, since),
@@ -389,7 +385,7 @@ def _margin_view(layout: Layout, spindle_id: str, state: StateView | None, now: 
                  stale_after_s: float) -> MarginPublic:
     sp = layout.spindles[spindle_id]
     if state is None:
-        return MarginPublic(spindle=spindle_id, machine=sp.machine_id, position=sp.position, status="unknown",
+        return MarginPublic(spindle=spindle_id, machine=sp.machine_id, position=sp.position, status=Status.UNKNOWN,
                             radius_mm=None, core_radius_mm=None, margin_mm=None, margin_pct=None,
                             remaining_mass_g=None, remaining_length_m=None, uncertainty_mm=None, measured_at=None,
                             age_s=None, method=None, source=None, flags=[])
@@ -401,7 +397,7 @@ def _margin_view(layout: Layout, spindle_id: str, state: StateView | None, now: 
     mass = remaining_mass_g(state.radius_mm, core, sp.spec)
     status = status_of(margin, pct, age, sp.spec, stale_after_s)
     return MarginPublic(
-        spindle=spindle_id, machine=sp.machine_id, position=sp.position, status=status.value,
+        spindle=spindle_id, machine=sp.machine_id, position=sp.position, status=status,
         radius_mm=round(state.radius_mm, 3), core_radius_mm=round(core, 3), margin_mm=round(margin, 3),
         margin_pct=round(pct, 2), remaining_mass_g=round(mass, 1),
         remaining_length_m=round(remaining_length_m(mass, sp.spec), 1), uncertainty_mm=round(state.uncertainty_mm, 4),

@@ -17,16 +17,10 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
-from enum import StrEnum
 
+from app.vocabulary import Flag, Shape, Status
 
-class Status(StrEnum):
-    OK = "ok"
-    LOW = "low"
-    CRITICAL = "critical"
-    EMPTY = "empty"
-    STALE = "stale"
-    UNKNOWN = "unknown"
+__all__ = ["Status"]  # the spindle status is the vocabulary's; app.yarn says when each applies
 
 
 @dataclass(frozen=True)
@@ -82,12 +76,12 @@ def status_of(margin_mm: float | None, pct: float | None, age_s: float | None, s
     return Status.OK
 
 
-def shape_flags(measured_shape: str | None, expected_shape: str) -> list[str]:
+def shape_flags(measured_shape: str | None, expected_shape: str) -> list[Flag]:
     """``shape_mismatch`` when the camera sees a sound cylinder where the layout's bobbin type declares a
     cone, or the other way round: the layout or the creel is wrong, and someone should look. An
     ``unknown`` shape carries ``shape_inconsistent`` from the measurement core already."""
-    if measured_shape in ("cylinder", "cone") and measured_shape != expected_shape:
-        return ["shape_mismatch"]
+    if measured_shape in (Shape.CYLINDER, Shape.CONE) and measured_shape != expected_shape:
+        return [Flag.SHAPE_MISMATCH]
     return []
 
 

@@ -147,7 +147,7 @@ def summarise(rows: list[Row], calib_rms: float, boards: int) -> dict[str, objec
         "all, 450-900 mm": lambda r: True,
     }
     table = {name: {m: mae(m, pred) for m in METHODS} for name, pred in groups.items()}
-    times = {m: float(np.nanmedian([r.times_ms[m] for r in rows])) for m in METHODS}
+    times: dict[str, float] = {m: float(np.nanmedian([r.times_ms[m] for r in rows])) for m in METHODS}
     per_bobbin = [r.times_ms["geometric"] / max(r.bobbins_in_frame, 1) for r in rows]
     roi_times = [r.roi_ms for r in rows if r.roi_ms is not None]
     z = [abs(r.measured["geometric"] - r.true_mm) / r.uncertainty_mm for r in rows

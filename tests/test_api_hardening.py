@@ -51,14 +51,14 @@ def test_a_nul_in_a_heartbeat_is_refused_by_name(server: Server) -> None:
     _refused(r, "errors.0", "NUL")
 
 
-def test_flags_are_bounded_words(server: Server) -> None:
+def test_flags_are_words_of_the_vocabulary(server: Server) -> None:
     # One 32 MB flag made every margin poll of its spindle 32 MB long.
     r = httpx.post(server.url + "/measurements", json={"measurements": [
         _reading("long-flag", flags=["x" * 10_000])]}, headers=W)
-    _refused(r, "measurements.0.flags.0", "at most 48")
+    _refused(r, "measurements.0.flags.0", "Input should be")
     r = httpx.post(server.url + "/measurements", json={"measurements": [
         _reading("odd-flag", flags=["Low Match!"])]}, headers=W)
-    _refused(r, "measurements.0.flags.0", "pattern")
+    _refused(r, "measurements.0.flags.0", "Input should be")
     r = httpx.post(server.url + "/measurements", json={"measurements": [
         _reading("word-flag", flags=["low_match_score"])]}, headers=W)
     assert r.status_code == 201, r.text

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.lifeline import die_with_parent
+from app.vocabulary import CameraState
 from worker.frames import frame_problem
 from worker.plan import PatrolPlan
 from worker.watchdog import Action, CaptureState, Policy, backoff_s, decide
@@ -62,10 +63,10 @@ def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock
         source = make_source(plan, start_at)
         source.open()
     except SourceError as exc:
-        status.put(("failed", str(exc)))
+        status.put((CameraState.FAILED, str(exc)))
         return
     except Exception as exc:  # a source that cannot even be built is a failed start, not a dead worker
-        status.put(("failed", f"{type(exc).__name__}: {exc}"))
+        status.put((CameraState.FAILED, f"{type(exc).__name__}: {exc}"))
         return
     status.put(("open", source.description))
     settle = cam.settle_frames
@@ -97,7 +98,7 @@ def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock
                 else:
                     failures += 1
                     if failures >= MAX_READ_FAILURES:
-                        status.put(("failed", f"{failures} reads in a row failed (unplugged?)"))
+                        status.put((CameraState.FAILED, f"{failures} reads in a row failed (unplugged?)"))
                         return
                 continue
             frame = source.read()
@@ -105,7 +106,7 @@ def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock
             if frame is None:
                 failures += 1
                 if failures >= MAX_READ_FAILURES:
-                    status.put(("failed", f"{failures} reads in a row failed (unplugged?)"))
+                    status.put((CameraState.FAILED, f"{failures} reads in a row failed (unplugged?)"))
                     return
             if problem is not None:
                 status.put(("skipped", problem))
@@ -127,9 +128,9 @@ def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock
                                              previous_new or b""), clock)
             wanted -= 1
     except EndOfRecording as exc:
-        status.put(("ended", str(exc)))
+        status.put((CameraState.ENDED, str(exc)))
     except SourceError as exc:
-        status.put(("failed", str(exc)))
+        status.put((CameraState.FAILED, str(exc)))
     finally:
         source.close()
 
@@ -161,7 +162,7 @@ class Capture:
         self._state = CaptureState(running=False, opened_at=None, last_frame_at=None, failures=0,
                                    last_attempt_at=None)
         self._got_frame_since_start = False
-        self.camera_state = "starting"
+        self.camera_state = CameraState.STARTING
         self.last_problem: str | None = None
         self.skipped: dict[str, int] = {}
         self.restarts = 0
@@ -186,7 +187,7 @@ class Capture:
             self._thread.join(timeout=5)
         with self._lock:
             self._kill()
-        self._set_state("stopped")
+        self._set_state(CameraState.STOPPED)
 
     def last_frame_at(self) -> float | None:
         return self._state.last_frame_at
@@ -226,9 +227,10 @@ class Capture:
             q.close()
         self._proc = None
 
-    def _set_state(self, state: str, problem: str | None = None) -> None:
+    def _set_state(self, state: CameraState, problem: str | None = None) -> None:
         if state != self.camera_state:
-            level = logging.INFO if state in ("running", "starting", "stopped") else logging.WARNING
+            calm = state in (CameraState.RUNNING, CameraState.STARTING, CameraState.STOPPED)
+            level = logging.INFO if calm else logging.WARNING
             log.log(level, "camera %s: %s%s", self.plan.camera.id, state, f" ({problem})" if problem else "")
         self.camera_state = state
         if problem:
@@ -251,8 +253,9 @@ class Capture:
             self._got_frame_since_start = True
             # A stalled camera is running again only once a good frame has been handed over: the clock also
             # ticks while an on-demand source idles, and a frozen one would flap between the two states.
-            if self.camera_state != "running" and (self.camera_state != "stalled" or self._handed_since_stall):
-                self._set_state("running")
+            if self.camera_state != CameraState.RUNNING and (self.camera_state != CameraState.STALLED
+                                                             or self._handed_since_stall):
+                self._set_state(CameraState.RUNNING)
         if self._proc is not None and not self._proc.is_alive():
             self._mark_failed(now, self.last_problem or f"capture process exited ({self._proc.exitcode})")
         action = decide(self._state, now, self.policy)
@@ -262,46 +265,46 @@ class Capture:
                 self._kill()
                 self.restarts += 1
                 self._state = replace(self._state, failures=self._state.failures + 1)
-                self._set_state("stalled", f"no frame for {age:.0f} s, restarting the capture")
+                self._set_state(CameraState.STALLED, f"no frame for {age:.0f} s, restarting the capture")
                 self._handed_since_stall = False
             self._spawn(now)
             # After a fault the state stays stalled or failed until a good frame comes: a restart is not a
-            # recovery, and health must not see "starting" between two stalls (issue 13).
-            if self.camera_state not in ("running", "stalled", "failed"):
-                self._set_state("starting")
+            # recovery, and health must not see it starting between two stalls (issue 13).
+            if self.camera_state not in (CameraState.RUNNING, CameraState.STALLED, CameraState.FAILED):
+                self._set_state(CameraState.STARTING)
         elif action is Action.WAIT:
             wait = backoff_s(self._state.failures, self.policy) - (now - (self._state.last_attempt_at or now))
             # Built from the failure itself each time: the problem text must not grow with every tick
             # ("...; next attempt in 60 s; next attempt in 60 s", issue 13).
-            self._set_state("failed", f"{self._failure or 'camera failed'}; next attempt in {wait:.0f} s")
+            self._set_state(CameraState.FAILED, f"{self._failure or 'camera failed'}; next attempt in {wait:.0f} s")
 
     def _mark_failed(self, now: float, problem: str) -> None:
         self._kill()
         failures = 0 if self._got_frame_since_start else self._state.failures + 1
         self._state = CaptureState(False, None, self._state.last_frame_at, max(failures, 1), now)
         self.last_problem = self._failure = problem
-        self._set_state("failed", problem)
+        self._set_state(CameraState.FAILED, problem)
 
     def _drain_status(self) -> bool:
         """Read the child's messages; True when the recording ended (nothing more to supervise)."""
         if self._status is None:
-            return self.camera_state == "ended"
+            return self.camera_state == CameraState.ENDED
         while True:
             try:
                 kind, *rest = self._status.get_nowait()
             except (queue.Empty, OSError, ValueError, EOFError):
-                return self.camera_state == "ended"
+                return self.camera_state == CameraState.ENDED
             text = rest[0] if rest else ""
             if kind == "open":
                 log.info("camera %s opened: %s", self.plan.camera.id, text)
             elif kind == "skipped":
                 self._skip(text)
-            elif kind == "failed":
+            elif kind == CameraState.FAILED:
                 self.last_problem = text
-            elif kind == "ended":
+            elif kind == CameraState.ENDED:
                 self._kill()
                 self._state = CaptureState(False, None, self._state.last_frame_at, 0, None)
-                self._set_state("ended", text)
+                self._set_state(CameraState.ENDED, text)
                 return True
 
     def _skip(self, text: str) -> None:
@@ -322,7 +325,7 @@ class Capture:
         deadline = time.time() + timeout_s
         while remaining > 0 and not stop.is_set() and time.time() < deadline:
             with self._lock:
-                if self.camera_state == "ended":
+                if self.camera_state == CameraState.ENDED:
                     return
                 generation, frames, control = self._generation, self._frames, self._control
                 if self._proc is not None and generation != asked_generation:

@@ -16,6 +16,7 @@ import statistics
 from dataclasses import dataclass, field
 
 from app.vision.measure import BobbinMeasurement
+from app.vocabulary import Flag, Shape
 
 
 @dataclass(frozen=True)
@@ -29,7 +30,7 @@ class Fused:
     frames_total: int
     spread_mm: float  # max - min of the frames kept
     flags: list[str] = field(default_factory=list)
-    shape: str = "cylinder"  # the shape most frames saw; "unknown" when no shape has a majority
+    shape: str = Shape.CYLINDER  # the shape most frames saw; unknown when no shape has a majority
     half_angle_deg: float | None = None
     radius_profile_mm: dict[str, float] | None = None
     yarn_volume_cm3: float | None = None
@@ -63,15 +64,15 @@ def fuse(readings: list[BobbinMeasurement], frames_total: int, min_frames: int,
             counts[f] = counts.get(f, 0) + 1
     flags = sorted(f for f, n in counts.items() if 2 * n >= len(kept))
     if spread > max_spread_mm or 3 * (len(readings) - len(kept)) > len(readings):
-        flags.append("frames_disagree")
-    if len(kept) < min_frames and "frames_disagree" not in flags:
-        flags.append("frames_disagree")
+        flags.append(Flag.FRAMES_DISAGREE)
+    if len(kept) < min_frames and Flag.FRAMES_DISAGREE not in flags:
+        flags.append(Flag.FRAMES_DISAGREE)
     shapes = [r.shape for r in kept]
     shape = max(set(shapes), key=shapes.count)
     if 2 * shapes.count(shape) <= len(shapes):
-        shape = "unknown"
-    if shape == "unknown" and "shape_inconsistent" not in flags:
-        flags = sorted([*flags, "shape_inconsistent"])
+        shape = Shape.UNKNOWN
+    if shape == Shape.UNKNOWN and Flag.SHAPE_INCONSISTENT not in flags:
+        flags = sorted([*flags, Flag.SHAPE_INCONSISTENT])
     same = [r for r in kept if r.shape == shape]
     angles = [r.half_angle_deg for r in same if r.half_angle_deg is not None]
     profiles = [r.radius_profile_mm for r in same if r.radius_profile_mm is not None]

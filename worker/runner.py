@@ -21,10 +21,14 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any
 
+from pydantic import ValidationError
+
+from app.contract import MeasurementCreate, WorkerHeartbeatCreate, reading_fields
 from app.schemas import iso_utc
 from app.vision.camera import StereoCalibration, split_side_by_side
 from app.vision.errors import VisionError
 from app.vision.measure import BobbinMeasurement, MeasureOptions, measure_rois
+from app.vocabulary import CameraState, Method, Source
 from worker.capture import Capture
 from worker.fuse import fuse
 from worker.plan import PatrolPlan, Station
@@ -69,14 +73,17 @@ class Worker:
     def heartbeat(self) -> dict[str, Any]:
         state = self.capture.camera_state
         errors = list(self.errors)
-        for problem in (self.capture.last_problem if state != "running" else None, self.sender.api_problem):
+        for problem in (self.capture.last_problem if state != CameraState.RUNNING else None, self.sender.api_problem):
             if problem and problem not in errors:
                 errors.append(problem)
-        return {"last_frame_at": _iso(self.capture.last_frame_at()), "camera_state": state,
-                "queue_length": self.sender.queue_length, "last_station": self.last_station,
-                "errors": [e[:500] for e in errors[-20:]], "started_at": _iso(self.started_at),
-                "frames": self.capture.frames, "skipped": dict(list(self.capture.skipped.items())[:16]),
-                "restarts": self.capture.restarts}
+        last_frame = self.capture.last_frame_at()
+        beat = WorkerHeartbeatCreate(
+            last_frame_at=None if last_frame is None else datetime.fromtimestamp(last_frame, UTC),
+            camera_state=state, queue_length=self.sender.queue_length, last_station=self.last_station,
+            errors=[e[:500] for e in errors[-20:]], started_at=datetime.fromtimestamp(self.started_at, UTC),
+            frames=self.capture.frames, skipped=dict(list(self.capture.skipped.items())[:16]),
+            restarts=self.capture.restarts)
+        return beat.model_dump(mode="json")
 
     def _error(self, text: str) -> None:
         log.warning("%s", text)
@@ -132,7 +139,7 @@ class Worker:
                     return
                 started = time.time()
                 self.run_station(station)
-                if self.capture.camera_state == "ended":
+                if self.capture.camera_state == CameraState.ENDED:
                     self._error("the recording ended; no more stations")
                     return
                 self.stop_event.wait(max(0.0, started + interval_s - time.time()))
@@ -178,7 +185,7 @@ class Worker:
             if not self.stop_event.is_set():
                 self._error(f"station {station.id}: no frame from the camera ({self.capture.camera_state})")
             return 0
-        measured_at = _iso(sorted(times)[len(times) // 2])
+        measured_at = datetime.fromtimestamp(sorted(times)[len(times) // 2], UTC)
         queued = 0
         for view in station.spindles:
             fused = fuse(readings[view.spindle], frames, fusion.min_frames, fusion.max_spread_mm)
@@ -188,21 +195,15 @@ class Worker:
                             f"(need {fusion.min_frames}): {reasons.get(view.spindle, 'no reading')}")
                 continue
             client_id = f"{self.worker_id}:{uuid.uuid4().hex}"
-            payload = {
-                "client_id": client_id, "spindle_id": view.spindle, "measured_at": measured_at,
-                "radius_mm": round(fused.radius_mm, 4), "uncertainty_mm": round(fused.uncertainty_mm, 4),
-                "core_radius_mm": None if fused.core_radius_mm is None else round(fused.core_radius_mm, 4),
-                "core_source": fused.core_source,
-                "margin_mm": None if fused.margin_mm is None else round(fused.margin_mm, 4),
-                "distance_mm": round(fused.distance_mm, 2), "flags": fused.flags, "method": "geometric",
-                "source": "patrol", "camera_id": self.plan.camera.id, "station": station.id,
-                "shape": fused.shape,
-                "half_angle_deg": None if fused.half_angle_deg is None else round(fused.half_angle_deg, 4),
-                "radius_profile_mm": None if fused.radius_profile_mm is None
-                else {k: round(v, 4) for k, v in fused.radius_profile_mm.items()},
-                "yarn_volume_cm3": None if fused.yarn_volume_cm3 is None else round(fused.yarn_volume_cm3, 2),
-            }
-            if self.queue.put(client_id, payload):
+            try:  # the API's own contract: what it would refuse is never queued
+                reading = MeasurementCreate(client_id=client_id, spindle_id=view.spindle, measured_at=measured_at,
+                                            source=Source.PATROL, camera_id=self.plan.camera.id, station=station.id,
+                                            method=Method.GEOMETRIC, **reading_fields(fused))
+            except ValidationError as exc:
+                self._error(f"station {station.id}: spindle {view.spindle}: reading not sent, the API would refuse "
+                            f"it: {exc.errors()[0]['loc']}: {exc.errors()[0]['msg']}")
+                continue
+            if self.queue.put(client_id, reading.model_dump(mode="json")):
                 queued += 1
         self.measurements_queued += queued
         self.stations_done += 1

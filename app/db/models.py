@@ -8,6 +8,8 @@ from datetime import datetime
 from sqlalchemy import JSON, DateTime, Float, ForeignKey, Index, Integer, LargeBinary, String, UniqueConstraint
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
+from app.contract import READING_FIELDS
+
 
 class Base(DeclarativeBase):
     pass
@@ -45,16 +47,15 @@ class _Reading:
     distance_mm: Mapped[float | None] = mapped_column(Float)
     flags: Mapped[list[str]] = mapped_column(JSON, default=list)
     method: Mapped[str] = mapped_column(String(16))
-    source: Mapped[str] = mapped_column(String(16))  # "patrol" or "adhoc"
+    source: Mapped[str] = mapped_column(String(16))  # app.vocabulary.Source
     shape: Mapped[str | None] = mapped_column(String(16))  # cylinder | cone | unknown (issue 6)
     half_angle_deg: Mapped[float | None] = mapped_column(Float)
     radius_profile_mm: Mapped[dict[str, float] | None] = mapped_column(JSON)
     yarn_volume_cm3: Mapped[float | None] = mapped_column(Float)
 
 
-READING_COLUMNS = ("measured_at", "radius_mm", "core_radius_mm", "core_source", "margin_mm", "uncertainty_mm",
-                   "distance_mm", "flags", "method", "source", "shape", "half_angle_deg", "radius_profile_mm",
-                   "yarn_volume_cm3")
+# The reading's fields (app.contract.Reading, declared there once), with when and by what it was made.
+READING_COLUMNS = ("measured_at", "source", *READING_FIELDS)
 
 
 class Measurement(_Reading, Base):

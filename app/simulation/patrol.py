@@ -17,6 +17,7 @@ from datetime import datetime, timedelta
 import numpy as np
 
 from app.forecast import Reading
+from app.vocabulary import Flag
 from app.yarn import BobbinSpec, radius_left_mm
 
 SHIFT_HOURS = (6.0, 14.0, 22.0)
@@ -188,7 +189,7 @@ def history(rng: np.random.Generator, spec: BobbinSpec, t0: datetime, hours: flo
     return h
 
 
-FLAG_LOW, FLAG_OCCLUDED = "low_match_score", "partial_occlusion"
+FLAG_LOW, FLAG_OCCLUDED = Flag.LOW_MATCH_SCORE, Flag.PARTIAL_OCCLUSION
 
 
 def _read(h: SpindleHistory, rng: np.random.Generator) -> None:

@@ -50,11 +50,12 @@ from app.vision.solver import (
     wedge_interior,
 )
 from app.vision.trace import Trace
+from app.vocabulary import CoreSource, Flag, Method, Shape
 
 FloatArray = NDArray[np.float64]
 
-METHODS = ("geometric", "lsq", "monocular", "sgbm")
-_SOLVER_OF = {"geometric": "bisector", "lsq": "eq6"}
+METHODS = tuple(Method)
+_SOLVER_OF: dict[str, str] = {Method.GEOMETRIC: "bisector", Method.LSQ: "eq6"}
 
 # Rows of a cell whose width is at least this fraction of its typical width belong to the straight sides.
 SIDE_WIDTH_FRACTION = 0.9
@@ -73,7 +74,7 @@ MAX_RIGHT_TRIES = 3
 class MeasureOptions:
     """Settings of one measurement; the defaults are the paper's recommendations where it makes them."""
 
-    method: str = "geometric"
+    method: str = Method.GEOMETRIC
     core_radius_mm: float | None = None  # used where the core tube does not show
     working_range_mm: tuple[float, float] = (540.0, 671.0)  # paper Sec. 4.3.1
     border_px: int = 20  # paper Sec. 4.3.2: contours closer than this to the border lose accuracy
@@ -97,7 +98,7 @@ class MeasureOptions:
 class BobbinMeasurement:
     radius_mm: float
     core_radius_mm: float | None
-    core_source: str | None  # "measured", "given" or None
+    core_source: str | None  # a CoreSource, or None
     margin_mm: float | None
     distance_mm: float
     center_mm: tuple[float, float, float]  # a point on the axis at the package's mid-height, left camera frame
@@ -107,7 +108,7 @@ class BobbinMeasurement:
     flags: list[str] = field(default_factory=list)
     # Shape (issue 6): cylinder, cone or unknown, and the fit residual that decided it. For a cone,
     # radius_mm is the radius at the visible package's mid-height and center_mm the axis point there.
-    shape: str = "cylinder"
+    shape: str = Shape.CYLINDER
     shape_residual: float = 0.0
     shape_reason: str = ""
     half_angle_deg: float | None = None  # cones: > 0 when the package widens downwards in the image
@@ -375,7 +376,7 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
     flags: list[str] = []
     shape = _shape(calib, sil_l, sil_r, pkg, cand.package, bends.worst(picks))
     # A cone's silhouette planes do not share the cylinder fit's axis; the core tube shares the cone's.
-    axis_fit = pkg.fit if shape.verdict.shape == "cylinder" else replace(
+    axis_fit = pkg.fit if shape.verdict.shape == Shape.CYLINDER else replace(
         pkg.fit, axis_point_mm=shape.cone.axis_point_mm, axis_dir=shape.cone.axis_dir)
 
     # The core tube shares the package's axis; both stubs together give the longest lines.
@@ -397,25 +398,25 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
             core_agrees = abs(core.fit.radius_left_mm - core.fit.radius_right_mm) <= max(4.0 * core.sigma_lr_mm,
                                                                                      CORE_AGREE_MM)
             if 0 < core.fit.radius_mm < pkg.fit.radius_mm and core_agrees:
-                core_radius, core_source = core.fit.radius_mm, "measured"
+                core_radius, core_source = core.fit.radius_mm, CoreSource.MEASURED
         except VisionError:
             pass
     if core_radius is None:
-        flags.append("core_not_visible")
+        flags.append(Flag.CORE_NOT_VISIBLE)
         if options.core_radius_mm is not None:
-            core_radius, core_source = options.core_radius_mm, "given"
+            core_radius, core_source = options.core_radius_mm, CoreSource.GIVEN
 
     radius, sigma = pkg.fit.radius_mm, pkg.sigma_mm
-    if shape.verdict.shape != "cylinder":
+    if shape.verdict.shape != Shape.CYLINDER:
         radius, sigma = shape.cone.radius_mm, shape.sigma_radius_mm
     # The baselines report their own uncertainty, never the geometric method's (issue 14: 0.03 mm claimed
     # for errors of 2-20 mm).
-    if options.method == "monocular":
+    if options.method == Method.MONOCULAR:
         radius, sigma = baselines.monocular_radius_mm(sil_l, rect.focal_px, options.reference_distance_mm,
                                                       options.working_range_mm)
-    elif options.method == "sgbm":
+    elif options.method == Method.SGBM:
         assert sgbm is not None
-        radius, sigma = sgbm.radius_mm(sil_l, c_l if core_source == "measured" else None, core_radius,
+        radius, sigma = sgbm.radius_mm(sil_l, c_l if core_source == CoreSource.MEASURED else None, core_radius,
                                        rect.focal_px, rect.baseline_mm)
 
     # Geometry of the axis, in the left camera frame (rectified frame rotated back by R1^T).
@@ -425,21 +426,21 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
 
     lo, hi = options.working_range_mm
     if not lo <= distance <= hi:
-        flags.append("outside_working_range")
+        flags.append(Flag.OUTSIDE_WORKING_RANGE)
     size = (gray_l[0].shape[1], gray_l[0].shape[0])
-    core_spans = [c.raw_x_span for c in (c_l, c_r) if c is not None and core_source == "measured"]
+    core_spans = [c.raw_x_span for c in (c_l, c_r) if c is not None and core_source == CoreSource.MEASURED]
     if _near_border([cand.package, other.package], size, options.border_px) or any(
             lo < options.border_px or hi > size[0] - options.border_px for lo, hi in core_spans):
-        flags.append("near_image_border")
+        flags.append(Flag.NEAR_IMAGE_BORDER)
     if cand.score < options.min_match_score:
-        flags.append("low_match_score")
-    if shape.verdict.shape == "unknown":
-        flags.append("shape_inconsistent")
+        flags.append(Flag.LOW_MATCH_SCORE)
+    if shape.verdict.shape == Shape.UNKNOWN:
+        flags.append(Flag.SHAPE_INCONSISTENT)
     diff = pkg.fit.radius_left_mm - pkg.fit.radius_right_mm
-    if shape.verdict.shape != "cylinder":
+    if shape.verdict.shape != Shape.CYLINDER:
         diff = shape.cone.radius_left_mm - shape.cone.radius_right_mm
     if abs(diff) > max(LR_AGREE_SIGMA * pkg.sigma_lr_mm, 0.3):
-        flags.append("left_right_disagree")
+        flags.append(Flag.LEFT_RIGHT_DISAGREE)
     margin = None if core_radius is None else radius - core_radius
     x, y, w, h = roi.as_list() if roi is not None else cand.package.bbox
     return BobbinMeasurement(
@@ -461,7 +462,7 @@ class _ShapeResult:
     def fields(self, radius_mm: float, core_radius_mm: float | None) -> dict[str, Any]:
         """The BobbinMeasurement fields of the shape."""
         height = self.s_bottom_mm - self.s_top_mm
-        if self.verdict.shape == "cylinder":
+        if self.verdict.shape == Shape.CYLINDER:
             r_top = r_bottom = radius_mm
             profile = None
         else:
@@ -469,11 +470,11 @@ class _ShapeResult:
             profile = {"top": r_top, "middle": self.cone.radius_mm, "bottom": r_bottom,
                        "large_end": max(r_top, r_bottom)}
         volume = None
-        if core_radius_mm is not None and self.verdict.shape != "unknown":
+        if core_radius_mm is not None and self.verdict.shape != Shape.UNKNOWN:
             volume = yarn_volume_mm3(r_top, r_bottom, height, core_radius_mm) / 1000.0
         return {"shape": self.verdict.shape, "shape_residual": self.verdict.residual,
                 "shape_reason": self.verdict.reason,
-                "half_angle_deg": self.cone.half_angle_deg if self.verdict.shape == "cone" else None,
+                "half_angle_deg": self.cone.half_angle_deg if self.verdict.shape == Shape.CONE else None,
                 "radius_profile_mm": profile, "package_height_mm": height, "yarn_volume_cm3": volume}
 
 
@@ -659,9 +660,9 @@ def _continued(m: BobbinMeasurement, cand: Candidate, cands: list[Candidate]) ->
                 and oh >= 0.4 * h and other.score >= 0.6):
             reason = (f"the outline continues {'below' if oy > y else 'above'} into another of similar width "
                       "(a step, or two packages merged)")
-            return replace(m, shape="unknown", shape_residual=float(max(gap, 0)), shape_reason=reason,
+            return replace(m, shape=Shape.UNKNOWN, shape_residual=float(max(gap, 0)), shape_reason=reason,
                            half_angle_deg=None, radius_profile_mm=None, yarn_volume_cm3=None,
-                           flags=sorted({*m.flags, "shape_inconsistent"}))
+                           flags=sorted({*m.flags, Flag.SHAPE_INCONSISTENT}))
     return m
 
 
@@ -798,7 +799,7 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
             m = _try_candidate(what, cand, right_cands, cands, prep, options, None, trace, reasons, stands)
         except MethodError as exc:
             # The baseline failed; is there a bobbin there at all? Its geometric reading says so or not.
-            found = _try_candidate(what, cand, right_cands, cands, prep, replace(options, method="geometric"),
+            found = _try_candidate(what, cand, right_cands, cands, prep, replace(options, method=Method.GEOMETRIC),
                                    None, None, [], stands)
             if found is not None:
                 unmeasured.append((found.roi, f"{options.method}: {exc}"))
@@ -844,10 +845,10 @@ def _side_pair_stands(m: BobbinMeasurement, options: MeasureOptions) -> None:
     neighbour's side, a shadow edge, the core) than a damaged package, and no reading is better than a
     wrong one."""
     _plausible_stands(m, options)
-    if "left_right_disagree" in m.flags:
+    if Flag.LEFT_RIGHT_DISAGREE in m.flags:
         raise NoBobbinError(f"the two eyes' tangent pairs disagree on the radius (solved {m.radius_mm:.2f} mm, "
                             "left_right_disagree)")
-    if m.shape == "unknown":
+    if m.shape == Shape.UNKNOWN:
         raise NoBobbinError(f"the outline is not a clean package ({m.shape_reason})")
 
 
@@ -886,7 +887,8 @@ def measure_rois(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Stere
 def _outcome_note(outcome: BobbinMeasurement | VisionError) -> str:
     if isinstance(outcome, VisionError):
         return f"FAILED: {outcome}"
-    core = "core not measured" if outcome.core_source != "measured" else f"core {outcome.core_radius_mm:.2f} mm"
+    core = ("core not measured" if outcome.core_source != CoreSource.MEASURED
+            else f"core {outcome.core_radius_mm:.2f} mm")
     return (f"radius {outcome.radius_mm:.3f} +- {outcome.uncertainty_mm:.3f} mm, {core}, distance "
             f"{outcome.distance_mm:.1f} mm, shape {outcome.shape}, flags: {', '.join(outcome.flags) or 'none'}")
 
@@ -907,7 +909,7 @@ def _prepare(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCal
         calib = calib.with_image_size((left.shape[1], left.shape[0]))
     calib = calib.rectified()
     template = options.template if options.template is not None else load_template()
-    sgbm = baselines.SgbmDepth.compute(left, right, calib) if options.method == "sgbm" else None
+    sgbm = baselines.SgbmDepth.compute(left, right, calib) if options.method == Method.SGBM else None
     return _Prepared(calib, template, Planes(left), Planes(right), sgbm)
 
 

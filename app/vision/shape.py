@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.vision.solver import EdgeLine, cross_section_basis, edge_planes, propagate, wedge_interior
+from app.vocabulary import Shape
 
 FloatArray = NDArray[np.float64]
 
@@ -152,18 +153,18 @@ def classify(cone: ConeFit, sigma_half_angle_deg: float, profile_px: float, bend
     lines over the whole visible package, and ``bend_px``, the worst disagreement of a side's upper and
     lower halves at full resolution (``edges.bend_px``)."""
     if bend_px > rules.max_bend_px:
-        return ShapeVerdict("unknown", bend_px,
+        return ShapeVerdict(Shape.UNKNOWN, bend_px,
                             f"a silhouette bends by {bend_px:.1f} px (step, bulge or something in front)")
     if profile_px > rules.max_profile_px:
-        return ShapeVerdict("unknown", profile_px,
+        return ShapeVerdict(Shape.UNKNOWN, profile_px,
                             f"outline not straight: {profile_px:.1f} px off a line (step, bulge or occlusion)")
     if cone.angle_residual > rules.max_angle_residual:
-        return ShapeVerdict("unknown", cone.angle_residual,
+        return ShapeVerdict(Shape.UNKNOWN, cone.angle_residual,
                             f"the four tangent planes fit no cone or cylinder (residual {cone.angle_residual:.4f})")
     if cone.residual_mm > rules.max_residual_mm:
-        return ShapeVerdict("unknown", cone.residual_mm,
+        return ShapeVerdict(Shape.UNKNOWN, cone.residual_mm,
                             f"the four tangent planes fit no cone or cylinder ({cone.residual_mm:.2f} mm off)")
     angle = abs(cone.half_angle_deg)
     if angle >= rules.cone_min_half_angle_deg and angle >= rules.cone_sigmas * sigma_half_angle_deg:
-        return ShapeVerdict("cone", angle, f"half-angle {angle:.2f} deg (+- {sigma_half_angle_deg:.2f})")
-    return ShapeVerdict("cylinder", angle, f"half-angle {angle:.2f} deg is within noise of 0")
+        return ShapeVerdict(Shape.CONE, angle, f"half-angle {angle:.2f} deg (+- {sigma_half_angle_deg:.2f})")
+    return ShapeVerdict(Shape.CYLINDER, angle, f"half-angle {angle:.2f} deg is within noise of 0")

@@ -13,12 +13,14 @@ from app.api.etags import conditional, weak_etag
 from app.api.views import build_plan
 from app.schemas import DashboardMachine, DashboardPublic, WorkerPublic
 from app.store import forecasts, last_measurement_at, margin_view, prediction_view, states, workers
+from app.vocabulary import Status
 
 router = APIRouter(tags=["dashboard"], responses=problem_responses(401, 422, 503))
 
 # Which spindles need attention first: the emptiest states, then the least yarn left.
-_URGENCY = {"empty": 0, "critical": 1, "low": 2, "stale": 3, "unknown": 4, "ok": 5}
+_URGENCY = {status: rank for rank, status in enumerate(Status)}  # the vocabulary lists them most urgent first
 ATTENTION_LIMIT = 20
+NEEDS_ATTENTION = frozenset({Status.EMPTY, Status.CRITICAL, Status.LOW, Status.STALE})
 PLAN_HORIZON = timedelta(hours=4)
 # What changes with the clock alone and not with the shop: left out of the ETag, so that a poll gets its
 # 304 until a reading, a status, a forecast, a plan or a worker's report changes (the page ages readings
@@ -41,10 +43,10 @@ def _dashboard(layout: LayoutDep, session: SessionDep, settings: SettingsDep) ->
     found, models = states(session, layout.spindles), forecasts(session, layout.spindles)
     views = {sid: margin_view(layout, sid, found.get(sid), now, settings.stale_after_s, models.get(sid))
              for sid in layout.spindles}
-    counts = {name: 0 for name in _URGENCY}
+    counts: dict[str, int] = {name: 0 for name in _URGENCY}
     for v in views.values():
         counts[v.status] += 1
-    attention = sorted((v for v in views.values() if v.status in ("empty", "critical", "low", "stale")),
+    attention = sorted((v for v in views.values() if v.status in NEEDS_ATTENTION),
                        key=lambda v: (_URGENCY[v.status], v.margin_pct if v.margin_pct is not None else 0.0))
     machines = [DashboardMachine(id=m.id, row=m.row, column=m.column,
                                  spindles=[views[s] for s, sp in layout.spindles.items() if sp.machine_id == m.id])

@@ -11,6 +11,7 @@ from app.api.errors import Problem, problem_responses
 from app.layout import Layout, MachineSpec
 from app.schemas import MachineDetail, MachinePublic, MachineStateCreate, MachineStatePublic
 from app.store import as_utc, forecasts, margin_view, record_machine_state, states
+from app.vocabulary import MachineRun
 
 router = APIRouter(tags=["machines"], responses=problem_responses(400, 401, 403, 404, 413, 422, 503))
 
@@ -38,7 +39,7 @@ def put_state(machine_id: str, body: MachineStateCreate, layout: LayoutDep, sess
     _require_machine(layout, machine_id)
     now = datetime.now(UTC)
     refuse_clock_ahead(settings, now, [("since", body.since)])
-    row = record_machine_state(session, layout, machine_id, body.state == "running", body.since or now, now)
+    row = record_machine_state(session, layout, machine_id, body.state == MachineRun.RUNNING, body.since or now, now)
     return MachineStatePublic(machine=machine_id, state=row.state, since=as_utc(row.since),
                               reported_at=as_utc(row.reported_at))
 

@@ -14,12 +14,13 @@ from starlette.concurrency import run_in_threadpool
 from app import measure_job
 from app.api.deps import LayoutDep, SettingsDep, Writer, require_spindle, write_session
 from app.api.errors import Problem, problem_responses
-from app.schemas import MeasurementCreate
+from app.contract import MeasurementCreate, reading_fields
 from app.store import Picture, store_with_picture
 from app.vision.errors import InputError
 from app.vision.imageio import image_dimensions, sniff_format
 from app.vision.localise import Roi
 from app.vision.measure import METHODS
+from app.vocabulary import Method, Source
 
 router = APIRouter(tags=["measure"], responses=problem_responses(400, 401, 403, 404, 413, 415, 422, 503))
 
@@ -58,7 +59,7 @@ async def measure(
     calibration: Annotated[UploadFile | None, File(description="calibration YAML to use instead")] = None,
     roi: Annotated[list[str] | None, Form(description="X,Y,W,H in the raw left image, per spindle")] = None,
     spindle_id: Annotated[str | None, Form()] = None,
-    method: Annotated[str, Form()] = "geometric",
+    method: Annotated[str, Form()] = Method.GEOMETRIC,
     core_radius_mm: Annotated[float | None, Form(gt=0)] = None,
     overlay: Annotated[bool, Form(description="also return the annotated picture of what was measured")] = False,
 ) -> dict[str, Any]:
@@ -131,13 +132,9 @@ async def measure(
                           "measurement for one spindle, give the ROI of that spindle", field="roi",
                           kind="ambiguous", extra=None if picture is None else {"picture": _public(picture)})
         b = result["bobbins"][0]
-        item = MeasurementCreate(
-            client_id=f"adhoc-{uuid.uuid4()}", spindle_id=spindle_id, measured_at=datetime.now(UTC),
-            radius_mm=b["radius_mm"], core_radius_mm=b["core_radius_mm"], core_source=b["core_source"],
-            margin_mm=b["margin_mm"], uncertainty_mm=b["uncertainty_mm"], distance_mm=b["distance_mm"],
-            flags=b["flags"], method=result["method"], source="adhoc", shape=b["shape"],
-            half_angle_deg=b["half_angle_deg"], radius_profile_mm=b["radius_profile_mm"],
-            yarn_volume_cm3=b["yarn_volume_cm3"])
+        item = MeasurementCreate(client_id=f"adhoc-{uuid.uuid4()}", spindle_id=spindle_id,
+                                 measured_at=datetime.now(UTC), source=Source.ADHOC, method=result["method"],
+                                 **reading_fields(b))
         async with write_session(request) as session:  # not for the whole request: measuring takes seconds
             stored = await run_in_threadpool(store_with_picture, session, item, layout, picture,
                                              settings.pictures_kept)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from datetime import UTC, datetime, timedelta
-from typing import Annotated, Literal
+from typing import Annotated
 
 from fastapi import APIRouter, Body, Header, Query, Response
 from sqlalchemy import func, select
@@ -43,11 +43,11 @@ from app.store import (
     with_pictures,
 )
 from app.ui.chart import ChartChange, ChartForecast, ChartReading, spindle_chart
+from app.vocabulary import Source, Status
 
 router = APIRouter(tags=["spindles"], responses=problem_responses(400, 401, 403, 404, 413, 422, 503))
 
 CHART_READINGS = 2000  # a month of patrols every 20 min is ~2,200: the picture stays under ~1 MB
-StatusName = Literal["ok", "low", "critical", "empty", "stale", "unknown"]
 
 
 @router.get("/spindles/{spindle_id}/margin", response_model=MarginPublic)
@@ -70,7 +70,7 @@ async def margin(spindle_id: str, layout: LayoutDep, reader: LoopReaderDep,
 
 @router.get("/spindles", response_model=Page[MarginPublic])
 def list_spindles(layout: LayoutDep, session: SessionDep, settings: SettingsDep, _caller: Reader,
-                  machine: str | None = None, status: StatusName | None = None,
+                  machine: str | None = None, status: Status | None = None,
                   offset: Annotated[int, Query(ge=0)] = 0, limit: Annotated[int, Query(ge=1, le=1000)] = 100
                   ) -> Page[MarginPublic]:
     """Every spindle's margin view, in layout order, filtered by machine and status."""
@@ -100,7 +100,7 @@ def history(spindle_id: str, layout: LayoutDep, session: SessionDep, _caller: Re
     rows = session.scalars(q.order_by(Measurement.measured_at.desc(), Measurement.id.desc())
                            .offset(offset).limit(limit))
     items = [MeasurementPublic.model_validate(r, from_attributes=True) for r in rows]
-    pictured = with_pictures(session, [m.id for m in items if m.source == "adhoc"])
+    pictured = with_pictures(session, [m.id for m in items if m.source == Source.ADHOC])
     for m in items:
         if m.id in pictured:
             m.picture_url = f"/measurements/{m.id}/picture"
@@ -122,7 +122,7 @@ def chart(spindle_id: str, layout: LayoutDep, session: SessionDep, _caller: Read
     # The axis starts at the first reading in the window (a young history is not a dot at the right edge).
     start = max(now - timedelta(hours=hours), as_utc(rows[0].measured_at) - timedelta(minutes=10)) if rows \
         else now - timedelta(hours=hours)
-    pictured = with_pictures(session, [r.id for r in rows if r.source == "adhoc"])
+    pictured = with_pictures(session, [r.id for r in rows if r.source == Source.ADHOC])
     readings = [ChartReading(as_utc(r.measured_at), r.radius_mm, r.uncertainty_mm, tuple(r.flags or ()),
                              f"/measurements/{r.id}/picture" if r.id in pictured else None) for r in rows]
     found = [ChartChange(c["changed_at"], str(c["source"])) for c in changes(session, spindle_id, CHART_READINGS)]  # type: ignore[arg-type]
