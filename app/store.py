@@ -394,7 +394,7 @@ def _margin_view(layout: Layout, spindle_id: str, state: StateView | None, now: 
     core = state.core_radius_mm if state.core_radius_mm is not None else sp.spec.core_radius_mm
     margin = state.radius_mm - core
     pct = margin_pct(state.radius_mm, core, sp.spec)
-    mass = remaining_mass_g(state.radius_mm, core, sp.spec)
+    mass = remaining_mass_g(state.radius_mm, core, sp.spec, state.half_angle_deg)
     status = status_of(margin, pct, age, sp.spec, stale_after_s)
     return MarginPublic(
         spindle=spindle_id, machine=sp.machine_id, position=sp.position, status=status,

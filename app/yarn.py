@@ -42,9 +42,26 @@ def radius_left_mm(core_radius_mm: float, s_start_mm2: float, drawn_mm2: float) 
     return math.sqrt(core_radius_mm**2 + max(s_start_mm2 - drawn_mm2, 0.0))
 
 
-def remaining_mass_g(radius_mm: float, core_radius_mm: float, spec: BobbinSpec) -> float:
-    area_mm2 = math.pi * max(radius_mm**2 - core_radius_mm**2, 0.0)
-    return spec.density_g_cm3 * area_mm2 * spec.package_height_mm / 1000.0
+def frustum_volume_mm3(r_top_mm: float, r_bottom_mm: float, height_mm: float) -> float:
+    """Volume of a cone frustum (a cylinder when the radii are equal): pi h (R1^2 + R1 R2 + R2^2) / 3."""
+    return math.pi * height_mm * (r_top_mm**2 + r_top_mm * r_bottom_mm + r_bottom_mm**2) / 3.0
+
+
+def yarn_volume_mm3(r_top_mm: float, r_bottom_mm: float, height_mm: float, core_radius_mm: float) -> float:
+    """The project's one model of the yarn left (issue 15): between the package surface (a frustum; a
+    cylinder is its special case) and the core tube over the package height. The measurement core's stored
+    volume and the MES view's mass both come from it."""
+    return max(frustum_volume_mm3(r_top_mm, r_bottom_mm, height_mm) - math.pi * core_radius_mm**2 * height_mm, 0.0)
+
+
+def remaining_mass_g(radius_mm: float, core_radius_mm: float, spec: BobbinSpec,
+                     half_angle_deg: float | None = None) -> float:
+    """Yarn left in grams: ``yarn_volume_mm3`` over the bobbin type's package height, with ``radius_mm`` the
+    package's mid-height radius and, for a cone, its measured half-angle (a cone holds pi h (dR)^2 / 12 more
+    than the cylinder of its mid-height radius)."""
+    half_rise = 0.0 if not half_angle_deg else spec.package_height_mm / 2 * math.tan(math.radians(half_angle_deg))
+    r_top, r_bottom = max(radius_mm - half_rise, 0.0), max(radius_mm + half_rise, 0.0)
+    return spec.density_g_cm3 * yarn_volume_mm3(r_top, r_bottom, spec.package_height_mm, core_radius_mm) / 1000.0
 
 
 def remaining_length_m(mass_g: float, spec: BobbinSpec) -> float:

@@ -215,7 +215,10 @@ def wrong_station(folder: Path) -> Outcome:
     """The robot stood at M1-B all the time the plan had it at M1-A too: M1-A's spindles get nothing."""
     recording = make_recording()
     shots = recording.frames["M1-B"] * 2
-    out = _run_patrols("wrong_station", folder, _write_folder(folder / "rec", shots, ["M1-B"] * len(shots)))
+    # Each visit to M1-A waits for its frames until the watchdog's limits; shorter than a real camera's 10 + 10 s
+    # here, because this scenario is about station identity, not timing (the others keep the real limits).
+    out = _run_patrols("wrong_station", folder, _write_folder(folder / "rec", shots, ["M1-B"] * len(shots)),
+                       camera={"frame_timeout_s": 5.0, "startup_grace_s": 5.0})
     out.notes.append("the recording holds no frame of M1-A: its spindles must get no reading")
     return out
 

@@ -5,7 +5,8 @@
 ``patrol`` (the default, issue 12): the conditions of a real patrol (``app.simulation.patrol``): readings
 every 2-15 min with charging gaps, loom stops (breaks, knots, maintenance, shift changes), speed changes,
 bobbins swapped early or left empty, stated sigma 0.05-0.5 mm, flagged readings with more noise, 1 % gross
-outliers, the core measured on 15 % of readings. ``gentle``: the earlier benchmark's world (``app.simulate``).
+outliers, the core measured on 15 % of readings. ``gentle``: the earlier benchmark's world
+(``app.simulation.histories``).
 
 At every half hour of every spindle's history: is there a forecast while a bobbin is loaded; the relative
 run-out error |predicted - true| / (true - now), where the truth is when the bobbin on the spindle would run

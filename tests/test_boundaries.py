@@ -10,7 +10,7 @@ import pytest
 from tests.conftest import ROOT
 
 PURE = [*sorted((ROOT / "app" / "vision").glob("*.py")), *sorted((ROOT / "app" / "simulation").glob("*.py")),
-        *(ROOT / "app" / name for name in ("yarn.py", "forecast.py", "simulate.py", "schedule.py", "ui/chart.py",
+        *(ROOT / "app" / name for name in ("yarn.py", "forecast.py", "schedule.py", "ui/chart.py",
                                            "vocabulary.py", "contract.py")),
         *(ROOT / "worker" / name for name in ("watchdog.py", "frames.py", "fuse.py"))]
 BANNED = ("fastapi", "starlette", "sqlalchemy", "alembic", "httpx", "uvicorn", "prometheus_client", "worker",

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from app.forecast import Filter, Reading, forecast, observe, replaced
-from app.simulate import Segment, SpindleTruth, readings
+from app.simulation.histories import Segment, SpindleTruth, readings
 from app.yarn import BobbinSpec
 
 SPEC = BobbinSpec(core_radius_mm=19, full_radius_mm=110, package_height_mm=150, tex=20, density_g_cm3=0.45,

@@ -23,6 +23,16 @@ def test_remaining_yarn_formula() -> None:
     assert remaining_mass_g(10, 20, SPEC) == 0.0  # never negative
 
 
+def test_a_cone_holds_more_than_the_cylinder_of_its_mid_radius() -> None:
+    """One yarn-left model (issue 15): the MES view's mass of a cone is its frustum, as the stored volume is:
+    pi h (R_mid^2 + dR^2 / 12 - r^2) with dR the difference of the end radii."""
+    rise = 150 * math.tan(math.radians(5.0))  # end radii differ by this over the package height
+    cone = remaining_mass_g(60, 20, SPEC, half_angle_deg=5.0)
+    assert cone == pytest.approx(0.5 * math.pi * 150 * (3600 + rise**2 / 12 - 400) / 1000)
+    assert cone - remaining_mass_g(60, 20, SPEC) == pytest.approx(0.5 * math.pi * 150 * rise**2 / 12 / 1000)
+    assert remaining_mass_g(60, 20, SPEC, half_angle_deg=-5.0) == pytest.approx(cone), "either end larger"
+
+
 @pytest.mark.parametrize(("radius", "age", "expected"), [
     (100, 10, Status.OK), (50, 10, Status.LOW), (35, 10, Status.CRITICAL), (20.5, 10, Status.EMPTY),
     (100, 99999, Status.STALE), (None, None, Status.UNKNOWN),

@@ -395,8 +395,8 @@ def test_fault_scenario(scenario: str) -> None:
 
 def test_example_patrol_plan_is_valid_and_current() -> None:
     from app.layout import load_layout
+    from app.simulation.shop import example_plan
     from app.simulation.synth import hbvcam_truth
-    from worker.simulated import example_plan
 
     plan = load_plan(ROOT / "app" / "examples" / "patrol.yaml")
     layout = load_layout(ROOT / "app" / "examples" / "layout.yaml")

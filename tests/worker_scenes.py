@@ -12,9 +12,9 @@ import cv2
 import numpy as np
 import yaml
 
+from app.simulation.shop import EPOCH_S, SimulatedSpindle, camera_frame, render_base, slot_bobbin, station_scene
 from app.simulation.synth import bobbin_roi, hbvcam_truth
 from app.vision.camera import save_calibration
-from worker.simulated import EPOCH_S, SimulatedSpindle, camera_frame, render_base, slot_bobbin, station_scene
 
 DISTANCE_MM, PITCH_MM = 620.0, 200.0
 # Two stations of two stacked bobbins each: spindle -> true package radius (mm).

@@ -215,15 +215,15 @@ def read_manifest(path: Path, count: int) -> list[str | None]:
 
 
 class SimulatedSource:
-    """The simulated shop (``worker.simulated``) rendered at the station the worker is at. Rendering a
+    """The simulated shop (``app.simulation.shop``) rendered at the station the worker is at. Rendering a
     station takes a few seconds; its frames then differ only by sensor noise and MJPEG, like a camera's."""
 
     on_demand = True
 
     def __init__(self, plan: PatrolPlan) -> None:
         from app.layout import load_layout
+        from app.simulation.shop import shop_spindles
         from app.simulation.synth import hbvcam_truth
-        from worker.simulated import shop_spindles
 
         sim = plan.camera.simulated
         assert sim is not None  # checked by the plan model
@@ -248,7 +248,7 @@ class SimulatedSource:
             self._station, self._base = station_id, None
 
     def read(self) -> NDArray[np.uint8] | None:
-        from worker.simulated import camera_frame, render_base, station_scene
+        from app.simulation.shop import camera_frame, render_base, station_scene
 
         if self._station is None:
             self._station = self.plan.stations[0].id

@@ -1,5 +1,5 @@
 # Patrol plan for the example shop (examples/layout.yaml) seen by the simulated camera.
-# Written by `python -m worker.simulated`; schema and every key: docs/worker.md.
+# Written by `python -m app.simulation.shop`; schema and every key: docs/worker.md.
 camera:
   id: sim-1
   source: simulated

@@ -42,6 +42,7 @@ from numpy.typing import NDArray
 
 from app.vision.solver import EdgeLine, cross_section_basis, edge_planes, propagate, wedge_interior
 from app.vocabulary import Shape
+from app.yarn import frustum_volume_mm3, yarn_volume_mm3  # noqa: F401 - the one yarn-left model
 
 FloatArray = NDArray[np.float64]
 
@@ -117,14 +118,6 @@ def fit_cone_with_covariance(P_left: FloatArray, P_right: FloatArray, edges: lis
     return cone, propagate(values, edges)
 
 
-def frustum_volume_mm3(r_top_mm: float, r_bottom_mm: float, height_mm: float) -> float:
-    """Volume of a cone frustum (a cylinder when the radii are equal): pi h (R1^2 + R1 R2 + R2^2) / 3."""
-    return math.pi * height_mm * (r_top_mm**2 + r_top_mm * r_bottom_mm + r_bottom_mm**2) / 3.0
-
-
-def yarn_volume_mm3(r_top_mm: float, r_bottom_mm: float, height_mm: float, core_radius_mm: float) -> float:
-    """Yarn between the package surface (a frustum) and the core tube (a cylinder) over the package height."""
-    return max(frustum_volume_mm3(r_top_mm, r_bottom_mm, height_mm) - math.pi * core_radius_mm**2 * height_mm, 0.0)
 
 
 @dataclass(frozen=True)

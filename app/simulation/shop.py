@@ -134,7 +134,7 @@ def example_plan(layout: Layout, cal: StereoCalibration, layout_ref: str, distan
         "stations": stations,
     }
     header = ("# Patrol plan for the example shop (examples/layout.yaml) seen by the simulated camera.\n"
-              "# Written by `python -m worker.simulated`; schema and every key: docs/worker.md.\n")
+              "# Written by `python -m app.simulation.shop`; schema and every key: docs/worker.md.\n")
     return header + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=120)
 
 
