@@ -454,8 +454,8 @@ def cmd_worker(args: argparse.Namespace) -> int:
     if settings.worker_key is None:
         logging.getLogger("yarn_margin.worker").warning(
             "YARN_WORKER_KEY is not set: the API will refuse the measurements unless it accepts them without a key")
-    worker = Worker(plan, args.api or settings.api_url, settings.worker_key, worker_id,
-                    args.queue or settings.queue_path, patrols=args.patrols, flush_s=args.flush_s)
+    worker = Worker.assemble(plan, args.api or settings.api_url, settings.worker_key, worker_id,
+                             args.queue or settings.queue_path, patrols=args.patrols, flush_s=args.flush_s)
     return worker.run()
 
 

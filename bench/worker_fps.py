@@ -91,8 +91,8 @@ def main() -> None:
                     "stations": [{"id": "S1", "spindles": [{"spindle": f"B{i}", "roi": r}
                                                            for i, r in enumerate(rois)]}]}
         (folder / "plan.yaml").write_text(yaml.safe_dump(plan_doc))
-        worker = Worker(load_plan(folder / "plan.yaml"), "http://127.0.0.1:9", None, "bench",
-                        folder / "queue.db")
+        worker = Worker.assemble(load_plan(folder / "plan.yaml"), "http://127.0.0.1:9", None, "bench",
+                                 folder / "queue.db")
         worker.capture.start()
         station = worker.plan.stations[0]
         worker.run_station(station)  # warm-up: process start, first decode

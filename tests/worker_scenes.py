@@ -94,3 +94,44 @@ def write_plan(folder: Path, replay: Path, trigger: dict[str, object] | None = N
     path = folder / "patrol.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
+
+
+class InProcessFrames:
+    """A recording handed over in the worker's own process, station by station, as a replay hands out the
+    frames of the station it is at (``worker.runner.FrameSource``). For testing the worker directly; the
+    supervised capture process has tests of its own (tests/test_worker.py)."""
+
+    def __init__(self, recording: Recording) -> None:
+        from app.vocabulary import CameraState
+
+        self.recording = recording
+        self.camera_state = CameraState.STARTING
+        self.last_problem: str | None = None
+        self.frames = 0
+        self.skipped: dict[str, int] = {}
+        self.restarts = 0
+        self._last: float | None = None
+
+    def start(self) -> None:
+        from app.vocabulary import CameraState
+
+        self.camera_state = CameraState.RUNNING
+
+    def stop(self) -> None:
+        from app.vocabulary import CameraState
+
+        self.camera_state = CameraState.STOPPED
+
+    def last_frame_at(self) -> float | None:
+        return self._last
+
+    def take(self, station: str, count: int, timeout_s: float, stop):  # type: ignore[no-untyped-def]
+        import time
+
+        from worker.capture import CapturedFrame
+
+        shots = self.recording.frames.get(station, [])[SETTLE:SETTLE + count]  # the settle frames are skipped
+        for i, frame in enumerate(shots):
+            self._last = time.time()
+            self.frames += 1
+            yield CapturedFrame(request=0, station=station, captured_at=self._last, frame=frame, index=i)

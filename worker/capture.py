@@ -1,12 +1,11 @@
 """The camera in a supervised child process (after Frigate's capture): it can hang or die without taking
 the worker with it.
 
-The child (``capture_main``) opens the source, keeps a live camera's buffer fresh between stations,
-and on a request for a station sends that many good frames (after ``settle_frames``), skipping empty,
-truncated, flat and frozen ones, through a small queue. It stamps a shared clock at every frame it
-reads. The parent (``Capture``) runs a supervisor thread that applies the pure rules of
-``worker.watchdog`` to that clock: a camera that gives no frame for ``frame_timeout_s`` is killed and
-opened again, with exponential backoff after failed starts. The worker never exits because of its camera.
+The child (``worker.capture_child.capture_main``) opens the source and sends a station's good frames on
+request, stamping a shared clock at every frame it reads; the two speak in typed messages only. The parent
+(``Capture``) runs a supervisor thread that applies the pure rules of ``worker.watchdog`` to that clock: a
+camera that gives no frame for ``frame_timeout_s`` is killed and opened again, with exponential backoff
+after failed starts. The worker never exits because of its camera.
 """
 
 from __future__ import annotations
@@ -19,130 +18,32 @@ import threading
 import time
 from collections import deque
 from collections.abc import Iterator
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from multiprocessing.context import SpawnProcess
 from multiprocessing.sharedctypes import Synchronized
 from typing import Any
 
-import numpy as np
-from numpy.typing import NDArray
-
-from app.lifeline import die_with_parent
 from app.vocabulary import CameraState
-from worker.frames import frame_problem
+from worker.capture_child import (
+    CapturedFrame,
+    Ended,
+    Failed,
+    Opened,
+    Skipped,
+    StatusMessage,
+    Stop,
+    Want,
+    capture_main,
+)
 from worker.plan import PatrolPlan
 from worker.watchdog import Action, CaptureState, Policy, backoff_s, decide
 
 log = logging.getLogger("yarn_margin.capture")
 
-MAX_READ_FAILURES = 30  # consecutive failed reads: the device is gone, start again
 FRAME_QUEUE = 2  # frames in flight from the child: small, so a frame is never old when measured
 
 
 FROZEN_WINDOW = 2  # a frame identical to one of the last this many handed over is frozen, across restarts
-
-
-@dataclass(frozen=True)
-class CapturedFrame:
-    request: int
-    station: str | None  # the source's station of this frame (``FrameSource.frame_station``)
-    captured_at: float  # unix time
-    frame: NDArray[np.uint8]
-    index: int = 0  # the source's position of this frame (a replay resumes after it)
-    digest: bytes = b""  # ``frames.digest`` of the frame, for the frozen check across restarts
-
-
-def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock: Any, start_at: int = 0) -> None:
-    """Entry point of the capture process. ``clock`` (shared double) gets the time of every good frame;
-    ``start_at``: the source position to resume at (a replay after a restart)."""
-    die_with_parent()  # issue 13: an orphaned capture would keep the camera device open
-    from worker.sources import EndOfRecording, SourceError, make_source
-
-    cam = plan.camera
-    try:
-        source = make_source(plan, start_at)
-        source.open()
-    except SourceError as exc:
-        status.put((CameraState.FAILED, str(exc)))
-        return
-    except Exception as exc:  # a source that cannot even be built is a failed start, not a dead worker
-        status.put((CameraState.FAILED, f"{type(exc).__name__}: {exc}"))
-        return
-    status.put(("open", source.description))
-    settle = cam.settle_frames
-    station: str | None = None
-    request, wanted = 0, 0
-    previous: bytes | None = None
-    failures = 0
-    try:
-        while True:
-            try:
-                cmd = control.get(timeout=0.2 if (wanted == 0 and source.on_demand and settle == 0) else 0)
-            except queue.Empty:
-                cmd = None
-            if cmd is not None:
-                if cmd[0] == "stop":
-                    return
-                _, request, new_station, wanted = cmd
-                if new_station != station:
-                    station = new_station
-                    source.set_station(station)
-                    settle = cam.settle_frames
-            if wanted == 0 or settle > 0:
-                if source.on_demand and settle == 0:
-                    clock.value = time.time()  # idle and healthy: nothing is asked of a replay or simulation
-                    continue
-                if source.skip():
-                    clock.value = time.time()
-                    settle, failures = max(settle - 1, 0), 0
-                else:
-                    failures += 1
-                    if failures >= MAX_READ_FAILURES:
-                        status.put((CameraState.FAILED, f"{failures} reads in a row failed (unplugged?)"))
-                        return
-                continue
-            frame = source.read()
-            problem, previous_new = frame_problem(frame, cam.width, cam.height, previous)
-            if frame is None:
-                failures += 1
-                if failures >= MAX_READ_FAILURES:
-                    status.put((CameraState.FAILED, f"{failures} reads in a row failed (unplugged?)"))
-                    return
-            if problem is not None:
-                status.put(("skipped", problem))
-                previous = previous_new or previous
-                continue
-            assert frame is not None
-            previous, failures = previous_new, 0
-            now = time.time()
-            clock.value = now
-            if source.frame_station != station:
-                # Not this station's frame (a replay ran into the next station's frames): never hand it over
-                # as this station's; seek to this station's next frames.
-                status.put(("skipped", f"station: the frame was taken at {source.frame_station or 'no station'}, "
-                                       f"not at {station}"))
-                if station is not None:
-                    source.set_station(station)
-                continue
-            _put_fresh(frames, CapturedFrame(request, station, now, frame, source.position - 1,
-                                             previous_new or b""), clock)
-            wanted -= 1
-    except EndOfRecording as exc:
-        status.put((CameraState.ENDED, str(exc)))
-    except SourceError as exc:
-        status.put((CameraState.FAILED, str(exc)))
-    finally:
-        source.close()
-
-
-def _put_fresh(frames: Any, item: CapturedFrame, clock: Any) -> None:
-    """Hand a frame over; while the worker is busy measuring, keep the clock going (we are not stuck)."""
-    while True:
-        try:
-            frames.put(item, timeout=0.5)
-            return
-        except queue.Full:
-            clock.value = time.time()
 
 
 class Capture:
@@ -214,7 +115,7 @@ class Capture:
             return
         if proc.is_alive():
             with contextlib.suppress(OSError, ValueError):
-                self._control.put(("stop",))
+                self._control.put(Stop())
             proc.join(timeout=1.0)
         if proc.is_alive():
             proc.terminate()
@@ -291,21 +192,21 @@ class Capture:
             return self.camera_state == CameraState.ENDED
         while True:
             try:
-                kind, *rest = self._status.get_nowait()
+                message: StatusMessage = self._status.get_nowait()
             except (queue.Empty, OSError, ValueError, EOFError):
                 return self.camera_state == CameraState.ENDED
-            text = rest[0] if rest else ""
-            if kind == "open":
-                log.info("camera %s opened: %s", self.plan.camera.id, text)
-            elif kind == "skipped":
-                self._skip(text)
-            elif kind == CameraState.FAILED:
-                self.last_problem = text
-            elif kind == CameraState.ENDED:
-                self._kill()
-                self._state = CaptureState(False, None, self._state.last_frame_at, 0, None)
-                self._set_state(CameraState.ENDED, text)
-                return True
+            match message:
+                case Opened(description):
+                    log.info("camera %s opened: %s", self.plan.camera.id, description)
+                case Skipped(reason):
+                    self._skip(reason)
+                case Failed(reason):
+                    self.last_problem = reason
+                case Ended(reason):
+                    self._kill()
+                    self._state = CaptureState(False, None, self._state.last_frame_at, 0, None)
+                    self._set_state(CameraState.ENDED, reason)
+                    return True
 
     def _skip(self, text: str) -> None:
         """Count a skipped frame by its reason (the text before the colon) and say why."""
@@ -329,7 +230,7 @@ class Capture:
                     return
                 generation, frames, control = self._generation, self._frames, self._control
                 if self._proc is not None and generation != asked_generation:
-                    control.put(("want", request, station, remaining))
+                    control.put(Want(request, station, remaining))
                     asked_generation = generation
             if frames is None:
                 stop.wait(0.2)

@@ -18,6 +18,7 @@ from typing import Any
 class DurableQueue:
     def __init__(self, path: str | Path) -> None:
         path = Path(path)
+        self.path = path
         path.parent.mkdir(parents=True, exist_ok=True)
         self._db = sqlite3.connect(str(path), timeout=10, isolation_level=None)
         self._db.execute("PRAGMA journal_mode=WAL")

@@ -11,15 +11,16 @@ from __future__ import annotations
 import collections
 import json
 import logging
-import queue
+import queue as queue_module
 import signal
 import threading
 import time
 import uuid
+from collections.abc import Callable, Iterator
 from datetime import UTC, datetime
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from pydantic import ValidationError
 
@@ -29,7 +30,7 @@ from app.vision.camera import StereoCalibration, split_side_by_side
 from app.vision.errors import VisionError
 from app.vision.measure import BobbinMeasurement, MeasureOptions, measure_rois
 from app.vocabulary import CameraState, Method, Source
-from worker.capture import Capture
+from worker.capture import Capture, CapturedFrame
 from worker.fuse import fuse
 from worker.plan import PatrolPlan, Station
 from worker.queue import DurableQueue
@@ -46,21 +47,57 @@ def _iso(t: float | None) -> str | None:
     return None if t is None else iso_utc(datetime.fromtimestamp(t, UTC))
 
 
+class FrameSource(Protocol):
+    """What the worker needs of a camera: ``worker.capture.Capture`` (a supervised process), or any source
+    that hands over a station's frames in-process."""
+
+    camera_state: CameraState
+    last_problem: str | None
+    frames: int
+    skipped: dict[str, int]
+    restarts: int
+
+    def start(self) -> None: ...
+    def stop(self) -> None: ...
+    def last_frame_at(self) -> float | None: ...
+    def take(self, station: str, count: int, timeout_s: float, stop: threading.Event) -> Iterator[CapturedFrame]: ...
+
+
+class Delivery(Protocol):
+    """What the worker needs of its way to the API: ``worker.sender.Sender``."""
+
+    heartbeat: Callable[[], dict[str, Any]] | None
+    queue_length: int
+    api_problem: str | None
+    delivered: int
+    rejected: int
+
+    def start(self) -> None: ...
+    def wake(self) -> None: ...
+    def stop(self, flush_s: float) -> int: ...
+
+
 class Worker:
-    def __init__(self, plan: PatrolPlan, api_url: str, api_key: str | None, worker_id: str, queue_path: Path,
-                 patrols: int | None = None, flush_s: float = 10.0, policy: Policy | None = None) -> None:
+    """Runs the patrol with the collaborators it is given: the plan, the durable queue, a frame source and
+    a delivery. ``Worker.assemble`` builds the real ones (a supervised capture process, the HTTP sender);
+    tests give it an in-process source and run stations directly."""
+
+    def __init__(self, plan: PatrolPlan, queue: DurableQueue, capture: FrameSource, sender: Delivery,
+                 worker_id: str, patrols: int | None = None, flush_s: float = 10.0,
+                 policy: Policy | None = None) -> None:
         self.plan = plan
         self.worker_id = worker_id
         self.patrols = patrols
         self.flush_s = flush_s
         self.policy = policy or plan.camera.watchdog_policy()
         self.calibrations: dict[str, StereoCalibration] = plan.calibrations()  # bad files fail at start
-        self.queue_path = queue_path
-        self.queue = DurableQueue(queue_path)
-        self.capture = Capture(plan, self.policy)
-        self.sender = Sender(api_url, api_key, worker_id, queue_path, self.heartbeat, self.policy)
+        self.queue = queue
+        self.queue_path = queue.path
+        self.capture = capture
+        self.sender = sender
+        sender.heartbeat = self.heartbeat
         self.stop_event = threading.Event()
-        self.arrivals: queue.Queue[str] = queue.Queue()
+        self.arrivals: queue_module.Queue[str] = queue_module.Queue()
         self.last_station: str | None = None
         self.errors: collections.deque[str] = collections.deque(maxlen=RECENT_ERRORS)
         self.stations_done = 0
@@ -68,6 +105,16 @@ class Worker:
         self.started_at = time.time()
         self._control: ThreadingHTTPServer | None = None
         self.options = MeasureOptions()
+
+    @classmethod
+    def assemble(cls, plan: PatrolPlan, api_url: str, api_key: str | None, worker_id: str, queue_path: Path,
+                 patrols: int | None = None, flush_s: float = 10.0, policy: Policy | None = None) -> Worker:
+        """The worker as ``yarn-margin worker`` runs it: the camera in a supervised process
+        (``worker.capture``), readings delivered over HTTP from the durable queue (``worker.sender``)."""
+        policy = policy or plan.camera.watchdog_policy()
+        return cls(plan, DurableQueue(queue_path), Capture(plan, policy),
+                   Sender(api_url, api_key, worker_id, queue_path, policy=policy), worker_id, patrols, flush_s,
+                   policy)
 
     # -- reporting --------------------------------------------------------------------------------
     def heartbeat(self) -> dict[str, Any]:
@@ -148,7 +195,7 @@ class Worker:
         while not self.stop_event.is_set():
             try:
                 station_id = self.arrivals.get(timeout=0.5)
-            except queue.Empty:
+            except queue_module.Empty:
                 continue
             station = self.plan.station(station_id)
             if station is not None:

@@ -31,11 +31,11 @@ BACKOFF_MAX_S = 30.0
 
 class Sender:
     def __init__(self, api_url: str, api_key: str | None, worker_id: str, queue_path: Path,
-                 heartbeat: Callable[[], dict[str, Any]], policy: Policy | None = None,
+                 heartbeat: Callable[[], dict[str, Any]] | None = None, policy: Policy | None = None,
                  timeout_s: float = 10.0) -> None:
         self.worker_id = worker_id
         self.queue_path = queue_path
-        self._heartbeat = heartbeat
+        self.heartbeat = heartbeat  # what to report; the worker that owns this sender sets it
         self.policy = policy or Policy()
         headers = {"X-API-Key": api_key} if api_key else {}
         self._client = httpx.Client(base_url=api_url.rstrip("/"), headers=headers, timeout=timeout_s)
@@ -54,6 +54,8 @@ class Sender:
         self._flush_deadline = float("inf")
 
     def start(self) -> None:
+        if self.heartbeat is None:
+            raise RuntimeError("Sender.heartbeat is not set: nothing to report to the API")
         self._thread.start()
 
     def wake(self) -> None:
@@ -159,7 +161,8 @@ class Sender:
         self.api_state, self.api_problem = "unreachable" if status is None else "refusing", problem
 
     def _beat(self, now: float, final: bool = False) -> None:
-        body = self._heartbeat()
+        assert self.heartbeat is not None  # start() checked it
+        body = self.heartbeat()
         state = str(body.get("camera_state"))
         if not final and not should_report(self._last_beat_state, state, self._last_beat_at, now, self.policy):
             return
