@@ -17,14 +17,14 @@ from typing import NoReturn
 import cv2
 import numpy as np
 
-from app.vision import draw
-from app.vision.camera import StereoCalibration, load_calibration, save_calibration, split_side_by_side
-from app.vision.errors import VisionError
-from app.vision.imageio import IMAGE_SUFFIXES, read_image
-from app.vision.localise import Roi, load_template, save_template, template_from_image
-from app.vision.measure import METHODS, MeasureOptions, measure_stereo
-from app.vision.trace import Trace
-from app.vocabulary import Method
+from app.core.vision import draw
+from app.core.vision.camera import StereoCalibration, load_calibration, save_calibration, split_side_by_side
+from app.core.vision.errors import VisionError
+from app.core.vision.imageio import IMAGE_SUFFIXES, read_image
+from app.core.vision.localise import Roi, load_template, save_template, template_from_image
+from app.core.vision.measure import METHODS, MeasureOptions, measure_stereo
+from app.core.vision.trace import Trace
+from app.core.vocabulary import Method
 from worker.plan import PatrolPlan, load_plan
 
 EXIT_OK, EXIT_INPUT, EXIT_USAGE = 0, 1, 2
@@ -195,7 +195,7 @@ def _writable_file(path: Path, option: str) -> None:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from app.vision.calibrate import calibrate_stereo
+    from app.core.vision.calibrate import calibrate_stereo
 
     _writable_file(args.out, "--out")  # before the minutes of calibration, not after
     views = _pairs_in(args.pairs, args.swap_halves)

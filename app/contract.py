@@ -16,7 +16,7 @@ from typing import Annotated, Any
 
 from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field, PlainSerializer, StringConstraints
 
-from app.vocabulary import CameraState, CoreSource, Flag, Method, Shape, Source
+from app.core.vocabulary import CameraState, CoreSource, Flag, Method, Shape, Source
 
 
 class _Model(BaseModel):
@@ -55,6 +55,11 @@ def in_utc(value: datetime) -> datetime:
         raise ValueError("has no UTC equivalent (outside years 1-9999 in UTC)") from None
 
 
+def as_utc(value: datetime) -> datetime:
+    """A stored time in UTC: SQLite returns naive datetimes for timezone columns; they were stored as UTC."""
+    return value.replace(tzinfo=UTC) if value.tzinfo is None else value.astimezone(UTC)
+
+
 # Every time a client sends: with a time zone, held in UTC.
 UtcInput = Annotated[AwareDatetime, AfterValidator(in_utc)]
 
@@ -70,7 +75,7 @@ def no_nul(value: str) -> str:
 ClientId = Annotated[str, StringConstraints(min_length=1, max_length=128), AfterValidator(no_nul)]
 Name = Annotated[str, StringConstraints(min_length=1, max_length=64), AfterValidator(no_nul)]
 Note = Annotated[str, StringConstraints(max_length=500), AfterValidator(no_nul)]
-# A flag is a word of the vocabulary (app.vocabulary.Flag), never free text: an unknown or misspelled flag
+# A flag is a word of the vocabulary (app.core.vocabulary.Flag), never free text: an unknown or misspelled flag
 # is a 422 naming the words allowed. (A misspelled one used to pass, and the run-out model did not know to
 # distrust its reading.)
 

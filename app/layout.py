@@ -11,9 +11,9 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from app.vocabulary import Shape
+from app.core.vocabulary import Shape
+from app.core.yarn import BobbinSpec
 from app.yamlfile import parse_yaml_model, read_text
-from app.yarn import BobbinSpec
 
 
 class _Strict(BaseModel):

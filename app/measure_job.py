@@ -10,13 +10,13 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from app.vision import draw
-from app.vision.camera import StereoCalibration, load_calibration, split_side_by_side
-from app.vision.errors import CalibrationError, VisionError
-from app.vision.imageio import decode_image
-from app.vision.localise import Roi
-from app.vision.measure import MeasureOptions, measure_stereo
-from app.vision.trace import Trace
+from app.core.vision import draw
+from app.core.vision.camera import StereoCalibration, load_calibration, split_side_by_side
+from app.core.vision.errors import CalibrationError, VisionError
+from app.core.vision.imageio import decode_image
+from app.core.vision.localise import Roi
+from app.core.vision.measure import MeasureOptions, measure_stereo
+from app.core.vision.trace import Trace
 
 
 @lru_cache(maxsize=4)
@@ -44,7 +44,7 @@ def run(images: dict[str, bytes], calibration_path: str | None, calibration_byte
     """Returns ``{"result": <measure JSON>}`` or ``{"error": message, "kind": ...}``.
 
     With ``picture_max_bytes`` (``overlay=true``), either also carries ``"picture"``: what the measurement
-    saw, drawn as ``measure --debug`` draws it (``app.vision.draw``), one JPEG for the frame, as
+    saw, drawn as ``measure --debug`` draws it (``app.core.vision.draw``), one JPEG for the frame, as
     ``{"jpeg": bytes, "width": int, "height": int}``. A failure has its picture too: that is when it matters."""
     traces: list[Trace] | None = [] if picture_max_bytes is not None else None
     eyes: tuple[Any, Any] | None = None

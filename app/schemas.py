@@ -24,7 +24,7 @@ from app.contract import (  # noqa: F401 - the wire types, re-exported for the r
     iso_utc_second,
     no_nul,
 )
-from app.vocabulary import MachineRun, PredictionState, Status
+from app.core.vocabulary import MachineRun, PredictionState, Status
 
 T = TypeVar("T")
 

@@ -9,16 +9,18 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from typing import Any, Protocol, cast
+from typing import Any, cast
 
 from sqlalchemy import bindparam, delete, func, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from app import forecast as fc
-from app import schedule
-from app.camera_health import CameraReport
-from app.contract import READING_FIELDS
+from app.contract import READING_FIELDS, as_utc
+from app.core import forecast as fc
+from app.core.camera_health import CameraReport
+from app.core.views import StateView
+from app.core.vocabulary import CoreSource, MachineRun
+from app.core.yarn import shape_flags
 from app.db.models import (
     READING_COLUMNS,
     BobbinChange,
@@ -33,9 +35,7 @@ from app.db.models import (
     WorkerHeartbeat,
 )
 from app.layout import Layout
-from app.schemas import MarginPublic, MeasurementCreate, PredictionPublic, StoredItem, WorkerHeartbeatCreate
-from app.vocabulary import CoreSource, MachineRun, Status
-from app.yarn import margin_pct, remaining_length_m, remaining_mass_g, shape_flags, status_of
+from app.schemas import MeasurementCreate, StoredItem, WorkerHeartbeatCreate
 
 
 class UnknownSpindleError(Exception):
@@ -46,11 +46,6 @@ class UnknownSpindleError(Exception):
 
 def utcnow() -> datetime:
     return datetime.now(UTC)
-
-
-def as_utc(value: datetime) -> datetime:
-    """SQLite returns naive datetimes for timezone columns; they were stored as UTC."""
-    return value.replace(tzinfo=UTC) if value.tzinfo is None else value.astimezone(UTC)
 
 
 def sync_layout(session: Session, layout: Layout) -> None:
@@ -201,7 +196,7 @@ def store_measurements(session: Session, items: Sequence[MeasurementCreate], lay
 
 @dataclass(frozen=True)
 class Picture:
-    """An annotated picture of what a measurement saw (``app.vision.draw``)."""
+    """An annotated picture of what a measurement saw (``app.core.vision.draw``)."""
 
     media_type: str
     width: int
@@ -310,37 +305,6 @@ def record_replacement(session: Session, spindle_id: str, replaced_at: datetime,
     return row, True
 
 
-def prediction_view(layout: Layout, spindle_id: str, model: fc.Filter | None, now: datetime) -> PredictionPublic:
-    """The run-out forecast of one spindle (pure)."""
-    sp = layout.spindles[spindle_id]
-    f = fc.forecast(model or fc.Filter(), sp.spec, now)
-    return PredictionPublic(
-        spindle=spindle_id, machine=sp.machine_id, position=sp.position, state=f.state,
-        margin_mm=None if f.margin_mm is None else round(f.margin_mm, 3),
-        rate_mm2_per_h=None if f.rate_mm2_per_h is None else round(f.rate_mm2_per_h, 2),
-        rate_g_per_h=None if f.rate_g_per_h is None else round(f.rate_g_per_h, 2),
-        rate_m_per_min=None if f.rate_m_per_min is None else round(f.rate_m_per_min, 3),
-        predicted_empty_at=f.empty_at, predicted_empty_interval=list(f.empty_interval) if f.empty_interval else None,
-        low_at=f.low_at, critical_at=f.critical_at, readings=f.readings, bobbin_changes=f.changes,
-        outliers=f.outliers,
-    )
-
-
-class StateView(Protocol):
-    """What the margin view reads of a spindle's state: a SpindleState, or a row of ``margin_inputs``."""
-
-    measurement_id: int
-    measured_at: datetime
-    radius_mm: float
-    core_radius_mm: float | None
-    uncertainty_mm: float
-    flags: list[str]
-    method: str
-    source: str
-    shape: str | None
-    half_angle_deg: float | None
-
-
 _STATE_COLUMNS = ("measurement_id", "measured_at", "radius_mm", "core_radius_mm", "uncertainty_mm", "flags",
                   "method", "source", "shape", "half_angle_deg")
 MARGIN_INPUTS = (
@@ -366,59 +330,6 @@ def margin_inputs_of(row: Any) -> tuple[StateView | None, fc.Filter | None]:
         return None, None
     state = None if row.measurement_id is None else cast(StateView, row)
     return state, None if row.forecast is None else fc.from_json(row.forecast)
-
-
-def margin_view(layout: Layout, spindle_id: str, state: StateView | None, now: datetime,
-                stale_after_s: float, model: fc.Filter | None = None) -> MarginPublic:
-    """The MES view of one spindle from its latest state, the layout's bobbin type and its run-out model
-    (pure)."""
-    view = _margin_view(layout, spindle_id, state, now, stale_after_s)
-    if model is not None:
-        f = fc.forecast(model, layout.spindles[spindle_id].spec, now)
-        view.prediction_state = f.state
-        view.predicted_empty_at = f.empty_at
-        view.predicted_empty_interval = list(f.empty_interval) if f.empty_interval else None
-    return view
-
-
-def _margin_view(layout: Layout, spindle_id: str, state: StateView | None, now: datetime,
-                 stale_after_s: float) -> MarginPublic:
-    sp = layout.spindles[spindle_id]
-    if state is None:
-        return MarginPublic(spindle=spindle_id, machine=sp.machine_id, position=sp.position, status=Status.UNKNOWN,
-                            radius_mm=None, core_radius_mm=None, margin_mm=None, margin_pct=None,
-                            remaining_mass_g=None, remaining_length_m=None, uncertainty_mm=None, measured_at=None,
-                            age_s=None, method=None, source=None, flags=[])
-    measured_at = as_utc(state.measured_at)
-    age = max((now - measured_at).total_seconds(), 0.0)
-    core = state.core_radius_mm if state.core_radius_mm is not None else sp.spec.core_radius_mm
-    margin = state.radius_mm - core
-    pct = margin_pct(state.radius_mm, core, sp.spec)
-    mass = remaining_mass_g(state.radius_mm, core, sp.spec, state.half_angle_deg)
-    status = status_of(margin, pct, age, sp.spec, stale_after_s)
-    return MarginPublic(
-        spindle=spindle_id, machine=sp.machine_id, position=sp.position, status=status,
-        radius_mm=round(state.radius_mm, 3), core_radius_mm=round(core, 3), margin_mm=round(margin, 3),
-        margin_pct=round(pct, 2), remaining_mass_g=round(mass, 1),
-        remaining_length_m=round(remaining_length_m(mass, sp.spec), 1), uncertainty_mm=round(state.uncertainty_mm, 4),
-        measured_at=measured_at, age_s=round(age, 1), method=state.method, source=state.source,
-        flags=list(state.flags or []), shape=state.shape,
-        half_angle_deg=None if state.half_angle_deg is None else round(state.half_angle_deg, 3),
-    )
-
-
-def dues(layout: Layout, models: dict[str, fc.Filter], now: datetime) -> list[schedule.Due]:
-    """Every spindle with a predicted run-out, as input to the replacement plan (pure)."""
-    out = []
-    for sid, model in models.items():
-        sp = layout.spindles.get(sid)
-        if sp is None:
-            continue
-        f = fc.forecast(model, sp.spec, now)
-        if f.empty_at is not None:
-            low = f.empty_interval[0] if f.empty_interval else f.empty_at
-            out.append(schedule.Due(sid, sp.machine_id, sp.row, sp.column, f.empty_at, low))
-    return out
 
 
 def states(session: Session, spindle_ids: Iterable[str]) -> dict[str, SpindleState]:
@@ -458,7 +369,7 @@ def record_heartbeat(session: Session, worker_id: str, beat: WorkerHeartbeatCrea
 
 
 def camera_report(row: WorkerHeartbeat) -> CameraReport:
-    """The fields of a stored heartbeat that ``app.camera_health`` judges."""
+    """The fields of a stored heartbeat that ``app.core.camera_health`` judges."""
     errors = list(row.errors or [])
     last_frame = None if row.last_frame_at is None else as_utc(row.last_frame_at)
     started = None if row.started_at is None else as_utc(row.started_at)

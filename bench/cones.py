@@ -29,12 +29,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from app.core.vision.camera import StereoCalibration
+from app.core.vision.errors import VisionError
+from app.core.vision.localise import Roi
+from app.core.vision.measure import BobbinMeasurement, measure_rois
+from app.core.vision.shape import yarn_volume_mm3
 from app.simulation.synth import Bobbin, Imaging, Scene, bobbin_roi, hbvcam_truth, render_stereo, rotation_xyz
-from app.vision.camera import StereoCalibration
-from app.vision.errors import VisionError
-from app.vision.localise import Roi
-from app.vision.measure import BobbinMeasurement, measure_rois
-from app.vision.shape import yarn_volume_mm3
 from bench.table1 import estimated_calibration
 
 

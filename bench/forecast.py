@@ -27,7 +27,7 @@ from datetime import UTC, datetime, timedelta
 
 import numpy as np
 
-from app.forecast import Filter, Reading, forecast, machine_state, observe
+from app.core.forecast import Filter, Reading, forecast, machine_state, observe
 from app.simulation import patrol
 
 T0 = datetime(2026, 1, 1, tzinfo=UTC)

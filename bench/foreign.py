@@ -35,12 +35,12 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.vision.calibrate import calibrate_stereo
-from app.vision.camera import StereoCalibration, load_calibration
-from app.vision.errors import VisionError
-from app.vision.imageio import read_image
-from app.vision.localise import Roi
-from app.vision.measure import BobbinMeasurement, measure_rois, measure_stereo
+from app.core.vision.calibrate import calibrate_stereo
+from app.core.vision.camera import StereoCalibration, load_calibration
+from app.core.vision.errors import VisionError
+from app.core.vision.imageio import read_image
+from app.core.vision.localise import Roi
+from app.core.vision.measure import BobbinMeasurement, measure_rois, measure_stereo
 
 DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "foreign-stereo"
 IN_RANGE = (540.0, 680.0)  # the sample's in_working_range flag

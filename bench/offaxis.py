@@ -7,7 +7,7 @@ image), package radius 40 and 80 mm; light from the left (the renderer's default
 ("flat") and from the right. Measured in patrol mode (one ROI) with the true calibration, so that what
 remains is the edge location alone. Where the view ray grazes a limb that the light barely reaches, the
 limb is about as dark as the wall behind it and the blurred-step edge model reads it 1-2.6 px inside
-(``app/vision/limb.py``); this benchmark is how that was found and how its correction is judged.
+(``app/core/vision/limb.py``); this benchmark is how that was found and how its correction is judged.
 """
 
 from __future__ import annotations
@@ -23,10 +23,10 @@ import statistics
 import time
 from pathlib import Path
 
+from app.core.vision.errors import VisionError
+from app.core.vision.localise import Roi
+from app.core.vision.measure import measure_rois
 from app.simulation.synth import Bobbin, Imaging, Scene, bobbin_roi, hbvcam_truth, render_stereo
-from app.vision.errors import VisionError
-from app.vision.localise import Roi
-from app.vision.measure import measure_rois
 
 LIGHTS = {"left": (-0.35, -0.45, -1.0), "flat": (0.0, 0.0, -1.0), "right": (0.35, -0.45, -1.0)}
 XS_MM = (-250.0, -200.0, -150.0, -100.0, 0.0, 100.0, 150.0, 200.0, 250.0)

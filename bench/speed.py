@@ -22,9 +22,9 @@ import time
 import cv2
 import numpy as np
 
+from app.core.vision.localise import Roi
+from app.core.vision.measure import MeasureOptions, measure_stereo
 from app.simulation.synth import bench_scene, demo_scene, hbvcam_truth, render_stereo
-from app.vision.localise import Roi
-from app.vision.measure import MeasureOptions, measure_stereo
 
 
 def _timed(fn, repeat: int) -> float:  # type: ignore[no-untyped-def]

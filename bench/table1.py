@@ -26,6 +26,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from app.core.vision.calibrate import calibrate_stereo
+from app.core.vision.camera import StereoCalibration
+from app.core.vision.errors import VisionError
+from app.core.vision.localise import Roi
+from app.core.vision.measure import METHODS, MeasureOptions, MeasureResult, measure_stereo
 from app.simulation.synth import (
     Bobbin,
     bench_scene,
@@ -35,11 +40,6 @@ from app.simulation.synth import (
     render_chessboard_pair,
     render_stereo,
 )
-from app.vision.calibrate import calibrate_stereo
-from app.vision.camera import StereoCalibration
-from app.vision.errors import VisionError
-from app.vision.localise import Roi
-from app.vision.measure import METHODS, MeasureOptions, MeasureResult, measure_stereo
 
 RECOMMENDED = (540.0, 671.0)
 

@@ -28,9 +28,9 @@ from typing import Any
 import cv2
 import httpx
 
+from app.core.vision.camera import save_calibration
 from app.settings import hash_key
 from app.simulation.synth import demo_scene, hbvcam_truth, render_stereo
-from app.vision.camera import save_calibration
 
 KEY = "bench-ui-writer-key"
 BOBBIN_ROI = "760,560,480,480"

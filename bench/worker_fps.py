@@ -23,10 +23,10 @@ import cv2
 import numpy as np
 import yaml
 
+from app.core.vision.camera import save_calibration, split_side_by_side
+from app.core.vision.localise import Roi
+from app.core.vision.measure import measure_rois
 from app.simulation.synth import Bobbin, Imaging, Scene, bobbin_roi, hbvcam_truth, render_stereo
-from app.vision.camera import save_calibration, split_side_by_side
-from app.vision.localise import Roi
-from app.vision.measure import measure_rois
 
 RADII = [(-185.0, -100.0, 72.0), (-185.0, 100.0, 55.0), (190.0, -100.0, 80.0), (190.0, 100.0, 40.0)]
 

@@ -28,8 +28,8 @@ def true_calibration():
 @pytest.fixture(scope="session")
 def estimated_calibration(true_calibration):
     """The camera as a user would have it: calibrated from rendered chessboards, not the truth."""
+    from app.core.vision.calibrate import calibrate_stereo
     from app.simulation.synth import chessboard_poses, render_chessboard_pair
-    from app.vision.calibrate import calibrate_stereo
 
     views = []
     for i, (R, origin) in enumerate(chessboard_poses(10, seed=77)):
@@ -120,9 +120,9 @@ class Server:
 
 def start_server(database_url: str, folder: Path, port: int | None = None, layout_text: str = TEST_LAYOUT,
                  **env: str) -> Server:
+    from app.core.vision.camera import save_calibration
     from app.settings import hash_key
     from app.simulation.synth import hbvcam_truth
-    from app.vision.camera import save_calibration
 
     layout = folder / "layout.yaml"
     layout.write_text(layout_text)

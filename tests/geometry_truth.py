@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.vision.solver import EdgeLine
+from app.core.vision.solver import EdgeLine
 
 
 def rectified_rig(f: float = 1500.0, cx: float = 960.0, cy: float = 540.0, baseline: float = 60.0):

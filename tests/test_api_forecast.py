@@ -73,9 +73,9 @@ def test_the_service_forecasts_as_the_pure_model_does(server: Server) -> None:
     prediction as the pure model fed the same readings: the stored state round-trips exactly."""
     import numpy as np
 
-    from app.forecast import Filter, forecast, observe
+    from app.core.forecast import Filter, forecast, observe
+    from app.core.yarn import BobbinSpec
     from app.simulation import patrol
-    from app.yarn import BobbinSpec
 
     spec = BobbinSpec(core_radius_mm=19, full_radius_mm=110, package_height_mm=150, tex=20, density_g_cm3=0.45,
                       low_pct=25, critical_pct=10)

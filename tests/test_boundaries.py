@@ -9,9 +9,9 @@ import pytest
 
 from tests.conftest import ROOT
 
-PURE = [*sorted((ROOT / "app" / "vision").glob("*.py")), *sorted((ROOT / "app" / "simulation").glob("*.py")),
-        *(ROOT / "app" / name for name in ("yarn.py", "forecast.py", "schedule.py", "ui/chart.py",
-                                           "vocabulary.py", "contract.py")),
+CORE = sorted((ROOT / "app" / "core").rglob("*.py"))  # the pure core is a folder: every module in it
+PURE = [*CORE, *sorted((ROOT / "app" / "simulation").glob("*.py")),
+        *(ROOT / "app" / name for name in ("ui/chart.py", "contract.py")),
         *(ROOT / "worker" / name for name in ("watchdog.py", "frames.py", "fuse.py"))]
 BANNED = ("fastapi", "starlette", "sqlalchemy", "alembic", "httpx", "uvicorn", "prometheus_client", "worker",
           "app.api", "app.db", "app.store", "app.main", "app.settings")
@@ -33,7 +33,14 @@ def test_pure_module_imports(path: Path) -> None:
     assert bad == [], f"{path.relative_to(ROOT)} imports {bad}"
 
 
-@pytest.mark.parametrize("path", sorted((ROOT / "app" / "vision").glob("*.py")), ids=lambda p: p.name)
+def test_the_core_is_the_folder_of_the_rules() -> None:
+    """Issue 15: the domain rules live in app/core, not as a list of modules spread over the package."""
+    names = {p.relative_to(ROOT / "app" / "core").as_posix() for p in CORE}
+    assert {"yarn.py", "forecast.py", "schedule.py", "vocabulary.py", "views.py", "vision/measure.py"} <= names
+    assert not [p for p in (ROOT / "app").glob("*.py") if p.stem in ("yarn", "forecast", "schedule", "vocabulary")]
+
+
+@pytest.mark.parametrize("path", CORE, ids=lambda p: str(p.relative_to(ROOT / "app" / "core")))
 def test_measurement_never_imports_the_renderer(path: Path) -> None:
     """Issue 10: measurement must not depend on how the frames it is tested with were made."""
     bad = [n for n in _imports(path) if n == "app.simulation" or n.startswith("app.simulation.")]

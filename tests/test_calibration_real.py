@@ -8,8 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
-from app.vision.calibrate import calibrate_stereo
-from app.vision.camera import load_calibration, save_calibration
+from app.core.vision.calibrate import calibrate_stereo
+from app.core.vision.camera import load_calibration, save_calibration
 
 
 def _pairs(d: Path) -> list[tuple[str, np.ndarray, np.ndarray]]:
@@ -45,7 +45,7 @@ def test_reference_files_read_and_rectify(reference, opencv_calib_dir: Path) -> 
     cal = reference.with_image_size((640, 480)).rectified()
     left = cv2.imread(str(opencv_calib_dir / "left01.jpg"), 0)
     right = cv2.imread(str(opencv_calib_dir / "right01.jpg"), 0)
-    from app.vision.calibrate import find_corners
+    from app.core.vision.calibrate import find_corners
 
     c_l, c_r = find_corners(left, (9, 6)), find_corners(right, (9, 6))
     assert c_l is not None and c_r is not None

@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
-from app.vision.camera import load_calibration, save_calibration
+from app.core.vision.camera import load_calibration, save_calibration
 
 
 def run(*args: str) -> subprocess.CompletedProcess[str]:
@@ -184,8 +184,8 @@ def test_calibrate_errors(tmp_path: Path) -> None:
 
 
 def test_template_from_reference_image(tmp_path: Path, true_calibration) -> None:
+    from app.core.vision.localise import load_template, match_score
     from app.simulation.synth import bench_scene, render_stereo
-    from app.vision.localise import load_template, match_score
 
     scene, imaging = bench_scene("lab", 60.0, 600.0, seed=4)
     ref = tmp_path / "ref.png"

@@ -8,9 +8,9 @@ from datetime import UTC, datetime
 from sqlalchemy import inspect
 
 from app.contract import READING_FIELDS, MeasurementCreate, Reading, reading_fields
+from app.core.vocabulary import Flag, Shape
 from app.db.models import READING_COLUMNS, Measurement, SpindleState
 from app.schemas import MeasurementPublic
-from app.vocabulary import Flag, Shape
 from worker.fuse import Fused
 
 
@@ -26,8 +26,8 @@ def test_the_public_history_carries_every_field() -> None:
 
 
 def test_what_the_core_reports_is_a_whole_reading(demo_render, true_calibration) -> None:
-    from app.vision.localise import Roi
-    from app.vision.measure import measure_stereo
+    from app.core.vision.localise import Roi
+    from app.core.vision.measure import measure_stereo
 
     _, render = demo_render
     result = measure_stereo(render.left, render.right, true_calibration, rois=[Roi(760, 560, 480, 480)])

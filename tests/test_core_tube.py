@@ -1,11 +1,11 @@
-"""The core tube's search (app/vision/core_tube.py) against analytic geometry."""
+"""The core tube's search (app/core/vision/core_tube.py) against analytic geometry."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from app.vision.core_tube import _longest_run, tangent_generators
+from app.core.vision.core_tube import _longest_run, tangent_generators
 
 
 @pytest.mark.parametrize("centre", [(0.0, 0.0, 0.0), (60.0, 0.0, 0.0), (-30.0, 40.0, -10.0)])

@@ -8,9 +8,9 @@ from datetime import UTC, datetime
 import numpy as np
 import pytest
 
-from app.forecast import Filter, Reading, forecast, observe, replaced
+from app.core.forecast import Filter, Reading, forecast, observe, replaced
+from app.core.yarn import BobbinSpec
 from app.simulation.histories import Segment, SpindleTruth, readings
-from app.yarn import BobbinSpec
 
 SPEC = BobbinSpec(core_radius_mm=19, full_radius_mm=110, package_height_mm=150, tex=20, density_g_cm3=0.45,
                   low_pct=25, critical_pct=10)
@@ -183,7 +183,7 @@ def test_the_mes_stop_holds_the_forecast_still() -> None:
     time it stood is not counted as drawing yarn."""
     from datetime import timedelta
 
-    from app.forecast import machine_state
+    from app.core.forecast import machine_state
 
     truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 8)])
     rs = readings(truth, np.arange(0, 1.01, 5 / 60), 0.05, np.random.default_rng(12))

@@ -47,13 +47,13 @@ def _cases() -> list[dict[str, Any]]:
 def foreign_calibration():
     if not (FOREIGN / "calib_true.yml").is_file():
         pytest.skip(f"the foreign stereo sample is not at {FOREIGN}")
-    from app.vision.camera import load_calibration
+    from app.core.vision.camera import load_calibration
 
     return load_calibration(FOREIGN / "calib_true.yml").rectified()
 
 
 def _measure(case: dict[str, Any], calib: Any, grow: float) -> Any:
-    from app.vision.measure import measure_rois
+    from app.core.vision.measure import measure_rois
     from bench.foreign import grown
 
     left = cv2.imread(str(FOREIGN / case["left"]))
@@ -74,7 +74,7 @@ def patrol(foreign_calibration) -> dict[str, Any]:
 
 
 def _check(outcomes: dict[str, Any], minimum: int, minimum_sound: int) -> None:
-    from app.vision.errors import VisionError
+    from app.core.vision.errors import VisionError
 
     truth = {c["id"]: c for c in _cases()}
     measured = {k: m for k, m in outcomes.items() if not isinstance(m, VisionError)}
@@ -96,7 +96,7 @@ def test_foreign_sample_tight_roi(tight: dict[str, Any]) -> None:
 
 def test_foreign_sample_cores_tight_roi(tight: dict[str, Any]) -> None:
     """The core tube shows in every frame: measured in most readings, each near the truth."""
-    from app.vision.errors import VisionError
+    from app.core.vision.errors import VisionError
 
     truth = {c["id"]: c for c in _cases()}
     cores = {k: m.core_radius_mm - truth[k]["core_radius_mm"] for k, m in tight.items()
@@ -114,9 +114,9 @@ def test_foreign_sample_patrol_roi(patrol: dict[str, Any]) -> None:
 
 def test_foreign_failure_names_the_stage(foreign_calibration) -> None:
     """A box around bare wall: the error says that neither localiser found a package there."""
-    from app.vision.errors import NoBobbinError
-    from app.vision.localise import Roi
-    from app.vision.measure import measure_rois
+    from app.core.vision.errors import NoBobbinError
+    from app.core.vision.localise import Roi
+    from app.core.vision.measure import measure_rois
 
     case = _cases()[0]
     left = cv2.imread(str(FOREIGN / case["left"]))

@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from app.vision.errors import InputError
-from app.vision.imageio import decode_image, image_dimensions, sniff_format
+from app.core.vision.errors import InputError
+from app.core.vision.imageio import decode_image, image_dimensions, sniff_format
 
 
 def _jpeg(w: int = 64, h: int = 48) -> bytes:

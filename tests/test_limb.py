@@ -1,14 +1,14 @@
-"""The dark-limb edge model (app/vision/limb.py) against analytic blurred profiles and a render."""
+"""The dark-limb edge model (app/core/vision/limb.py) against analytic blurred profiles and a render."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from app.core.vision.limb import OFFSETS_PX, edge_spread, fit_limb_edge, limb_dip
+from app.core.vision.localise import Roi
+from app.core.vision.measure import BobbinMeasurement, measure_rois
 from app.simulation.synth import Bobbin, Imaging, Scene, bobbin_roi, render_stereo
-from app.vision.limb import OFFSETS_PX, edge_spread, fit_limb_edge, limb_dip
-from app.vision.localise import Roi
-from app.vision.measure import BobbinMeasurement, measure_rois
 from tests import tolerances as tol
 
 FINE = 0.01

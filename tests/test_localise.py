@@ -6,8 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
-from app.vision.errors import InputError
-from app.vision.localise import (
+from app.core.vision.errors import InputError
+from app.core.vision.localise import (
     Roi,
     centroid_distance_sequence,
     ideal_outline,

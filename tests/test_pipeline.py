@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from app.core.vision.errors import InputError, NoBobbinError
+from app.core.vision.localise import Roi
+from app.core.vision.measure import MeasureOptions, measure_stereo
 from app.simulation.synth import Bobbin, Imaging, Scene, bench_scene, demo_scene, render_stereo
-from app.vision.errors import InputError, NoBobbinError
-from app.vision.localise import Roi
-from app.vision.measure import MeasureOptions, measure_stereo
 from tests import tolerances as tol
 from tests.tolerances import (
     CORE_MM,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from datetime import UTC, datetime, timedelta
 
-from app.schedule import Due, next_visit, plan, walking_key
+from app.core.schedule import Due, next_visit, plan, walking_key
 
 NOW = datetime(2026, 12, 13, 8, 0, tzinfo=UTC)
 H = timedelta(hours=1)

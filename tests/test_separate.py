@@ -1,4 +1,4 @@
-"""Sides that differ from the wall in hue, not brightness (app/vision/separate.py, edges' side alternatives),
+"""Sides that differ from the wall in hue, not brightness (app/core/vision/separate.py, edges' side alternatives),
 against an analytic silhouette drawn in linear light.
 
 Cream yarn on a grey wall of about the same grey level, with the yarn's texture squeezed into a stripe
@@ -12,10 +12,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from app.vision.edges import measure_silhouette
-from app.vision.measure import Planes
-from app.vision.separate import separation
-from app.vision.tone import linear_light, srgb_levels
+from app.core.vision.edges import measure_silhouette
+from app.core.vision.measure import Planes
+from app.core.vision.separate import separation
+from app.core.vision.tone import linear_light, srgb_levels
 from tests import tolerances as tol
 
 H, W = 240, 200

@@ -6,9 +6,9 @@ import math
 
 import pytest
 
+from app.core.yarn import BobbinSpec, Status, margin_pct, remaining_length_m, remaining_mass_g, status_of
 from app.layout import LayoutError, load_layout, parse_layout
 from app.settings import SettingsError, hash_key, load_settings
-from app.yarn import BobbinSpec, Status, margin_pct, remaining_length_m, remaining_mass_g, status_of
 from tests.conftest import ROOT
 
 SPEC = BobbinSpec(core_radius_mm=20, full_radius_mm=100, package_height_mm=150, tex=20, density_g_cm3=0.5,
@@ -91,7 +91,7 @@ def test_settings_messages_name_the_setting(monkeypatch: pytest.MonkeyPatch) -> 
 
 
 def test_shape_mismatch_rule() -> None:
-    from app.yarn import shape_flags
+    from app.core.yarn import shape_flags
 
     assert shape_flags("cone", "cylinder") == ["shape_mismatch"]
     assert shape_flags("cylinder", "cone") == ["shape_mismatch"]
@@ -103,7 +103,7 @@ def test_shape_mismatch_rule() -> None:
 def test_clock_ahead_rule() -> None:
     from datetime import UTC, datetime, timedelta
 
-    from app.yarn import ahead_of_clock
+    from app.core.yarn import ahead_of_clock
 
     now = datetime(2026, 12, 13, 8, 0, tzinfo=UTC)
     stamps = [now - timedelta(days=1), now, now + timedelta(seconds=300), now + timedelta(seconds=301),
@@ -112,12 +112,12 @@ def test_clock_ahead_rule() -> None:
     assert ahead_of_clock([], now, 300.0) == []
 
 
-# -- the camera health rule (app/camera_health.py, issue 13) -----------------------------------------
+# -- the camera health rule (app/core/camera_health.py, issue 13) -----------------------------------------
 
 def _report(state: str = "running", frame_s: float | None = 1.0, started_s: float | None = 600.0):
     from datetime import UTC, datetime, timedelta
 
-    from app.camera_health import CameraReport
+    from app.core.camera_health import CameraReport
 
     now = datetime(2026, 12, 15, 12, 0, tzinfo=UTC)
     ago = lambda s: None if s is None else now - timedelta(seconds=s)  # noqa: E731
@@ -125,7 +125,7 @@ def _report(state: str = "running", frame_s: float | None = 1.0, started_s: floa
 
 
 def test_camera_health_rule() -> None:
-    from app.camera_health import camera_problem
+    from app.core.camera_health import camera_problem
 
     report, now = _report()
     assert camera_problem(report, now, 60.0) is None

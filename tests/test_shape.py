@@ -1,6 +1,6 @@
 """Package shape (issue 6): cones measured, and no damaged package reported with a plain radius.
 
-Analytic cone planes test the closed-form solver (Eq. C1, C2 of app/vision/shape.py); rendered cones,
+Analytic cone planes test the closed-form solver (Eq. C1, C2 of app/core/vision/shape.py); rendered cones,
 cylinders, stepped packages and a hand in front test the whole pipeline with a chessboard-estimated
 calibration. Tolerances: tests/tolerances.py.
 """
@@ -12,11 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from app.simulation.synth import Bobbin, Imaging, Scene, bobbin_roi, render_stereo, rotation_xyz
-from app.vision.errors import VisionError
-from app.vision.localise import Roi
-from app.vision.measure import BobbinMeasurement, measure_rois
-from app.vision.shape import (
+from app.core.vision.errors import VisionError
+from app.core.vision.localise import Roi
+from app.core.vision.measure import BobbinMeasurement, measure_rois
+from app.core.vision.shape import (
     ConeFit,
     ShapeRules,
     classify,
@@ -24,6 +23,7 @@ from app.vision.shape import (
     frustum_volume_mm3,
     yarn_volume_mm3,
 )
+from app.simulation.synth import Bobbin, Imaging, Scene, bobbin_roi, render_stereo, rotation_xyz
 from tests import tolerances as tol
 from tests.geometry_truth import cone_edges, rectified_rig
 
@@ -186,8 +186,8 @@ def test_an_outline_that_continues_into_another_part_is_not_a_package() -> None:
     """Where the localiser splits a stepped package into its two parts, each part alone is a clean
     cylinder: only the neighbouring outline tells. End faces (flat, not package-like) and stacked bobbins
     (a gap of ~100 px) do not count."""
-    from app.vision.localise import Candidate, Region
-    from app.vision.measure import _continued
+    from app.core.vision.localise import Candidate, Region
+    from app.core.vision.measure import _continued
 
     def cand(x: int, y: int, w: int, h: int, score: float = 0.95) -> Candidate:
         return Candidate(Region((x, y, w, h), np.full((h, w), 255, np.uint8)), score)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from app.core.vision.solver import SOLVERS, EdgeLine, fit_circle, propagate
 from app.simulation.synth import rotation_xyz
-from app.vision.solver import SOLVERS, EdgeLine, fit_circle, propagate
 from tests.geometry_truth import exact_edges, rectified_rig
 from tests.tolerances import SOLVER_EXACT_MM, SOLVER_NOISY_Z
 
@@ -72,7 +72,7 @@ def test_propagated_sigma_matches_monte_carlo() -> None:
 
 
 def test_batched_propagation_equals_the_generic_one() -> None:
-    from app.vision.solver import fit_circle_with_covariance
+    from app.core.vision.solver import fit_circle_with_covariance
 
     P1, P2, _, _, edges = _case((30.0, 10.0, 650.0), 70.0, (2.0, -1.0))
     noisy = [EdgeLine(e.slope, e.x_ref, e.y_ref, np.array([[1e-8, 2e-7], [2e-7, 4e-4]]), e.y_span, e.n_points, 0.0)

@@ -1,4 +1,4 @@
-"""Issue 15: one vocabulary. Every status, shape, flag, state and method is spelled once, in app/vocabulary.py;
+"""Issue 15: one vocabulary. Every status, shape, flag, state and method is spelled once, in app/core/vocabulary.py;
 elsewhere the code names the member. A misspelled flag had silently switched off the forecast's distrust."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import httpx
 
-from app import vocabulary
+from app.core import vocabulary
 from tests.conftest import ROOT, WRITER_KEY, Server
 
 VOCABULARIES = [v for v in vars(vocabulary).values()
@@ -39,7 +39,7 @@ def test_no_vocabulary_word_is_spelled_outside_the_vocabulary() -> None:
             for word in re.findall(r"""["']([a-z_]+)["']""", line):
                 if word in words and (rel, word) not in OTHER_WORDS:
                     found.append(f"{rel}:{number}: {word!r}")
-    assert found == [], "spell these through app.vocabulary:\n" + "\n".join(found)
+    assert found == [], "spell these through app.core.vocabulary:\n" + "\n".join(found)
 
 
 def test_the_vocabulary_is_the_wire_format() -> None:

@@ -36,7 +36,7 @@ def test_report_on_change_and_heartbeat() -> None:
 # -- fusion of a station's frames ---------------------------------------------------------------------
 
 def _reading(radius: float, sigma: float = 0.05, flags: tuple[str, ...] = (), core: float | None = 19.0):
-    from app.vision.measure import BobbinMeasurement
+    from app.core.vision.measure import BobbinMeasurement
 
     return BobbinMeasurement(radius_mm=radius, core_radius_mm=core, core_source="measured" if core else None,
                              margin_mm=None if core is None else radius - core, distance_mm=620.0,

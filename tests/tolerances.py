@@ -15,7 +15,7 @@ PIPELINE_LAB_MM = 0.05
 PIPELINE_WORKSHOP_MM = 0.075
 # Tilted camera (3 degrees pitch and roll): the axis-direction estimate must remove the bias.
 PIPELINE_TILT_MM = 0.05
-# Core tube radius (app/vision/core_tube.py: one radius about the package's axis on all four tube lines), on the
+# Core tube radius (app/core/vision/core_tube.py: one radius about the package's axis on all four tube lines), on the
 # renders of bench_scene, lab and workshop, seeds 11-16: all 12 cores measured, within 0.04 mm; pinned at 2.25x (so
 # that adding 0.1 mm to every core fails the lab test, -0.005 mm off: checked by doing it).
 CORE_MM = 0.09
@@ -32,7 +32,7 @@ VOLUME_REL = 0.04
 # Analytic cone planes with 0.05 px edge noise: half-angle and radius scatter (one sigma) stay below.
 CONE_ANALYTIC_SD_DEG = 0.06
 CONE_ANALYTIC_SD_MM = 0.05
-# The dark-limb edge model (app/vision/limb.py) on analytic blurred profiles: a 0.05 px grid, interpolated.
+# The dark-limb edge model (app/core/vision/limb.py) on analytic blurred profiles: a 0.05 px grid, interpolated.
 LIMB_FIT_PX = 0.05
 # A bobbin far off-axis (x = +250 mm at 640 mm) whose limbs lie on the light's terminator, rendered, with the
 # true calibration: the located edges were 1.3-2 px inside there and the radius 0.59 mm small.

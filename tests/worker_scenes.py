@@ -12,9 +12,9 @@ import cv2
 import numpy as np
 import yaml
 
+from app.core.vision.camera import save_calibration
 from app.simulation.shop import EPOCH_S, SimulatedSpindle, camera_frame, render_base, slot_bobbin, station_scene
 from app.simulation.synth import bobbin_roi, hbvcam_truth
-from app.vision.camera import save_calibration
 
 DISTANCE_MM, PITCH_MM = 620.0, 200.0
 # Two stations of two stacked bobbins each: spindle -> true package radius (mm).
@@ -102,7 +102,7 @@ class InProcessFrames:
     supervised capture process has tests of its own (tests/test_worker.py)."""
 
     def __init__(self, recording: Recording) -> None:
-        from app.vocabulary import CameraState
+        from app.core.vocabulary import CameraState
 
         self.recording = recording
         self.camera_state = CameraState.STARTING
@@ -113,12 +113,12 @@ class InProcessFrames:
         self._last: float | None = None
 
     def start(self) -> None:
-        from app.vocabulary import CameraState
+        from app.core.vocabulary import CameraState
 
         self.camera_state = CameraState.RUNNING
 
     def stop(self) -> None:
-        from app.vocabulary import CameraState
+        from app.core.vocabulary import CameraState
 
         self.camera_state = CameraState.STOPPED
 

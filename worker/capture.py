@@ -23,7 +23,7 @@ from multiprocessing.context import SpawnProcess
 from multiprocessing.sharedctypes import Synchronized
 from typing import Any
 
-from app.vocabulary import CameraState
+from app.core.vocabulary import CameraState
 from worker.capture_child import (
     CapturedFrame,
     Ended,

@@ -15,8 +15,8 @@ from __future__ import annotations
 import statistics
 from dataclasses import dataclass, field
 
-from app.vision.measure import BobbinMeasurement
-from app.vocabulary import Flag, Shape
+from app.core.vision.measure import BobbinMeasurement
+from app.core.vocabulary import Flag, Shape
 
 
 @dataclass(frozen=True)

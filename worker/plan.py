@@ -13,9 +13,9 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from app.vision.camera import StereoCalibration, load_calibration
-from app.vision.errors import VisionError
-from app.vision.localise import Roi
+from app.core.vision.camera import StereoCalibration, load_calibration
+from app.core.vision.errors import VisionError
+from app.core.vision.localise import Roi
 from app.yamlfile import parse_yaml_model, read_text
 from worker.watchdog import Policy
 

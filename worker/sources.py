@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.vision.imageio import IMAGE_SUFFIXES
+from app.core.vision.imageio import IMAGE_SUFFIXES
 from worker.plan import Camera, PatrolPlan, replay_manifest_path
 
 

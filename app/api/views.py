@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from datetime import UTC, datetime, timedelta
 
-from app import schedule
-from app.forecast import Filter
+from app.core import schedule
+from app.core.forecast import Filter
+from app.core.views import dues
 from app.layout import Layout
 from app.schemas import JobPublic, SchedulePublic, VisitPublic
 from app.settings import Settings
-from app.store import dues
 
 
 def build_plan(layout: Layout, models: dict[str, Filter], settings: Settings, horizon: timedelta

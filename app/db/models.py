@@ -47,7 +47,7 @@ class _Reading:
     distance_mm: Mapped[float | None] = mapped_column(Float)
     flags: Mapped[list[str]] = mapped_column(JSON, default=list)
     method: Mapped[str] = mapped_column(String(16))
-    source: Mapped[str] = mapped_column(String(16))  # app.vocabulary.Source
+    source: Mapped[str] = mapped_column(String(16))  # app.core.vocabulary.Source
     shape: Mapped[str | None] = mapped_column(String(16))  # cylinder | cone | unknown (issue 6)
     half_angle_deg: Mapped[float | None] = mapped_column(Float)
     radius_profile_mm: Mapped[dict[str, float] | None] = mapped_column(JSON)
@@ -140,7 +140,7 @@ class BobbinChange(Base):
 
 
 class SpindleForecast(Base):
-    """The run-out model's incremental state per spindle (app.forecast.Filter as JSON)."""
+    """The run-out model's incremental state per spindle (app.core.forecast.Filter as JSON)."""
 
     __tablename__ = "spindle_forecast"
 
@@ -151,7 +151,7 @@ class SpindleForecast(Base):
 
 class MeasurementPicture(Base):
     """The annotated picture of an ad-hoc measurement stored under a spindle (POST /measure with
-    ``overlay=true``, issue 16): what the measurement saw, drawn by ``app.vision.draw``. Bounded in size
+    ``overlay=true``, issue 16): what the measurement saw, drawn by ``app.core.vision.draw``. Bounded in size
     (YARN_PICTURE_MAX_BYTES) and count (YARN_PICTURES_KEPT: the oldest go first)."""
 
     __tablename__ = "measurement_pictures"

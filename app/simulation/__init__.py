@@ -3,6 +3,6 @@
 - ``synth``: the ray-cast stereo renderer (bobbins, cones, textures, light, distortion, blur, an sRGB tone
   curve, noise, JPEG) and rendered chessboards.
 
-The measurement core (``app.vision``) never imports it (a ruff banned-api rule and ``tests/test_boundaries``
+The measurement core (``app.core.vision``) never imports it (a ruff banned-api rule and ``tests/test_boundaries``
 hold that): what measures a frame must not know how the frame was made.
 """

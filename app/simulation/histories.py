@@ -10,9 +10,9 @@ from datetime import datetime, timedelta
 
 import numpy as np
 
-from app.forecast import Reading
-from app.vocabulary import Flag
-from app.yarn import BobbinSpec, radius_left_mm
+from app.core.forecast import Reading
+from app.core.vocabulary import Flag
+from app.core.yarn import BobbinSpec, radius_left_mm
 
 
 @dataclass(frozen=True)

@@ -1,11 +1,12 @@
 """Patrol histories as a real shop gives them (issue 12): looms that stop, irregular patrols with charging
 gaps, bobbins swapped early or left empty, noisy and flagged readings. Pure; with known truth. Used by the
-forecasting benchmark (its default scenario) and tests; the gentle world of ``app.simulation.histories`` is one scenario
-among others.
+forecasting benchmark (its default scenario) and tests; the gentle world of ``app.simulation.histories`` is
+one scenario among others.
 
-The depletion law is the project's one (``app.forecast``'s physics, the same in ``app.simulation.histories`` and the
-simulated camera): a running loom draws yarn at a linear speed, so ``s = R^2 - r_core^2`` falls linearly
-while it runs (here at a per-spindle rate times the loom's speed factor) and stays flat while it stands.
+The depletion law is the project's one (``app.core.forecast``'s physics, the same in
+``app.simulation.histories`` and the simulated camera): a running loom draws yarn at a linear speed, so
+``s = R^2 - r_core^2`` falls linearly while it runs (here at a per-spindle rate times the loom's speed
+factor) and stays flat while it stands.
 """
 
 from __future__ import annotations
@@ -16,9 +17,9 @@ from datetime import datetime, timedelta
 
 import numpy as np
 
-from app.forecast import Reading
-from app.vocabulary import Flag
-from app.yarn import BobbinSpec, radius_left_mm
+from app.core.forecast import Reading
+from app.core.vocabulary import Flag
+from app.core.yarn import BobbinSpec, radius_left_mm
 
 SHIFT_HOURS = (6.0, 14.0, 22.0)
 

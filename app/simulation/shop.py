@@ -15,10 +15,10 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
+from app.core.vision.camera import StereoCalibration
+from app.core.yarn import radius_left_mm
 from app.layout import Layout
 from app.simulation.synth import Bobbin, Imaging, Scene, bobbin_roi, render_stereo
-from app.vision.camera import StereoCalibration
-from app.yarn import radius_left_mm
 
 EPOCH_S = 1_767_225_600.0  # 2026-01-01T00:00:00Z: phases count from here
 CORE_STUB_MM = 20.0  # core tube showing above and below the package

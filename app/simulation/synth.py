@@ -24,8 +24,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.vision.camera import StereoCalibration
-from app.vision.tone import srgb_levels
+from app.core.vision.camera import StereoCalibration
+from app.core.vision.tone import srgb_levels
 
 FloatArray = NDArray[np.float64]
 

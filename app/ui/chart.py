@@ -2,7 +2,7 @@
 
 The readings with their uncertainty bars (±2 sigma), flagged readings as hollow diamonds, bobbin changes as
 vertical lines, and the forecast from now to run-out with its interval. The forecast follows the
-project's depletion law (``app.yarn.radius_left_mm``): the loom draws yarn at a steady linear speed, so
+project's depletion law (``app.core.yarn.radius_left_mm``): the loom draws yarn at a steady linear speed, so
 ``s = R^2 - r_core^2`` falls linearly in time and the radius falls along a square root, steepest at the end.
 
 Drawn on the server, not by a chart script: the page stays a few kilobytes, works without a network, and
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from datetime import datetime, timedelta
 from html import escape
 
-from app.yarn import radius_left_mm
+from app.core.yarn import radius_left_mm
 
 WIDTH, HEIGHT = 960, 380
 MARGIN_LEFT, MARGIN_RIGHT, MARGIN_TOP, MARGIN_BOTTOM = 64, 24, 28, 44
@@ -46,7 +46,7 @@ class ChartChange:
 @dataclass(frozen=True)
 class ChartForecast:
     """The run-out line: from (``from_at``, ``s_mm2`` = R^2 - r_core^2) to the core at ``empty_at``
-    (``app.forecast.Forecast.line_from``), and the interval of the run-out time."""
+    (``app.core.forecast.Forecast.line_from``), and the interval of the run-out time."""
 
     from_at: datetime
     s_mm2: float

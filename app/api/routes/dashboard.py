@@ -11,9 +11,10 @@ from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep
 from app.api.errors import problem_responses
 from app.api.etags import conditional, weak_etag
 from app.api.views import build_plan
+from app.core.views import margin_view, prediction_view
+from app.core.vocabulary import Status
 from app.schemas import DashboardMachine, DashboardPublic, WorkerPublic
-from app.store import forecasts, last_measurement_at, margin_view, prediction_view, states, workers
-from app.vocabulary import Status
+from app.store import forecasts, last_measurement_at, states, workers
 
 router = APIRouter(tags=["dashboard"], responses=problem_responses(401, 422, 503))
 

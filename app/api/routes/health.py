@@ -10,7 +10,7 @@ from sqlalchemy import text
 
 from app.api.deps import SettingsDep
 from app.api.errors import problem_response, problem_responses
-from app.camera_health import camera_problem
+from app.core.camera_health import camera_problem
 from app.db.migrate import SchemaError, check_at_head
 from app.db.models import WorkerHeartbeat
 from app.store import camera_report, workers
@@ -27,7 +27,7 @@ def health() -> dict[str, str]:
 @router.get("/health/ready", response_model=None)
 def ready(request: Request, settings: SettingsDep, cameras: bool = True) -> JSONResponse | dict[str, object]:
     """Readiness: a real query, the schema at head, a layout, and every reporting worker's camera giving fresh
-    frames (``app.camera_health``: failed, stalled, a stale last frame, or none since the worker started).
+    frames (``app.core.camera_health``: failed, stalled, a stale last frame, or none since the worker started).
 
     ``cameras=false``: the service alone (the API container's health check: a stalled camera is the
     worker's problem, and the MES read still works)."""
@@ -66,7 +66,7 @@ def ready(request: Request, settings: SettingsDep, cameras: bool = True) -> JSON
 
 def _camera_summary(beat: WorkerHeartbeat, now: datetime, max_age_s: float) -> dict[str, object]:
     """What readiness says of one worker's camera: its state, the age of its last good frame (None: it never
-    had one), its counters since the worker started, and the problem, if any (``app.camera_health``)."""
+    had one), its counters since the worker started, and the problem, if any (``app.core.camera_health``)."""
     report = camera_report(beat)
     age = None if report.last_frame_at is None else round((now - report.last_frame_at).total_seconds(), 1)
     return {"worker_id": beat.worker_id, "camera_state": beat.camera_state, "last_frame_age_s": age,

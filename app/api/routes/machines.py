@@ -8,10 +8,12 @@ from fastapi import APIRouter
 
 from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, Writer, refuse_clock_ahead
 from app.api.errors import Problem, problem_responses
+from app.contract import as_utc
+from app.core.views import margin_view
+from app.core.vocabulary import MachineRun
 from app.layout import Layout, MachineSpec
 from app.schemas import MachineDetail, MachinePublic, MachineStateCreate, MachineStatePublic
-from app.store import as_utc, forecasts, margin_view, record_machine_state, states
-from app.vocabulary import MachineRun
+from app.store import forecasts, record_machine_state, states
 
 router = APIRouter(tags=["machines"], responses=problem_responses(400, 401, 403, 404, 413, 422, 503))
 

@@ -15,12 +15,12 @@ from app import measure_job
 from app.api.deps import LayoutDep, SettingsDep, Writer, require_spindle, write_session
 from app.api.errors import Problem, problem_responses
 from app.contract import MeasurementCreate, reading_fields
+from app.core.vision.errors import InputError
+from app.core.vision.imageio import image_dimensions, sniff_format
+from app.core.vision.localise import Roi
+from app.core.vision.measure import METHODS
+from app.core.vocabulary import Method, Source
 from app.store import Picture, store_with_picture
-from app.vision.errors import InputError
-from app.vision.imageio import image_dimensions, sniff_format
-from app.vision.localise import Roi
-from app.vision.measure import METHODS
-from app.vocabulary import Method, Source
 
 router = APIRouter(tags=["measure"], responses=problem_responses(400, 401, 403, 404, 413, 415, 422, 503))
 

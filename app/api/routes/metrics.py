@@ -8,7 +8,7 @@ from datetime import UTC, datetime
 from fastapi import APIRouter, Request, Response
 from prometheus_client import CONTENT_TYPE_LATEST, CollectorRegistry, Counter, Gauge, Histogram, generate_latest
 
-from app.camera_health import camera_problem
+from app.core.camera_health import camera_problem
 from app.store import camera_report, workers
 
 router = APIRouter(tags=["metrics"])

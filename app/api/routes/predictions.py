@@ -11,8 +11,9 @@ from fastapi import APIRouter, Query
 from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, query_time, require_spindle
 from app.api.errors import Problem, problem_responses
 from app.api.views import build_plan
+from app.core.views import prediction_view
 from app.schemas import PredictionPublic, SchedulePublic, VisitPublic
-from app.store import forecasts, prediction_view
+from app.store import forecasts
 
 router = APIRouter(tags=["predictions"], responses=problem_responses(401, 404, 422, 503))
 

@@ -8,7 +8,6 @@ from typing import Annotated
 from fastapi import APIRouter, Body, Header, Query, Response
 from sqlalchemy import func, select
 
-from app import forecast as fc
 from app.api.deps import (
     LayoutDep,
     LoopReaderDep,
@@ -22,6 +21,10 @@ from app.api.deps import (
 )
 from app.api.errors import Problem, problem_responses
 from app.api.etags import conditional, weak_etag
+from app.contract import as_utc
+from app.core import forecast as fc
+from app.core.views import margin_view
+from app.core.vocabulary import Source, Status
 from app.db.models import Measurement
 from app.schemas import (
     ChangePublic,
@@ -33,17 +36,14 @@ from app.schemas import (
 )
 from app.store import (
     UnknownSpindleError,
-    as_utc,
     changes,
     forecasts,
-    margin_view,
     readings_since,
     record_replacement,
     states,
     with_pictures,
 )
 from app.ui.chart import ChartChange, ChartForecast, ChartReading, spindle_chart
-from app.vocabulary import Source, Status
 
 router = APIRouter(tags=["spindles"], responses=problem_responses(400, 401, 403, 404, 413, 422, 503))
 

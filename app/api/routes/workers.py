@@ -10,7 +10,7 @@ from sqlalchemy.exc import IntegrityError
 
 from app.api.deps import Admin, Reader, SessionDep, SettingsDep, Writer, refuse_clock_ahead
 from app.api.errors import Problem, problem_responses
-from app.camera_health import camera_problem
+from app.core.camera_health import camera_problem
 from app.db.models import WorkerHeartbeat
 from app.schemas import WorkerHeartbeatCreate, WorkerPublic
 from app.settings import Settings

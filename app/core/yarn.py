@@ -18,9 +18,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
 
-from app.vocabulary import Flag, Shape, Status
+from app.core.vocabulary import Flag, Shape, Status
 
-__all__ = ["Status"]  # the spindle status is the vocabulary's; app.yarn says when each applies
+__all__ = ["Status"]  # the spindle status is the vocabulary's; app.core.yarn says when each applies
 
 
 @dataclass(frozen=True)

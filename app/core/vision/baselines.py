@@ -16,9 +16,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.vision.camera import StereoCalibration
-from app.vision.edges import Silhouette
-from app.vision.errors import MethodError
+from app.core.vision.camera import StereoCalibration
+from app.core.vision.edges import Silhouette
+from app.core.vision.errors import MethodError
 
 FloatArray = NDArray[np.float64]
 

@@ -23,10 +23,10 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.vision.limb import dark_limb_shift
-from app.vision.separate import MIN_SEPARATION, separating_plane, separation
-from app.vision.solver import EdgeLine
-from app.vision.tone import linear_light
+from app.core.vision.limb import dark_limb_shift
+from app.core.vision.separate import MIN_SEPARATION, separating_plane, separation
+from app.core.vision.solver import EdgeLine
+from app.core.vision.tone import linear_light
 
 FloatArray = NDArray[np.float64]
 

@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.vision.trace import Trace
+from app.core.vision.trace import Trace
 
 COLOURS = {
     "roi": (230, 230, 230), "band": (180, 180, 180), "candidate": (0, 220, 255), "chosen": (0, 200, 0),

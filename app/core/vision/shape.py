@@ -40,9 +40,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from app.vision.solver import EdgeLine, cross_section_basis, edge_planes, propagate, wedge_interior
-from app.vocabulary import Shape
-from app.yarn import frustum_volume_mm3, yarn_volume_mm3  # noqa: F401 - the one yarn-left model
+from app.core.vision.solver import EdgeLine, cross_section_basis, edge_planes, propagate, wedge_interior
+from app.core.vocabulary import Shape
+from app.core.yarn import frustum_volume_mm3, yarn_volume_mm3  # noqa: F401 - the one yarn-left model
 
 FloatArray = NDArray[np.float64]
 

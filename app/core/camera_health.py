@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from datetime import datetime
 
-from app.vocabulary import CameraState
+from app.core.vocabulary import CameraState
 
 FAULT_STATES: dict[str, str] = {CameraState.FAILED: "cannot be opened or read",
                 CameraState.STALLED: "gives no good frame (frozen, hung or dead)"}

@@ -3,7 +3,7 @@
 The pipeline records into a ``Trace`` when it is given one (``measure_rois(..., trace=t)``): the boxes it
 searched, every candidate outline with its score and what became of it, the edge points and fitted lines
 of each silhouette side, the solved axis, the core stubs, and the result or the reason for failure.
-``app.vision.draw`` turns a trace into a picture; the CLI's ``measure --debug DIR`` writes it, and the
+``app.core.vision.draw`` turns a trace into a picture; the CLI's ``measure --debug DIR`` writes it, and the
 service can return the same picture. Recording costs nothing when no trace is passed.
 """
 

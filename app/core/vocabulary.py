@@ -12,7 +12,7 @@ from enum import StrEnum
 
 
 class Status(StrEnum):
-    """A spindle's status for the MES and the operators (``app.yarn.status_of``), most urgent first."""
+    """A spindle's status for the MES and the operators (``app.core.yarn.status_of``), most urgent first."""
 
     EMPTY = "empty"
     CRITICAL = "critical"
@@ -23,7 +23,7 @@ class Status(StrEnum):
 
 
 class Shape(StrEnum):
-    """A measured package's shape (``app.vision.shape``); a layout's bobbin type is a cylinder or a cone."""
+    """A measured package's shape (``app.core.vision.shape``); a layout's bobbin type is a cylinder or a cone."""
 
     CYLINDER = "cylinder"
     CONE = "cone"
@@ -45,14 +45,14 @@ class Flag(StrEnum):
     SHAPE_MISMATCH = "shape_mismatch"  # a cone where the layout says cylinder, or the reverse
 
 
-# Readings used with a larger noise by the run-out model (app.forecast): they say roughly where the package
+# Readings used with a larger noise by the run-out model (app.core.forecast): they say roughly where the package
 # is, but not well enough to move the rate.
 DISTRUSTED = frozenset({Flag.LEFT_RIGHT_DISAGREE, Flag.SHAPE_INCONSISTENT, Flag.LOW_MATCH_SCORE,
                         Flag.PARTIAL_OCCLUSION, Flag.FRAMES_DISAGREE})
 
 
 class PredictionState(StrEnum):
-    """What the run-out model can say of a spindle (``app.forecast.forecast``)."""
+    """What the run-out model can say of a spindle (``app.core.forecast.forecast``)."""
 
     CONSUMING = "consuming"
     STOPPED = "stopped"

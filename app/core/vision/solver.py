@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from app.vision.errors import NoBobbinError
+from app.core.vision.errors import NoBobbinError
 
 FloatArray = NDArray[np.float64]
 

@@ -25,13 +25,13 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.vision import baselines
-from app.vision.camera import StereoCalibration, check_pair
-from app.vision.core_tube import Eye, columns_on_rows, find_core_tube
-from app.vision.edges import Silhouette, bend_px, find_edge_points, measure_silhouette, rectify_points
-from app.vision.errors import InputError, MethodError, NoBobbinError, VisionError
-from app.vision.localise import Candidate, Region, Roi, load_template, locate_bobbins
-from app.vision.shape import (
+from app.core.vision import baselines
+from app.core.vision.camera import StereoCalibration, check_pair
+from app.core.vision.core_tube import Eye, columns_on_rows, find_core_tube
+from app.core.vision.edges import Silhouette, bend_px, find_edge_points, measure_silhouette, rectify_points
+from app.core.vision.errors import InputError, MethodError, NoBobbinError, VisionError
+from app.core.vision.localise import Candidate, Region, Roi, load_template, locate_bobbins
+from app.core.vision.shape import (
     ConeFit,
     ShapeRules,
     ShapeVerdict,
@@ -40,8 +40,8 @@ from app.vision.shape import (
     fit_cone_with_covariance,
     yarn_volume_mm3,
 )
-from app.vision.side_pairs import locate_pairs
-from app.vision.solver import (
+from app.core.vision.side_pairs import locate_pairs
+from app.core.vision.solver import (
     CircleFit,
     EdgeLine,
     cross_section_basis,
@@ -49,8 +49,8 @@ from app.vision.solver import (
     fit_circle_with_covariance,
     wedge_interior,
 )
-from app.vision.trace import Trace
-from app.vocabulary import CoreSource, Flag, Method, Shape
+from app.core.vision.trace import Trace
+from app.core.vocabulary import CoreSource, Flag, Method, Shape
 
 FloatArray = NDArray[np.float64]
 
@@ -862,7 +862,7 @@ def measure_rois(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Stere
     """One outcome per ROI, in order: the measurement, or the ``VisionError`` saying why that spindle could
     not be measured. An empty creel position does not cost the other spindles of the frame their readings.
     A bad pair (sizes, calibration) or an ROI outside the image still raises for the whole frame.
-    With ``traces``, one ``Trace`` per ROI is appended to it (``app.vision.draw`` makes the picture)."""
+    With ``traces``, one ``Trace`` per ROI is appended to it (``app.core.vision.draw`` makes the picture)."""
     options = options or MeasureOptions()
     prep = _prepare(left, right, calib, options)
     for roi in rois:

@@ -32,8 +32,8 @@ from dataclasses import dataclass, field, replace
 from datetime import datetime, timedelta
 from typing import Literal
 
-from app.vocabulary import DISTRUSTED, PredictionState
-from app.yarn import BobbinSpec
+from app.core.vocabulary import DISTRUSTED, PredictionState
+from app.core.yarn import BobbinSpec
 
 State = PredictionState
 

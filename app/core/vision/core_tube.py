@@ -36,8 +36,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.vision.camera import StereoCalibration
-from app.vision.edges import Silhouette, measure_silhouette
+from app.core.vision.camera import StereoCalibration
+from app.core.vision.edges import Silhouette, measure_silhouette
 
 FloatArray = NDArray[np.float64]
 

@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.vision.errors import InputError
+from app.core.vision.errors import InputError
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")  # the file names of the formats accepted (folders of frames)
 MAX_PIXELS_DEFAULT = 40_000_000  # a 3840x1080 frame is 4.1 Mpx; this leaves room for any real camera

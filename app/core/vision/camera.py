@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.vision.errors import CalibrationError, InputError
+from app.core.vision.errors import CalibrationError, InputError
 
 FloatArray = NDArray[np.float64]
 

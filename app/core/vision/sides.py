@@ -14,7 +14,7 @@ the *same* line through a hundred rows and more. So, on a reduced image:
    out; short gaps bridged. No contour has to close, so a side that fades for a few rows, a neighbour touching the box
    or a background edge crossing the silhouette breaks nothing.
 
-``app.vision.side_pairs`` pairs the sides into package outlines. Everything here is in the reduced image's
+``app.core.vision.side_pairs`` pairs the sides into package outlines. Everything here is in the reduced image's
 pixels; the caller scales.
 """
 

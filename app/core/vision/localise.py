@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.vision.errors import InputError
+from app.core.vision.errors import InputError
 
 FloatArray = NDArray[np.float64]
 SEQUENCE_LENGTH = 128
@@ -148,7 +148,7 @@ def load_template(path: str | Path | None = None) -> FloatArray:
     """The centroid-distance template: from ``path`` (JSON written by ``save_template``) or the default."""
     try:
         if path is None:
-            text = resources.files("app.vision").joinpath("data/bobbin_template.json").read_text()
+            text = resources.files("app.core.vision").joinpath("data/bobbin_template.json").read_text()
         else:
             text = Path(path).read_text()
         data = json.loads(text)

@@ -16,8 +16,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.vision.localise import WORK_SCALE, Candidate, Region, Roi
-from app.vision.sides import TEXTURE_FACTOR, Side, find_sides, step_ratio, step_response
+from app.core.vision.localise import WORK_SCALE, Candidate, Region, Roi
+from app.core.vision.sides import TEXTURE_FACTOR, Side, find_sides, step_ratio, step_response
 
 MIN_PACKAGE_WIDTH_PX = 40  # full-resolution pixels: a 20 mm package radius at 1500 mm
 MAX_AXIS_SLOPE = 0.09  # dx/dy of the axis: 3 deg of roll, plus the perspective of a pitched camera

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from app.vision.tone import linear_light, srgb_levels
+from app.core.vision.tone import linear_light, srgb_levels
 
 FloatArray = NDArray[np.float64]
 

@@ -14,8 +14,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.vision.camera import StereoCalibration
-from app.vision.errors import CalibrationError
+from app.core.vision.camera import StereoCalibration
+from app.core.vision.errors import CalibrationError
 
 MIN_VIEWS = 5
 # A view is an outlier when its RMS is this many times the median view RMS and above the floor below.
