@@ -8,7 +8,7 @@ from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse
 from sqlalchemy import text
 
-from app.api.deps import SettingsDep
+from app.api.deps import SessionDep, SettingsDep
 from app.api.errors import problem_response, problem_responses
 from app.core.camera_health import camera_problem
 from app.db.migrate import SchemaError, check_at_head
@@ -25,7 +25,8 @@ def health() -> dict[str, str]:
 
 
 @router.get("/health/ready", response_model=None)
-def ready(request: Request, settings: SettingsDep, cameras: bool = True) -> JSONResponse | dict[str, object]:
+def ready(request: Request, settings: SettingsDep, session: SessionDep, cameras: bool = True
+          ) -> JSONResponse | dict[str, object]:
     """Readiness: a real query, the schema at head, a layout, and every reporting worker's camera giving fresh
     frames (``app.core.camera_health``: failed, stalled, a stale last frame, or none since the worker started).
 
@@ -52,8 +53,7 @@ def ready(request: Request, settings: SettingsDep, cameras: bool = True) -> JSON
     if not cameras:
         checks["camera"] = "not checked (cameras=false)"
         return {"status": "ready", "checks": checks, "workers": []}
-    with request.app.state.sessionmaker() as session:
-        beats = workers(session)
+    beats = workers(session)
     now = datetime.now(UTC)
     summaries = [_camera_summary(beat, now, settings.worker_frame_max_age_s) for beat in beats]
     for beat, summary in zip(beats, summaries, strict=True):

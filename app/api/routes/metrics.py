@@ -8,6 +8,7 @@ from datetime import UTC, datetime
 from fastapi import APIRouter, Request, Response
 from prometheus_client import CONTENT_TYPE_LATEST, CollectorRegistry, Counter, Gauge, Histogram, generate_latest
 
+from app.api.deps import SessionDep
 from app.core.camera_health import camera_problem
 from app.store import camera_report, workers
 
@@ -52,12 +53,11 @@ class Metrics:
 
 
 @router.get("/metrics", include_in_schema=False)
-def metrics(request: Request) -> Response:
+def metrics(request: Request, session: SessionDep) -> Response:
     m: Metrics = request.app.state.metrics
     settings = request.app.state.settings
     now = datetime.now(UTC)
-    with request.app.state.sessionmaker() as session:
-        beats = workers(session)
+    beats = workers(session)
     # The gauges hold the workers that report now: a retired worker's series go.
     for gauge in (m.frame_age, m.camera_ok, m.frames, m.skipped, m.restarts):
         gauge.clear()
