@@ -5,18 +5,19 @@ from __future__ import annotations
 from datetime import UTC, datetime, timedelta
 
 from app.core import schedule
-from app.core.forecast import Filter
+from app.core.forecast import Filter, Forecast
 from app.core.views import dues
 from app.layout import Layout
 from app.schemas import JobPublic, SchedulePublic, VisitPublic
 from app.settings import Settings
 
 
-def build_plan(layout: Layout, models: dict[str, Filter], settings: Settings, horizon: timedelta
-               ) -> SchedulePublic:
-    """The plan from every spindle's run-out model (``store.forecasts``)."""
-    now = datetime.now(UTC)
-    visits = schedule.plan(dues(layout, models, now), now, horizon,
+def build_plan(layout: Layout, models: dict[str, Filter], settings: Settings, horizon: timedelta,
+               now: datetime | None = None, forecasts: dict[str, Forecast] | None = None) -> SchedulePublic:
+    """The plan from every spindle's run-out model (``store.forecasts``); ``forecasts``: their forecasts,
+    already computed at ``now`` (``app.core.views.forecasts_at``)."""
+    now = now or datetime.now(UTC)
+    visits = schedule.plan(dues(layout, models, now, forecasts), now, horizon,
                            timedelta(seconds=settings.safety_lead_s), timedelta(seconds=settings.group_window_s))
     return SchedulePublic(generated_at=now, horizon_s=horizon.total_seconds(), visits=[_visit(v) for v in visits])
 

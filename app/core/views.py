@@ -17,10 +17,18 @@ from app.layout import Layout
 from app.schemas import MarginPublic, PredictionPublic
 
 
-def prediction_view(layout: Layout, spindle_id: str, model: fc.Filter | None, now: datetime) -> PredictionPublic:
-    """The run-out forecast of one spindle (pure)."""
+def forecasts_at(layout: Layout, models: dict[str, fc.Filter], now: datetime) -> dict[str, fc.Forecast]:
+    """Every spindle's forecast at ``now``, once: a view of many spindles (the dashboard) gives these to
+    each view below instead of having each compute its own."""
+    return {sid: fc.forecast(model, layout.spindles[sid].spec, now) for sid, model in models.items()
+            if sid in layout.spindles}
+
+
+def prediction_view(layout: Layout, spindle_id: str, model: fc.Filter | None, now: datetime,
+                    forecast: fc.Forecast | None = None) -> PredictionPublic:
+    """The run-out forecast of one spindle (pure); ``forecast``: already computed at ``now``."""
     sp = layout.spindles[spindle_id]
-    f = fc.forecast(model or fc.Filter(), sp.spec, now)
+    f = forecast or fc.forecast(model or fc.Filter(), sp.spec, now)
     return PredictionPublic(
         spindle=spindle_id, machine=sp.machine_id, position=sp.position, state=f.state,
         margin_mm=None if f.margin_mm is None else round(f.margin_mm, 3),
@@ -49,12 +57,13 @@ class StateView(Protocol):
 
 
 def margin_view(layout: Layout, spindle_id: str, state: StateView | None, now: datetime,
-                stale_after_s: float, model: fc.Filter | None = None) -> MarginPublic:
+                stale_after_s: float, model: fc.Filter | None = None, forecast: fc.Forecast | None = None
+                ) -> MarginPublic:
     """The MES view of one spindle from its latest state, the layout's bobbin type and its run-out model
-    (pure)."""
+    (pure); ``forecast``: the model's forecast, already computed at ``now``."""
     view = _margin_view(layout, spindle_id, state, now, stale_after_s)
-    if model is not None:
-        f = fc.forecast(model, layout.spindles[spindle_id].spec, now)
+    if forecast is not None or model is not None:
+        f = forecast or fc.forecast(model or fc.Filter(), layout.spindles[spindle_id].spec, now)
         view.prediction_state = f.state
         view.predicted_empty_at = f.empty_at
         view.predicted_empty_interval = list(f.empty_interval) if f.empty_interval else None
@@ -87,14 +96,16 @@ def _margin_view(layout: Layout, spindle_id: str, state: StateView | None, now: 
     )
 
 
-def dues(layout: Layout, models: dict[str, fc.Filter], now: datetime) -> list[schedule.Due]:
-    """Every spindle with a predicted run-out, as input to the replacement plan (pure)."""
+def dues(layout: Layout, models: dict[str, fc.Filter], now: datetime,
+         forecasts: dict[str, fc.Forecast] | None = None) -> list[schedule.Due]:
+    """Every spindle with a predicted run-out, as input to the replacement plan (pure); ``forecasts``: the
+    models' forecasts, already computed at ``now`` (``forecasts_at``)."""
     out = []
-    for sid, model in models.items():
+    made = forecasts if forecasts is not None else forecasts_at(layout, models, now)
+    for sid, f in made.items():
         sp = layout.spindles.get(sid)
         if sp is None:
             continue
-        f = fc.forecast(model, sp.spec, now)
         if f.empty_at is not None:
             low = f.empty_interval[0] if f.empty_interval else f.empty_at
             out.append(schedule.Due(sid, sp.machine_id, sp.row, sp.column, f.empty_at, low))

@@ -11,7 +11,7 @@ from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep
 from app.api.errors import problem_responses
 from app.api.etags import conditional, weak_etag
 from app.api.views import build_plan
-from app.core.views import margin_view, prediction_view
+from app.core.views import forecasts_at, margin_view, prediction_view
 from app.core.vocabulary import Status
 from app.schemas import DashboardMachine, DashboardPublic, WorkerPublic
 from app.store import forecasts, last_measurement_at, states, workers
@@ -42,7 +42,8 @@ def dashboard(layout: LayoutDep, session: SessionDep, settings: SettingsDep, _ca
 def _dashboard(layout: LayoutDep, session: SessionDep, settings: SettingsDep) -> DashboardPublic:
     now = datetime.now(UTC)
     found, models = states(session, layout.spindles), forecasts(session, layout.spindles)
-    views = {sid: margin_view(layout, sid, found.get(sid), now, settings.stale_after_s, models.get(sid))
+    made = forecasts_at(layout, models, now)  # once per spindle, for the views, the plan and the risks
+    views = {sid: margin_view(layout, sid, found.get(sid), now, settings.stale_after_s, forecast=made.get(sid))
              for sid in layout.spindles}
     counts: dict[str, int] = {name: 0 for name in _URGENCY}
     for v in views.values():
@@ -52,9 +53,9 @@ def _dashboard(layout: LayoutDep, session: SessionDep, settings: SettingsDep) ->
     machines = [DashboardMachine(id=m.id, row=m.row, column=m.column,
                                  spindles=[views[s] for s, sp in layout.spindles.items() if sp.machine_id == m.id])
                 for m in sorted(layout.machines, key=lambda m: (m.row, m.column))]
-    plan = build_plan(layout, models, settings, PLAN_HORIZON)
+    plan = build_plan(layout, models, settings, PLAN_HORIZON, now, made)
     soon = now + PLAN_HORIZON
-    at_risk = sorted((p for p in (prediction_view(layout, sid, m, now) for sid, m in models.items())
+    at_risk = sorted((p for p in (prediction_view(layout, sid, None, now, f) for sid, f in made.items())
                       if p.predicted_empty_at is not None and p.predicted_empty_at < soon),
                      key=lambda p: p.predicted_empty_at or soon)
     return DashboardPublic(
