@@ -75,10 +75,6 @@ def no_nul(value: str) -> str:
 ClientId = Annotated[str, StringConstraints(min_length=1, max_length=128), AfterValidator(no_nul)]
 Name = Annotated[str, StringConstraints(min_length=1, max_length=64), AfterValidator(no_nul)]
 Note = Annotated[str, StringConstraints(max_length=500), AfterValidator(no_nul)]
-# A flag is a word of the vocabulary (app.core.vocabulary.Flag), never free text: an unknown or misspelled flag
-# is a 422 naming the words allowed. (A misspelled one used to pass, and the run-out model did not know to
-# distrust its reading.)
-
 
 
 class RadiusProfile(_Model):
@@ -100,6 +96,8 @@ class Reading(_Model):
     margin_mm: float | None = Field(default=None, ge=-1000, lt=1000)
     uncertainty_mm: float = Field(ge=0, lt=1000)
     distance_mm: float | None = Field(default=None, gt=0, lt=100000)
+    # A flag is a word of the vocabulary, never free text: an unknown or misspelled one is a 422 naming the
+    # words allowed (a misspelled one used to pass, and the run-out model did not know to distrust it).
     flags: list[Flag] = Field(default_factory=list, max_length=len(Flag), description="words of the vocabulary only")
     method: Method = Method.GEOMETRIC
     shape: Shape | None = Field(
@@ -150,7 +148,6 @@ class MeasurementBatch(_Model):
     measurements: list[MeasurementCreate] = Field(min_length=1, max_length=1000)
 
 
-
 COUNTER_MAX = 2**31 - 1  # the database's INTEGER: a larger count is a 422, never an overflow (a 500)
 
 
@@ -161,13 +158,10 @@ class WorkerHeartbeatCreate(_Model):
     camera_state: CameraState
     queue_length: int = Field(ge=0, le=100_000_000, description="measurements waiting in the worker's queue")
     last_station: Name | None = None
-    errors: list[Note] = Field(default_factory=list, max_length=20,
-                                                                description="recent problems, newest last")
+    errors: list[Note] = Field(default_factory=list, max_length=20, description="recent problems, newest last")
     started_at: UtcInput | None = Field(default=None, description="when the worker started (its counters' origin)")
     frames: int = Field(default=0, ge=0, le=COUNTER_MAX, description="good frames handed over since the start")
     skipped: dict[Annotated[str, Field(min_length=1, max_length=32, pattern=r"^[A-Za-z][A-Za-z0-9 _.-]*$")],
                   Annotated[int, Field(ge=0, le=COUNTER_MAX)]] = Field(
         default_factory=dict, max_length=16, description="frames skipped since the start, by reason")
     restarts: int = Field(default=0, ge=0, le=COUNTER_MAX, description="watchdog restarts since the start")
-
-

@@ -6,24 +6,7 @@ from typing import Generic, Literal, TypeVar
 
 from pydantic import BaseModel, Field
 
-from app.contract import (  # noqa: F401 - the wire types, re-exported for the routes
-    COUNTER_MAX,
-    ClientId,
-    MeasurementBatch,
-    MeasurementCreate,
-    Name,
-    Note,
-    RadiusProfile,
-    UtcInput,
-    UtcPredicted,
-    UtcTime,
-    WorkerHeartbeatCreate,
-    _Model,
-    in_utc,
-    iso_utc,
-    iso_utc_second,
-    no_nul,
-)
+from app.contract import ClientId, Name, Note, UtcInput, UtcPredicted, UtcTime, _Model
 from app.core.vocabulary import MachineRun, PredictionState, Status
 
 T = TypeVar("T")

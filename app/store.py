@@ -15,7 +15,7 @@ from sqlalchemy import bindparam, delete, func, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from app.contract import READING_FIELDS, as_utc
+from app.contract import READING_FIELDS, MeasurementCreate, WorkerHeartbeatCreate, as_utc
 from app.core import forecast as fc
 from app.core.camera_health import CameraReport
 from app.core.views import StateView
@@ -35,7 +35,7 @@ from app.db.models import (
     WorkerHeartbeat,
 )
 from app.layout import Layout
-from app.schemas import MeasurementCreate, StoredItem, WorkerHeartbeatCreate
+from app.schemas import StoredItem
 
 
 class UnknownSpindleError(Exception):

@@ -46,6 +46,17 @@ def demo_render(true_calibration):
     return scene, render_stereo(true_calibration, scene)
 
 
+@pytest.fixture(scope="session")
+def frame_jpeg(demo_render) -> bytes:
+    """The demo scene as the camera sends it: one side-by-side JPEG (the uploads of POST /measure)."""
+    import cv2
+
+    _, render = demo_render
+    ok, buf = cv2.imencode(".jpg", render.side_by_side(), [cv2.IMWRITE_JPEG_QUALITY, 90])
+    assert ok
+    return bytes(buf.tobytes())
+
+
 # --------------------------------------------------------------------------------------------------
 # The service: databases and a real uvicorn process on loopback
 # --------------------------------------------------------------------------------------------------

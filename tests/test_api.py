@@ -216,14 +216,6 @@ def test_metrics(server: Server) -> None:
 # POST /measure
 # --------------------------------------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def frame_jpeg(demo_render) -> bytes:
-    _, render = demo_render
-    ok, buf = cv2.imencode(".jpg", render.side_by_side(), [cv2.IMWRITE_JPEG_QUALITY, 90])
-    assert ok
-    return buf.tobytes()
-
-
 def test_measure_upload_and_store(server: Server, frame_jpeg: bytes) -> None:
     before = _count(server, "M1-4")
     r = httpx.post(server.url + "/measure", headers=W, timeout=60,

@@ -69,9 +69,9 @@ def _populate(database_url: str, layout_yaml: str, folder: Path) -> None:
     """A shop with history in every table, written through the store as the service writes it."""
     from datetime import UTC, datetime, timedelta
 
+    from app.contract import MeasurementCreate, WorkerHeartbeatCreate
     from app.db.engine import make_sessionmaker
     from app.layout import load_layout
-    from app.schemas import MeasurementCreate, WorkerHeartbeatCreate
     from app.store import (
         Picture,
         record_heartbeat,

@@ -32,14 +32,6 @@ def server(request, tmp_path_factory) -> Iterator[Server]:
             stop_server(srv)
 
 
-@pytest.fixture(scope="module")
-def frame_jpeg(demo_render) -> bytes:
-    _, render = demo_render
-    ok, buf = cv2.imencode(".jpg", render.side_by_side(), [cv2.IMWRITE_JPEG_QUALITY, 90])
-    assert ok
-    return buf.tobytes()
-
-
 def _reading(client_id: str, spindle: str, at: datetime, radius: float, flags: list[str] | None = None) -> dict:
     return {"client_id": client_id, "spindle_id": spindle, "measured_at": at.isoformat(), "radius_mm": radius,
             "core_radius_mm": 19.0, "core_source": "measured", "margin_mm": radius - 19.0, "uncertainty_mm": 0.08,

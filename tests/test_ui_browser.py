@@ -14,7 +14,6 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import cv2
 import httpx
 import pytest
 
@@ -147,11 +146,10 @@ def test_spindle_chart_renders(shop: Server, browser: Any) -> None:
     assert _console_errors(browser) == []
 
 
-def test_upload_form_returns_the_annotated_picture(shop: Server, browser: Any, demo_render, tmp_path: Path
+def test_upload_form_returns_the_annotated_picture(shop: Server, browser: Any, frame_jpeg: bytes, tmp_path: Path
                                                    ) -> None:
-    _, render = demo_render
     frame = tmp_path / "frame.jpg"
-    assert cv2.imwrite(str(frame), render.side_by_side(), [cv2.IMWRITE_JPEG_QUALITY, 90])
+    frame.write_bytes(frame_jpeg)
     browser.get(shop.url + "/ui/measure")
     form = _wait("the form", lambda: browser.find_elements(By.ID, "measure-form"))[0]
     form.find_element(By.NAME, "frame").send_keys(str(frame))

@@ -24,12 +24,11 @@ from typing import Any, Protocol
 
 from pydantic import ValidationError
 
-from app.contract import MeasurementCreate, WorkerHeartbeatCreate, reading_fields
+from app.contract import MeasurementCreate, WorkerHeartbeatCreate, iso_utc, reading_fields
 from app.core.vision.camera import StereoCalibration, split_side_by_side
 from app.core.vision.errors import VisionError
 from app.core.vision.measure import BobbinMeasurement, MeasureOptions, measure_rois
 from app.core.vocabulary import CameraState, Method, Source
-from app.schemas import iso_utc
 from worker.capture import Capture, CapturedFrame
 from worker.fuse import fuse
 from worker.plan import PatrolPlan, Station

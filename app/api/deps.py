@@ -20,13 +20,13 @@ from sqlalchemy import Engine
 from sqlalchemy.orm import Session
 
 from app.api.errors import Problem, clock_ahead
+from app.contract import in_utc
 from app.core.forecast import Filter
 from app.core.views import StateView
 from app.core.yarn import ahead_of_clock
 from app.db.async_pg import AsyncReadPool
 from app.db.engine import SQLITE_LOOP_READ_TIMEOUT_MS, make_engine
 from app.layout import Layout
-from app.schemas import in_utc
 from app.settings import ROLES, Settings, hash_key
 from app.store import MARGIN_INPUTS, margin_inputs, margin_inputs_of
 

@@ -13,7 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from app.schemas import iso_utc
+from app.contract import iso_utc
 
 log = logging.getLogger("yarn_margin.api")
 

@@ -12,6 +12,11 @@ from app.schemas import JobPublic, SchedulePublic, VisitPublic
 from app.settings import Settings
 
 
+def picture_url(measurement_id: int) -> str:
+    """Where a stored reading's annotated picture is served (``GET /measurements/{id}/picture``)."""
+    return f"/measurements/{measurement_id}/picture"
+
+
 def build_plan(layout: Layout, models: dict[str, Filter], settings: Settings, horizon: timedelta,
                now: datetime | None = None, forecasts: dict[str, Forecast] | None = None) -> SchedulePublic:
     """The plan from every spindle's run-out model (``store.forecasts``); ``forecasts``: their forecasts,

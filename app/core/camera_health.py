@@ -16,7 +16,7 @@ from datetime import datetime
 from app.core.vocabulary import CameraState
 
 FAULT_STATES: dict[str, str] = {CameraState.FAILED: "cannot be opened or read",
-                CameraState.STALLED: "gives no good frame (frozen, hung or dead)"}
+                                CameraState.STALLED: "gives no good frame (frozen, hung or dead)"}
 
 
 @dataclass(frozen=True)

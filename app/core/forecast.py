@@ -13,7 +13,7 @@ updates it on every stored measurement), it weights every reading by its own unc
 innovation gives the tests for outliers and bobbin changes for free. The paper's monocular reference fuses
 measured diameters with a consumption-rate estimate in the same spirit.
 
-- Outliers: a reading flagged by the measurement core (see ``DISTRUST_FLAGS``), or whose innovation is
+- Outliers: a reading flagged by the measurement core (see ``app.core.vocabulary.DISTRUSTED``), or whose innovation is
   beyond ``OUTLIER_SIGMA`` standard deviations *downwards* (a package cannot lose yarn that fast), is not
   used; three consistent rejected readings in a row mean the model was wrong, and it restarts from them.
 - Bobbin changes: a reading above the last filtered level by more than ``CHANGE_SIGMA`` sigmas and
@@ -35,11 +35,8 @@ from typing import Literal
 from app.core.vocabulary import DISTRUSTED, PredictionState
 from app.core.yarn import BobbinSpec
 
-State = PredictionState
-
-# Flags whose readings are used with FLAG_NOISE times their stated sigma (not dropped: a flagged reading still
-# says roughly where the package is, and the first reading after a swap is often flagged).
-DISTRUST_FLAGS = DISTRUSTED
+# Readings with a DISTRUSTED flag are used with FLAG_NOISE times their stated sigma (not dropped: a flagged
+# reading still says roughly where the package is, and the first reading after a swap is often flagged).
 FLAG_NOISE = 2.5
 OUTLIER_SIGMA = 5.0
 CHANGE_SIGMA = 6.0
@@ -158,7 +155,7 @@ def observe(f: Filter, r: Reading, spec: BobbinSpec) -> Update:
     core = r.core_radius_mm if r.core_radius_mm is not None else spec.core_radius_mm
     z = r.radius_mm**2 - core**2
     var_z = (2 * max(r.radius_mm, core) * max(r.uncertainty_mm, 0.01)) ** 2
-    if set(r.flags) & DISTRUST_FLAGS:
+    if set(r.flags) & DISTRUSTED:
         var_z *= FLAG_NOISE**2  # used, with more noise: never trusted to start a change on its own
     if f.t is None:
         return Update(_restart(f, r.measured_at, z, var_z, change=False), True, "restart")
@@ -322,7 +319,7 @@ def machine_state(f: Filter, running: bool, since: datetime) -> Filter:
 
 @dataclass(frozen=True)
 class Forecast:
-    state: State
+    state: PredictionState
     margin_mm: float | None
     rate_mm2_per_h: float | None
     rate_g_per_h: float | None
@@ -382,7 +379,7 @@ def forecast(f: Filter, spec: BobbinSpec, now: datetime) -> Forecast:
     if rate is None and f.last_rate is not None and f.last_rate < 0 and f.learned < 2:
         rate = f.last_rate  # a new bobbin not yet seen running: the loom's last rate
     stood = f.machine_stood_since if f.machine_stood_since is not None else f.stood_since
-    state: State
+    state: PredictionState
     if rate is None:
         state = PredictionState.INSUFFICIENT_DATA
     elif stood is not None:

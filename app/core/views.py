@@ -101,11 +101,9 @@ def dues(layout: Layout, models: dict[str, fc.Filter], now: datetime,
     """Every spindle with a predicted run-out, as input to the replacement plan (pure); ``forecasts``: the
     models' forecasts, already computed at ``now`` (``forecasts_at``)."""
     out = []
-    made = forecasts if forecasts is not None else forecasts_at(layout, models, now)
+    made = forecasts if forecasts is not None else forecasts_at(layout, models, now)  # spindles of the layout only
     for sid, f in made.items():
-        sp = layout.spindles.get(sid)
-        if sp is None:
-            continue
+        sp = layout.spindles[sid]
         if f.empty_at is not None:
             low = f.empty_interval[0] if f.empty_interval else f.empty_at
             out.append(schedule.Due(sid, sp.machine_id, sp.row, sp.column, f.empty_at, low))

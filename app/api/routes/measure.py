@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import base64
+import logging
 import uuid
 from datetime import UTC, datetime
 from typing import Annotated, Any
@@ -14,6 +15,7 @@ from starlette.concurrency import run_in_threadpool
 from app import measure_job
 from app.api.deps import LayoutDep, SettingsDep, Writer, require_spindle, write_session
 from app.api.errors import Problem, problem_responses
+from app.api.views import picture_url
 from app.contract import MeasurementCreate, reading_fields
 from app.core.vision.errors import InputError
 from app.core.vision.imageio import image_dimensions, sniff_format
@@ -22,6 +24,7 @@ from app.core.vision.measure import METHODS
 from app.core.vocabulary import Method, Source
 from app.store import Picture, store_with_picture
 
+log = logging.getLogger("yarn_margin.api")
 router = APIRouter(tags=["measure"], responses=problem_responses(400, 401, 403, 404, 413, 415, 422, 503))
 
 RETRY_AFTER_S = "5"
@@ -117,20 +120,23 @@ async def measure(
             else "the uploaded calibration", settings.picture_max_bytes if overlay else None)
     finally:
         state.measure_in_flight -= 1
+    if "picture_problem" in outcome:
+        log.warning("POST /measure: no picture: %s", outcome["picture_problem"])
     picture = _picture(outcome.get("picture"))
+    shown = None if picture is None else {"picture": _public(picture)}  # encoded once, for any answer
     if "error" in outcome:
         state.metrics.measure_failures.labels(outcome.get("kind", "error")).inc()
         raise Problem(422, "Measurement failed", outcome["error"], field=outcome.get("field"),
-                      kind="measurement-failed", extra=None if picture is None else {"picture": _public(picture)})
+                      kind="measurement-failed", extra=shown)
     result: dict[str, Any] = outcome["result"]
-    if picture is not None:
-        result["picture"] = _public(picture)
+    if shown is not None:
+        result.update(shown)
     result["stored_ids"] = []
     if spindle_id is not None:
         if len(result["bobbins"]) != 1:
             raise Problem(422, "Measurement failed", f"{len(result['bobbins'])} bobbins found; to store a "
                           "measurement for one spindle, give the ROI of that spindle", field="roi",
-                          kind="ambiguous", extra=None if picture is None else {"picture": _public(picture)})
+                          kind="ambiguous", extra=shown)
         b = result["bobbins"][0]
         item = MeasurementCreate(client_id=f"adhoc-{uuid.uuid4()}", spindle_id=spindle_id,
                                  measured_at=datetime.now(UTC), source=Source.ADHOC, method=result["method"],
@@ -141,7 +147,7 @@ async def measure(
         state.metrics.measurements_stored.inc(1)
         result["stored_ids"] = [stored.id]
         if picture is not None and settings.pictures_kept > 0:
-            result["picture"]["url"] = f"/measurements/{stored.id}/picture"
+            result["picture"]["url"] = picture_url(stored.id)
     return result
 
 

@@ -9,7 +9,8 @@ from fastapi import APIRouter, Path, Request, Response
 
 from app.api.deps import LayoutDep, Reader, SessionDep, SettingsDep, Writer, refuse_clock_ahead
 from app.api.errors import Problem, problem_responses
-from app.schemas import BatchResult, MeasurementBatch
+from app.contract import MeasurementBatch
+from app.schemas import BatchResult
 from app.store import UnknownSpindleError, picture_of, store_measurements
 
 router = APIRouter(tags=["measurements"], responses=problem_responses(400, 401, 403, 404, 413, 422, 503))

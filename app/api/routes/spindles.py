@@ -21,6 +21,7 @@ from app.api.deps import (
 )
 from app.api.errors import Problem, problem_responses
 from app.api.etags import conditional, weak_etag
+from app.api.views import picture_url
 from app.contract import as_utc
 from app.core import forecast as fc
 from app.core.views import margin_view
@@ -103,7 +104,7 @@ def history(spindle_id: str, layout: LayoutDep, session: SessionDep, _caller: Re
     pictured = with_pictures(session, [m.id for m in items if m.source == Source.ADHOC])
     for m in items:
         if m.id in pictured:
-            m.picture_url = f"/measurements/{m.id}/picture"
+            m.picture_url = picture_url(m.id)
     return Page[MeasurementPublic](items=items, total=total, offset=offset, limit=limit)
 
 
@@ -124,7 +125,7 @@ def chart(spindle_id: str, layout: LayoutDep, session: SessionDep, _caller: Read
         else now - timedelta(hours=hours)
     pictured = with_pictures(session, [r.id for r in rows if r.source == Source.ADHOC])
     readings = [ChartReading(as_utc(r.measured_at), r.radius_mm, r.uncertainty_mm, tuple(r.flags or ()),
-                             f"/measurements/{r.id}/picture" if r.id in pictured else None) for r in rows]
+                             picture_url(r.id) if r.id in pictured else None) for r in rows]
     found = [ChartChange(c["changed_at"], str(c["source"])) for c in changes(session, spindle_id, CHART_READINGS)]  # type: ignore[arg-type]
     f = fc.forecast(forecasts(session, [spindle_id]).get(spindle_id) or fc.Filter(), sp.spec, now)
     line = None

@@ -15,7 +15,7 @@ from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse, Resp
 from fastapi.templating import Jinja2Templates
 
 from app import __version__
-from app.api.deps import LayoutDep, SettingsDep, require_spindle
+from app.api.deps import LayoutDep, require_spindle
 
 UI_DIR = Path(__file__).resolve().parents[2] / "ui"
 STATIC_DIR = UI_DIR / "static"
@@ -51,7 +51,7 @@ async def favicon() -> FileResponse:
 
 
 @router.get("/ui", response_class=HTMLResponse)
-async def shop(request: Request, _settings: SettingsDep) -> Response:
+async def shop(request: Request) -> Response:
     """The shop floor: every creel position coloured and labelled by status, the plan, the cameras."""
     return _page(request, "shop.html")
 

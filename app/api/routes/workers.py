@@ -10,9 +10,10 @@ from sqlalchemy.exc import IntegrityError
 
 from app.api.deps import Admin, Reader, SessionDep, SettingsDep, Writer, refuse_clock_ahead
 from app.api.errors import Problem, problem_responses
+from app.contract import WorkerHeartbeatCreate
 from app.core.camera_health import camera_problem
 from app.db.models import WorkerHeartbeat
-from app.schemas import WorkerHeartbeatCreate, WorkerPublic
+from app.schemas import WorkerPublic
 from app.settings import Settings
 from app.store import camera_report, record_heartbeat, retire_worker, workers
 
