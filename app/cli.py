@@ -25,6 +25,7 @@ from app.core.vision.localise import Roi, load_template, save_template, template
 from app.core.vision.measure import METHODS, MeasureOptions, measure_stereo
 from app.core.vision.trace import Trace
 from app.core.vocabulary import Method
+from app.settings import ServiceSettings, WorkerSettings
 from worker.plan import PatrolPlan, load_plan
 
 EXIT_OK, EXIT_INPUT, EXIT_USAGE = 0, 1, 2
@@ -328,32 +329,38 @@ def _examples() -> Path:
     return folder
 
 
-def _demo_environment() -> str:
-    """Settings of the demo, unless the environment sets them; returns the fresh writer key it made."""
+def _demo_settings(service: ServiceSettings, worker: WorkerSettings) -> tuple[ServiceSettings, WorkerSettings]:
+    """The demo's settings: the example shop and patrol plan, open reads, the schema upgraded at start and
+    ``POST /measure`` measuring with the simulated camera's calibration, except where the environment (or
+    the settings file) says otherwise; the worker key is always a fresh one, made by ``_with_worker_key``."""
     examples = _examples()
-    defaults = {"YARN_LAYOUT": str(examples / "layout.yaml"), "YARN_PATROL": str(examples / "patrol.yaml"),
-                "YARN_PUBLIC_READ": "true", "YARN_AUTO_UPGRADE": "true", "YARN_WORKER_ID": "demo-robot"}
-    if "YARN_CALIBRATION" not in os.environ:  # POST /measure measures with the simulated camera's calibration
-        defaults["YARN_CALIBRATION"] = str(demo_calibration(Path("data")))
-    for name, value in defaults.items():
-        os.environ.setdefault(name, value)
-    os.environ.pop("YARN_WORKER_KEY", None)  # the demo always prints a key of its own
-    return _worker_key_for_serve()
+    service_demo: dict[str, object] = {"layout": examples / "layout.yaml", "public_read": True,
+                                       "auto_upgrade": True}
+    if "calibration" not in service.given():
+        service_demo["calibration"] = demo_calibration(Path("data"))
+    worker_demo: dict[str, object] = {"layout": examples / "layout.yaml", "patrol": examples / "patrol.yaml",
+                                      "worker_id": "demo-robot"}
+    service = ServiceSettings.load(**{k: v for k, v in service_demo.items() if k not in service.given()})
+    worker = WorkerSettings.load(**{k: v for k, v in worker_demo.items() if k not in worker.given()},
+                                 worker_key=None)
+    return service, worker
 
 
-def _worker_key_for_serve() -> str:
-    """The key the worker started by `serve` uses: YARN_WORKER_KEY, or a fresh writer key added to the API."""
+def _with_worker_key(service: ServiceSettings, worker: WorkerSettings) -> tuple[ServiceSettings, WorkerSettings]:
+    """The worker that ``serve`` starts needs a writer key: ``YARN_WORKER_KEY``, or a fresh one, whose entry
+    is added to the API's keys for this run only (it is printed, never stored)."""
     import secrets
 
-    from app.settings import hash_key
+    from app.settings import ApiKey, hash_key
 
-    key = os.environ.get("YARN_WORKER_KEY")
-    if not key:
-        key = secrets.token_urlsafe(24)
-        os.environ["YARN_WORKER_KEY"] = key
-        entries = [e for e in os.environ.get("YARN_API_KEYS", "").split(",") if e.strip()]
-        os.environ["YARN_API_KEYS"] = ",".join([*entries, f"writer:{hash_key(key)}"])
-    return key
+    if worker.worker_key:
+        return service, worker
+    key = secrets.token_urlsafe(24)
+    service_given = {k: getattr(service, k) for k in service.model_fields_set}
+    worker_given = {k: getattr(worker, k) for k in worker.model_fields_set}
+    service = ServiceSettings.load(**{**service_given,
+                                      "api_keys": [*service.api_keys, ApiKey(role="writer", sha256=hash_key(key))]})
+    return service, WorkerSettings.load(**{**worker_given, "worker_key": key})
 
 
 class _Terminated(Exception):
@@ -369,45 +376,40 @@ def cmd_serve(args: argparse.Namespace) -> int:
     import signal
     import subprocess
 
-    import uvicorn
-
     from app.lifeline import die_with_parent_gently
     from app.main import create_app
-    from app.settings import load_settings
 
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     if args.workers < 1:
         raise CommandError("--workers must be at least 1")
-    demo_key = _demo_environment() if args.demo else None
-    settings = load_settings()
-    worker: subprocess.Popen[bytes] | None = None
+    service, worker_settings = ServiceSettings.load(), WorkerSettings.load()
+    if args.demo:
+        service, worker_settings = _demo_settings(service, worker_settings)
     plan: PatrolPlan | None = None
-    if settings.patrol is not None:
-        _worker_key_for_serve()
-        settings = load_settings()
-        plan = _checked_plan(settings.patrol or Path(), settings.layout)
-    app = create_app(settings)  # settings, schema and layout are checked here, before the port opens
-    if plan is not None and settings.patrol is not None:
+    if worker_settings.patrol is not None:
+        plan = _checked_plan(worker_settings.patrol, worker_settings.layout)
+        service, worker_settings = _with_worker_key(service, worker_settings)
+    app = create_app(service)  # settings, schema and layout are checked here, before the port opens
+    worker: subprocess.Popen[bytes] | None = None
+    if plan is not None and worker_settings.patrol is not None:
         host = "127.0.0.1" if args.host in ("0.0.0.0", "::", "localhost") else args.host
-        cmd = [sys.executable, "-m", "app.cli", "worker", "--plan", str(settings.patrol),
-               "--api", f"http://{host}:{args.port}", "--log-level", args.log_level]
-        # The environment (YARN_WORKER_KEY, ...) is inherited.
-        worker = subprocess.Popen(cmd, preexec_fn=die_with_parent_gently if sys.platform == "linux" else None)
+        cmd = [sys.executable, "-m", "app.cli", "worker", "--api", f"http://{host}:{args.port}",
+               "--log-level", args.log_level]
+        # The worker's settings, as validated here, travel in its own environment (not this process's).
+        env = {**os.environ, **worker_settings.environment()}
+        worker = subprocess.Popen(cmd, env=env,
+                                  preexec_fn=die_with_parent_gently if sys.platform == "linux" else None)
         print(f"worker started (pid {worker.pid}): {len(plan.stations)} stations, camera {plan.camera.source}",
               flush=True)
-    if demo_key is not None:
+    if args.demo:
         print(f"Yarn Margin demo: the shop page http://{args.host}:{args.port}/ui (reads need no key; JSON: "
               "/dashboard)\n"
-              f"writer key for POST requests (X-API-Key): {demo_key}", flush=True)
+              f"writer key for POST requests (X-API-Key): {worker_settings.worker_key}", flush=True)
     # uvicorn re-raises the SIGTERM it shut down on once it is done; with the default handler that would
     # end this process before the finally block could stop the worker (found orphaned workers this way).
     signal.signal(signal.SIGTERM, _raise_terminated)
     try:
-        if args.workers == 1:
-            uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)
-        else:  # each worker process builds its own app from the same (already validated) environment
-            uvicorn.run("app.main:app", host=args.host, port=args.port, log_level=args.log_level,
-                        workers=args.workers)
+        _run_server(app, service, args)
     except _Terminated:
         pass
     finally:
@@ -418,6 +420,28 @@ def cmd_serve(args: argparse.Namespace) -> int:
             except subprocess.TimeoutExpired:
                 worker.kill()
     return EXIT_OK
+
+
+def _run_server(app: object, settings: ServiceSettings, args: argparse.Namespace) -> None:
+    """uvicorn on ``app``; with ``--workers N``, N server processes, each building its app from ``settings``.
+
+    uvicorn's own ``run(..., workers=N)`` accepts only an import string, whose module would read its settings
+    from the environment again, without what this command decided (the demo's layout, the worker's key).
+    So the processes are started by uvicorn's supervisor with a factory that carries the validated settings:
+    the supervisor pickles its config into each spawned process."""
+    import functools
+
+    import uvicorn
+    from uvicorn.supervisors import Multiprocess
+
+    from app.main import create_app
+
+    if args.workers == 1:
+        uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)  # type: ignore[arg-type]
+        return
+    config = uvicorn.Config(functools.partial(create_app, settings), factory=True, host=args.host, port=args.port,
+                            log_level=args.log_level, workers=args.workers)
+    Multiprocess(config, sockets=[config.bind_socket()]).run()
 
 
 def _checked_plan(plan_path: Path, layout_path: Path | None) -> PatrolPlan:
@@ -438,12 +462,11 @@ def cmd_worker(args: argparse.Namespace) -> int:
     import logging
     import socket
 
-    from app.settings import load_settings
     from worker.runner import Worker
 
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     logging.getLogger("httpx").setLevel(logging.WARNING)  # one line per request is noise; the sender logs changes
-    settings = load_settings()
+    settings = WorkerSettings.load()
     plan_path = args.plan or settings.patrol
     if plan_path is None:
         raise CommandError("no patrol plan: give --plan FILE or set YARN_PATROL")
@@ -462,9 +485,8 @@ def cmd_worker(args: argparse.Namespace) -> int:
 def cmd_db(args: argparse.Namespace) -> int:
     from app.db import migrate
     from app.db.engine import make_engine
-    from app.settings import load_settings
 
-    url = load_settings().database_url
+    url = ServiceSettings.load().database_url
     if args.action == "upgrade":
         migrate.upgrade(url, args.revision or "head")
     elif args.action == "downgrade":

@@ -40,14 +40,14 @@ from app.db.gate import WriteGate
 from app.db.migrate import SchemaError, check_at_head, upgrade
 from app.layout import Layout, LayoutError, load_layout
 from app.lifeline import die_with_parent
-from app.settings import Settings, SettingsError, load_settings
+from app.settings import ServiceSettings, SettingsError
 from app.store import sync_layout
 
 log = logging.getLogger("yarn_margin")
 GZIP_MIN_BYTES = 4096
 
 
-def _prepare_database(settings: Settings) -> None:
+def _prepare_database(settings: ServiceSettings) -> None:
     engine = make_engine(settings.database_url)
     try:
         if settings.auto_upgrade:
@@ -57,7 +57,7 @@ def _prepare_database(settings: Settings) -> None:
         engine.dispose()
 
 
-def create_app(settings: Settings | None = None, *, refuse_old_schema: bool = True) -> FastAPI:
+def create_app(settings: ServiceSettings | None = None, *, refuse_old_schema: bool = True) -> FastAPI:
     """Build the service. Settings are validated, the schema checked (or upgraded with YARN_AUTO_UPGRADE)
     and the layout loaded here, so that a bad start fails at once with a clear message.
 
@@ -65,7 +65,7 @@ def create_app(settings: Settings | None = None, *, refuse_old_schema: bool = Tr
     message): a schema that is behind starts the service degraded instead. ``/health`` answers,
     ``/health/ready`` is 503 naming the command to run, every other route is 503 problem+json, and the
     service recovers by itself once the schema is at head."""
-    settings = settings or load_settings()
+    settings = settings or ServiceSettings.load()
     schema_problem: str | None = None
     try:
         _prepare_database(settings)
@@ -139,7 +139,7 @@ class _SchemaGate:
 
     RECHECK_S = 5.0
 
-    def __init__(self, problem: str | None, settings: Settings, layout: Layout | None) -> None:
+    def __init__(self, problem: str | None, settings: ServiceSettings, layout: Layout | None) -> None:
         self.problem, self.settings, self.layout = problem, settings, layout
         self._checked_at = time.monotonic()
 

@@ -1,7 +1,11 @@
-"""The service's one settings object: environment variables prefixed ``YARN_``, or an optional settings file.
+"""Settings, one object per deployable: ``ServiceSettings`` for the API (``yarn-margin serve``, ``db``) and
+``WorkerSettings`` for the capture worker (``yarn-margin worker``). Both read environment variables
+prefixed ``YARN_`` and an optional settings file (``YARN_SETTINGS_FILE``, .env format) that may hold the
+settings of both; environment variables win.
 
-Every setting is documented in ``docs/settings.md``; a bad value stops the service at start with a
-message that names the setting.
+Every setting is documented in ``docs/settings.md``; a bad value stops the command at start with a
+message that names the setting. The CLI builds the objects and passes them in; nothing writes
+``os.environ`` (issue 15): a worker that ``serve`` starts gets its settings in its own environment.
 """
 
 from __future__ import annotations
@@ -10,13 +14,15 @@ import hashlib
 import os
 import re
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Self
 
+from dotenv import dotenv_values
 from pydantic import BaseModel, Field, ValidationError, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 ROLES = ("reader", "writer", "admin")  # each may do what the one before it may
 _KEY_ENTRY = re.compile(r"^(reader|writer|admin):([0-9a-f]{64})$")
+PREFIX = "YARN_"
 
 
 class ApiKey(BaseModel):
@@ -28,16 +34,60 @@ def hash_key(key: str) -> str:
     return hashlib.sha256(key.encode("utf-8")).hexdigest()
 
 
-class Settings(BaseSettings):
-    """All settings of the service. Environment: ``YARN_<NAME>``; file: ``YARN_SETTINGS_FILE`` (.env format)."""
+class SettingsError(Exception):
+    """Settings that cannot start the command; the message names each bad setting."""
 
-    model_config = SettingsConfigDict(env_prefix="YARN_", extra="forbid", env_file=None)
+
+def _existing_file(value: Path | None) -> Path | None:
+    if value is not None and not value.is_file():
+        raise ValueError(f"file not found: {value}")
+    return value
+
+
+class _YarnSettings(BaseSettings):
+    # "ignore": one settings file may hold both deployables' settings, so each object skips the other's;
+    # a name that is no one's setting is refused by ``load`` (``_refuse_unknown_names``).
+    model_config = SettingsConfigDict(env_prefix=PREFIX, extra="ignore", env_file=None)
+
+    layout: Path | None = Field(default=None, description="shop layout YAML (machines, spindles, bobbin types)")
+
+    _check_layout = field_validator("layout")(_existing_file)
+
+    @classmethod
+    def load(cls, **overrides: Any) -> Self:
+        """The settings from the environment (and ``YARN_SETTINGS_FILE`` if set), with ``overrides`` on top
+        (what the CLI decides, such as the demo's layout)."""
+        unknown = set(overrides) - set(cls.model_fields)
+        if unknown:  # a caller's mistake, not the user's: extra="ignore" would drop it silently
+            raise TypeError(f"{cls.__name__} has no setting {', '.join(sorted(unknown))}")
+        env_file = os.environ.get(PREFIX + "SETTINGS_FILE")
+        try:
+            if env_file:
+                path = Path(env_file)
+                if not path.is_file():
+                    raise SettingsError(f"{PREFIX}SETTINGS_FILE: file not found: {env_file}")
+                _refuse_unknown_names(path)
+                return cls(_env_file=path, **overrides)  # type: ignore[call-arg]
+            return cls(**overrides)
+        except ValidationError as exc:
+            problems = []
+            for err in exc.errors():
+                name = PREFIX + "_".join(str(p) for p in err["loc"][:1]).upper()
+                problems.append(f"{name}: {err['msg']}")
+            raise SettingsError("invalid settings: " + "; ".join(problems)) from None
+
+    def given(self) -> frozenset[str]:
+        """The settings the environment or the settings file set (the rest are defaults)."""
+        return frozenset(self.model_fields_set)
+
+
+class ServiceSettings(_YarnSettings):
+    """The API's settings (``yarn-margin serve``, ``yarn-margin db``, plain ``uvicorn app.main:app``)."""
 
     database_url: str = Field(
         default="sqlite:///./data/yarn-margin.db",
         description="SQLAlchemy URL: sqlite:///path.db (embedded default) or postgresql+psycopg://user@host/db",
     )
-    layout: Path | None = Field(default=None, description="shop layout YAML (machines, spindles, bobbin types)")
     calibration: Path | None = Field(default=None, description="camera calibration YAML used by POST /measure")
     api_keys: Annotated[list[ApiKey], NoDecode] = Field(
         default_factory=list, description="comma-separated role:sha256-hex entries (yarn-margin keys new)"
@@ -73,14 +123,7 @@ class Settings(BaseSettings):
     )
     ui_poll_s: float = Field(default=5.0, ge=0.5, le=300, description="how often the shop page asks for news")
 
-    patrol: Path | None = Field(default=None, description="patrol plan YAML; `serve` then runs the worker too")
-    api_url: str = Field(default="http://127.0.0.1:8000", pattern=r"^https?://",
-                         description="where `yarn-margin worker` posts measurements and heartbeats")
-    worker_key: str | None = Field(default=None, min_length=16, description="the worker's writer API key")
-    worker_id: str | None = Field(default=None, max_length=64, pattern=r"^[A-Za-z0-9_.:-]+$",
-                                  description="the worker's name in heartbeats and client ids (default: host name)")
-    queue_path: Path = Field(default=Path("data/worker-queue.db"),
-                             description="the worker's durable outbound queue (SQLite file)")
+    _check_calibration = field_validator("calibration")(_existing_file)
 
     @field_validator("api_keys", mode="before")
     @classmethod
@@ -99,13 +142,6 @@ class Settings(BaseSettings):
             return keys
         return value
 
-    @field_validator("layout", "calibration", "patrol")
-    @classmethod
-    def _file_exists(cls, value: Path | None) -> Path | None:
-        if value is not None and not value.is_file():
-            raise ValueError(f"file not found: {value}")
-        return value
-
     @field_validator("database_url")
     @classmethod
     def _known_database(cls, value: str) -> str:
@@ -114,22 +150,41 @@ class Settings(BaseSettings):
         return value
 
 
-class SettingsError(Exception):
-    """Settings that cannot start the service; the message names each bad setting."""
+class WorkerSettings(_YarnSettings):
+    """The capture worker's settings (``yarn-margin worker``, and the worker ``serve`` starts beside the API).
+    ``layout``, when set, is used to check that every spindle of the patrol plan exists."""
+
+    patrol: Path | None = Field(default=None, description="patrol plan YAML; `serve` then runs the worker too")
+    api_url: str = Field(default="http://127.0.0.1:8000", pattern=r"^https?://",
+                         description="where `yarn-margin worker` posts measurements and heartbeats")
+    worker_key: str | None = Field(default=None, min_length=16, description="the worker's writer API key")
+    worker_id: str | None = Field(default=None, max_length=64, pattern=r"^[A-Za-z0-9_.:-]+$",
+                                  description="the worker's name in heartbeats and client ids (default: host name)")
+    queue_path: Path = Field(default=Path("data/worker-queue.db"),
+                             description="the worker's durable outbound queue (SQLite file)")
+
+    _check_patrol = field_validator("patrol")(_existing_file)
+
+    def environment(self) -> dict[str, str]:
+        """These settings as the ``YARN_`` variables of a child process's environment (the worker that
+        ``serve`` starts): the child reads exactly what this process validated."""
+        values = self.model_dump(exclude_none=True)
+        return {PREFIX + name.upper(): str(value) for name, value in values.items()}
 
 
-def load_settings(**overrides: Any) -> Settings:
-    """Settings from the environment (and ``YARN_SETTINGS_FILE`` if set), with overrides on top."""
-    env_file = os.environ.get("YARN_SETTINGS_FILE")
+_ALL_NAMES = frozenset({"settings_file", *ServiceSettings.model_fields, *WorkerSettings.model_fields})
+
+
+def _refuse_unknown_names(path: Path) -> None:
+    """A ``YARN_`` name in the settings file that is no deployable's setting is a typo: say so, with its line,
+    rather than run on a default the file meant to change."""
     try:
-        if env_file:
-            if not Path(env_file).is_file():
-                raise SettingsError(f"YARN_SETTINGS_FILE: file not found: {env_file}")
-            return Settings(_env_file=env_file, **overrides)  # type: ignore[call-arg]
-        return Settings(**overrides)
-    except ValidationError as exc:
-        problems = []
-        for err in exc.errors():
-            name = "YARN_" + "_".join(str(p) for p in err["loc"][:1]).upper()
-            problems.append(f"{name}: {err['msg']}")
-        raise SettingsError("invalid settings: " + "; ".join(problems)) from None
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SettingsError(f"{PREFIX}SETTINGS_FILE: cannot read {path}: {exc}") from None
+    for name in dotenv_values(path):
+        if name.upper().startswith(PREFIX) and name[len(PREFIX):].lower() not in _ALL_NAMES:
+            line = next((i for i, text in enumerate(lines, 1) if text.lstrip().removeprefix("export ")
+                         .lstrip().startswith(name)), None)
+            where = f"{path}" + (f", line {line}" if line else "")
+            raise SettingsError(f"{name} ({where}): not a setting (docs/settings.md lists them)")

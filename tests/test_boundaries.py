@@ -45,3 +45,37 @@ def test_measurement_never_imports_the_renderer(path: Path) -> None:
     """Issue 10: measurement must not depend on how the frames it is tested with were made."""
     bad = [n for n in _imports(path) if n == "app.simulation" or n.startswith("app.simulation.")]
     assert bad == [], f"{path.relative_to(ROOT)} imports {bad}"
+
+
+def _writes_environment(tree: ast.AST) -> list[int]:
+    """Lines that change this process's environment: ``os.environ[...] = ``, ``del os.environ[...]``,
+    ``os.environ.setdefault/pop/update/clear(...)``, ``os.putenv``/``os.unsetenv``."""
+    def is_environ(node: ast.AST) -> bool:
+        return isinstance(node, ast.Attribute) and node.attr == "environ"
+
+    lines = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Assign | ast.AugAssign | ast.Delete):
+            targets = node.targets if isinstance(node, ast.Assign | ast.Delete) else [node.target]
+            lines += [node.lineno for t in targets if isinstance(t, ast.Subscript) and is_environ(t.value)]
+        elif isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
+            mutates = node.func.attr in ("setdefault", "pop", "update", "clear", "popitem", "__setitem__")
+            if (mutates and is_environ(node.func.value)) or node.func.attr in ("putenv", "unsetenv"):
+                lines.append(node.lineno)
+    return sorted(lines)
+
+
+SHIPPED = sorted([*(ROOT / "app").rglob("*.py"), *(ROOT / "worker").rglob("*.py")])
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: str(p.relative_to(ROOT)))
+def test_nothing_writes_the_environment(path: Path) -> None:
+    """Issue 15: settings are objects the CLI builds and passes in; a child process gets its settings in its
+    own environment (``env=``), never by changing this process's."""
+    assert _writes_environment(ast.parse(path.read_text())) == [], f"{path.name} changes os.environ"
+
+
+def test_the_environment_check_sees_a_write() -> None:
+    code = ("import os\nos.environ['A'] = '1'\nos.environ.setdefault('B', '2')\ndel os.environ['A']\n"
+            "os.putenv('C', '')\n")
+    assert _writes_environment(ast.parse(code)) == [2, 3, 4, 5]

@@ -45,8 +45,10 @@ def test_a_plain_install_upgrades_the_database_and_serves_the_demo(tmp_path: Pat
     del env["YARN_DATABASE_URL"]
     port = free_port()
     log = open(tmp_path / "demo.log", "wb")  # noqa: SIM115 - closed with the process
-    demo = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--demo", "--port", str(port)], cwd=empty,
-                            env=env, stdout=log, stderr=subprocess.STDOUT)
+    # Two server processes: what the CLI decided for the demo (the layout, open reads, the worker's fresh
+    # key) must reach both, though neither reads it from the environment (issue 15: nothing writes os.environ).
+    demo = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--demo", "--workers", "2",
+                             "--port", str(port)], cwd=empty, env=env, stdout=log, stderr=subprocess.STDOUT)
     try:
         deadline = time.monotonic() + 90
         while True:
@@ -64,6 +66,12 @@ def test_a_plain_install_upgrades_the_database_and_serves_the_demo(tmp_path: Pat
         assert page.status_code == 200 and "shop.js" in page.text  # the pages ship inside it too
         assert httpx.get(f"http://127.0.0.1:{port}/ui/static/shop.js", timeout=5).status_code == 200
         assert (empty / "data" / "yarn-margin.db").is_file()
+        out = (tmp_path / "demo.log").read_text()
+        assert out.count("Started server process") == 2, out[-3000:]
+        key = out.split("writer key for POST requests (X-API-Key): ", 1)[1].split()[0]
+        for _ in range(8):  # new connections, spread over both processes: each knows the key (422, not 401)
+            r = httpx.post(f"http://127.0.0.1:{port}/measurements", json={}, headers={"X-API-Key": key}, timeout=5)
+            assert r.status_code == 422, r.text
     finally:
         demo.send_signal(signal.SIGTERM)
         demo.wait(timeout=60)

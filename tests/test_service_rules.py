@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 
 from app.core.yarn import BobbinSpec, Status, margin_pct, remaining_length_m, remaining_mass_g, status_of
 from app.layout import LayoutError, load_layout, parse_layout
-from app.settings import SettingsError, hash_key, load_settings
+from app.settings import ServiceSettings, SettingsError, WorkerSettings, hash_key
 from tests.conftest import ROOT
 
 SPEC = BobbinSpec(core_radius_mm=20, full_radius_mm=100, package_height_mm=150, tex=20, density_g_cm3=0.5,
@@ -76,18 +77,64 @@ def test_settings_messages_name_the_setting(monkeypatch: pytest.MonkeyPatch) -> 
         monkeypatch.delenv(name, raising=False)
     monkeypatch.setenv("YARN_API_KEYS", "writer:nothex")
     with pytest.raises(SettingsError, match="YARN_API_KEYS"):
-        load_settings()
+        ServiceSettings.load()
     monkeypatch.setenv("YARN_API_KEYS", f"writer:{hash_key('k')}, admin:{hash_key('a')}")
     monkeypatch.setenv("YARN_STALE_AFTER_S", "-1")
     with pytest.raises(SettingsError, match="YARN_STALE_AFTER_S"):
-        load_settings()
+        ServiceSettings.load()
     monkeypatch.delenv("YARN_STALE_AFTER_S")
     monkeypatch.setenv("YARN_LAYOUT", "/no/such/layout.yaml")
     with pytest.raises(SettingsError, match=r"YARN_LAYOUT: .*file not found"):
-        load_settings()
+        ServiceSettings.load()
     monkeypatch.delenv("YARN_LAYOUT")
-    settings = load_settings()
+    settings = ServiceSettings.load()
     assert [k.role for k in settings.api_keys] == ["writer", "admin"]
+
+
+def test_each_deployable_has_its_own_settings(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """Issue 15: the service and the worker read separate objects; one settings file may hold both, and a
+    name in it that is no one's setting is refused with its line (a typo would otherwise run on a default)."""
+    for name in ("YARN_SETTINGS_FILE", "YARN_WORKER_KEY", "YARN_PUBLIC_READ", "YARN_DATABASE_URL"):
+        monkeypatch.delenv(name, raising=False)
+    service, worker = set(ServiceSettings.model_fields), set(WorkerSettings.model_fields)
+    assert service & worker == {"layout"}, "only the layout is both the service's and the worker's"
+    assert {"database_url", "api_keys"} <= service and {"worker_key", "queue_path", "patrol"} <= worker
+    file = tmp_path / "yarn.env"
+    file.write_text("# both deployables\nYARN_PUBLIC_READ=true\nYARN_WORKER_KEY=0123456789abcdef0123\n")
+    monkeypatch.setenv("YARN_SETTINGS_FILE", str(file))
+    assert ServiceSettings.load().public_read is True
+    assert WorkerSettings.load().worker_key == "0123456789abcdef0123"
+    monkeypatch.setenv("YARN_PUBLIC_READ", "false")  # the environment wins over the file
+    assert ServiceSettings.load().public_read is False and ServiceSettings.load().given() == {"public_read"}
+    file.write_text("YARN_PUBLIC_READ=true\n\nYARN_WORKR_KEY=0123456789abcdef0123\n")
+    for settings in (ServiceSettings, WorkerSettings):
+        with pytest.raises(SettingsError, match=r"YARN_WORKR_KEY \(.*yarn.env, line 3\): not a setting"):
+            settings.load()
+    monkeypatch.setenv("YARN_SETTINGS_FILE", str(tmp_path / "missing.env"))
+    with pytest.raises(SettingsError, match="YARN_SETTINGS_FILE: file not found"):
+        WorkerSettings.load()
+    monkeypatch.delenv("YARN_SETTINGS_FILE")
+    with pytest.raises(TypeError, match="no setting worker_key"):  # a caller's typo is not dropped silently
+        ServiceSettings.load(worker_key="0123456789abcdef0123")
+    handed = WorkerSettings.load(worker_key="0123456789abcdef0123", worker_id="robot-2")
+    env = handed.environment()
+    assert env["YARN_WORKER_KEY"] == "0123456789abcdef0123" and env["YARN_WORKER_ID"] == "robot-2"
+    for name, value in env.items():  # what a child process reads back is what this process validated
+        monkeypatch.setenv(name, value)
+    assert WorkerSettings.load() == handed
+
+
+def test_every_setting_is_documented_for_its_deployable() -> None:
+    rows = {}
+    for line in (ROOT / "docs" / "settings.md").read_text().splitlines():
+        if line.startswith("| `YARN_"):
+            cells = [c.strip() for c in line.split("|")[1:-1]]
+            rows[cells[0].strip("`")] = set(cells[1].replace(" ", "").split(","))
+    for settings, tag in ((ServiceSettings, "S"), (WorkerSettings, "W")):
+        for name in settings.model_fields:
+            assert tag in rows.get("YARN_" + name.upper(), set()), f"YARN_{name.upper()} ({tag}) in docs/settings.md"
+    documented = {n for n in rows if n != "YARN_SETTINGS_FILE"}
+    assert documented == {"YARN_" + n.upper() for n in (*ServiceSettings.model_fields, *WorkerSettings.model_fields)}
 
 
 def test_shape_mismatch_rule() -> None:

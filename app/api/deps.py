@@ -27,14 +27,14 @@ from app.core.yarn import ahead_of_clock
 from app.db.async_pg import AsyncReadPool
 from app.db.engine import SQLITE_LOOP_READ_TIMEOUT_MS, make_engine
 from app.layout import Layout
-from app.settings import ROLES, Settings, hash_key
+from app.settings import ROLES, ServiceSettings, hash_key
 from app.store import MARGIN_INPUTS, margin_inputs, margin_inputs_of
 
 WRITE_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 
 
-async def get_settings(request: Request) -> Settings:
-    settings: Settings = request.app.state.settings
+async def get_settings(request: Request) -> ServiceSettings:
+    settings: ServiceSettings = request.app.state.settings
     return settings
 
 
@@ -123,7 +123,7 @@ async def get_loop_reader(request: Request) -> LoopReader:
     return reader
 
 
-SettingsDep = Annotated[Settings, Depends(get_settings)]
+SettingsDep = Annotated[ServiceSettings, Depends(get_settings)]
 LoopReaderDep = Annotated[LoopReader, Depends(get_loop_reader)]
 SessionDep = Annotated[Session, Depends(get_session)]
 LayoutDep = Annotated[Layout, Depends(get_layout)]
@@ -152,7 +152,7 @@ def invalid_key() -> Problem:
                    headers={"WWW-Authenticate": "Bearer"})
 
 
-def role_of(settings: Settings, key: str) -> str | None:
+def role_of(settings: ServiceSettings, key: str) -> str | None:
     digest = hash_key(key)
     role = None
     for entry in settings.api_keys:  # compare with every entry, in constant time, whatever matches
@@ -161,7 +161,7 @@ def role_of(settings: Settings, key: str) -> str | None:
     return role
 
 
-def _caller(settings: Settings, x_api_key: str | None, authorization: str | None) -> Caller | None:
+def _caller(settings: ServiceSettings, x_api_key: str | None, authorization: str | None) -> Caller | None:
     key = presented_key(x_api_key, authorization)
     if key is None:
         return None
@@ -214,7 +214,7 @@ def query_time(name: str, value: datetime | None) -> datetime | None:
         raise Problem(422, "Invalid request", f"{name} {exc}", field=name, kind="invalid-request") from None
 
 
-def refuse_clock_ahead(settings: Settings, now: datetime, stamps: list[tuple[str, datetime | None]]) -> None:
+def refuse_clock_ahead(settings: ServiceSettings, now: datetime, stamps: list[tuple[str, datetime | None]]) -> None:
     """422 ``clock-ahead`` for the first (field, time) more than YARN_MAX_CLOCK_AHEAD_S after ``now``."""
     given = [(field, t) for field, t in stamps if t is not None]
     ahead = ahead_of_clock([t for _, t in given], now, settings.max_clock_ahead_s)

@@ -22,7 +22,7 @@ from starlette.exceptions import HTTPException
 
 from app.api.deps import WRITE_METHODS, invalid_key, missing_key, presented_key, role_of
 from app.api.errors import problem_response
-from app.settings import Settings
+from app.settings import ServiceSettings
 
 Scope = MutableMapping[str, Any]
 ASGIApp = Callable[[Scope, Callable[..., Any], Callable[..., Any]], Awaitable[None]]
@@ -31,7 +31,7 @@ FORM_OVERHEAD_BYTES = 64 * 1024  # multipart boundaries, headers and the small f
 UPLOAD_FILES = 4  # frame or left + right, and a calibration
 
 
-def body_limit(settings: Settings, path: str) -> int:
+def body_limit(settings: ServiceSettings, path: str) -> int:
     """The largest body a route accepts, in bytes."""
     if path == "/measure":
         return UPLOAD_FILES * settings.max_upload_bytes + FORM_OVERHEAD_BYTES
@@ -46,7 +46,7 @@ class BodyGate:
         if scope["type"] != "http" or scope["method"] not in WRITE_METHODS:
             await self.app(scope, receive, send)
             return
-        settings: Settings = scope["app"].state.settings
+        settings: ServiceSettings = scope["app"].state.settings
         headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope["headers"]}
         refusal = _refusal(settings, scope["path"], headers)
         if refusal is not None:
@@ -67,7 +67,7 @@ class BodyGate:
         await self.app(scope, counted, send)
 
 
-def _refusal(settings: Settings, path: str, headers: dict[str, str]) -> Any:
+def _refusal(settings: ServiceSettings, path: str, headers: dict[str, str]) -> Any:
     """The response that refuses this write before its body is read, or None."""
     key = presented_key(headers.get("x-api-key"), headers.get("authorization"))
     if key is None:

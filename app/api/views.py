@@ -9,7 +9,7 @@ from app.core.forecast import Filter, Forecast
 from app.core.views import dues
 from app.layout import Layout
 from app.schemas import JobPublic, SchedulePublic, VisitPublic
-from app.settings import Settings
+from app.settings import ServiceSettings
 
 
 def picture_url(measurement_id: int) -> str:
@@ -17,7 +17,7 @@ def picture_url(measurement_id: int) -> str:
     return f"/measurements/{measurement_id}/picture"
 
 
-def build_plan(layout: Layout, models: dict[str, Filter], settings: Settings, horizon: timedelta,
+def build_plan(layout: Layout, models: dict[str, Filter], settings: ServiceSettings, horizon: timedelta,
                now: datetime | None = None, forecasts: dict[str, Forecast] | None = None) -> SchedulePublic:
     """The plan from every spindle's run-out model (``store.forecasts``); ``forecasts``: their forecasts,
     already computed at ``now`` (``app.core.views.forecasts_at``)."""

@@ -34,9 +34,9 @@ def run_migrations_online() -> None:
 
     url = config.get_main_option("sqlalchemy.url")
     if not url:
-        from app.settings import load_settings
+        from app.settings import ServiceSettings
 
-        url = load_settings().database_url
+        url = ServiceSettings.load().database_url
     engine = make_engine(url)
     try:
         with engine.connect() as conn:

@@ -14,7 +14,7 @@ from app.contract import WorkerHeartbeatCreate
 from app.core.camera_health import camera_problem
 from app.db.models import WorkerHeartbeat
 from app.schemas import WorkerPublic
-from app.settings import Settings
+from app.settings import ServiceSettings
 from app.store import camera_report, record_heartbeat, retire_worker, workers
 
 router = APIRouter(tags=["workers"], responses=problem_responses(400, 401, 403, 404, 413, 422, 503))
@@ -37,7 +37,7 @@ def post_heartbeat(worker_id: WorkerId, beat: WorkerHeartbeatCreate, session: Se
     return _public(row, settings, now)
 
 
-def _public(row: WorkerHeartbeat, settings: Settings, now: datetime) -> WorkerPublic:
+def _public(row: WorkerHeartbeat, settings: ServiceSettings, now: datetime) -> WorkerPublic:
     out = WorkerPublic.model_validate(row, from_attributes=True)
     return out.model_copy(update={"skipped": dict(row.skipped or {}),
                                   "camera_problem": camera_problem(camera_report(row), now,
