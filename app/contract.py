@@ -144,6 +144,18 @@ class MeasurementCreate(Reading):
     station: Name | None = None
 
 
+class MeasurementPublic(MeasurementCreate):
+    """A stored reading as ``GET /spindles/{id}/measurements`` returns it: what was sent, with the store's id
+    and time of receipt, and the address of an ad-hoc reading's annotated picture."""
+
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    measured_at: UtcTime  # as stored: SQLite gives it back without its zone (it was stored in UTC)
+    received_at: UtcTime
+    picture_url: str | None = Field(default=None, description="the annotated picture of an ad-hoc reading")
+
+
 class MeasurementBatch(_Model):
     measurements: list[MeasurementCreate] = Field(min_length=1, max_length=1000)
 

@@ -12,30 +12,6 @@ from app.core.vocabulary import MachineRun, PredictionState, Status
 T = TypeVar("T")
 
 
-class MeasurementPublic(BaseModel):
-    id: int
-    client_id: str
-    spindle_id: str
-    measured_at: UtcTime
-    received_at: UtcTime
-    radius_mm: float
-    core_radius_mm: float | None
-    core_source: str | None
-    margin_mm: float | None
-    uncertainty_mm: float
-    distance_mm: float | None
-    flags: list[str]
-    method: str
-    source: str
-    camera_id: str | None
-    station: str | None
-    shape: str | None = None
-    half_angle_deg: float | None = None
-    radius_profile_mm: dict[str, float] | None = None
-    picture_url: str | None = Field(default=None, description="the annotated picture of an ad-hoc reading")
-    yarn_volume_cm3: float | None = None
-
-
 class StoredItem(BaseModel):
     client_id: str
     id: int

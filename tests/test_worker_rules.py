@@ -49,10 +49,11 @@ def test_fusion_is_the_median_of_agreeing_frames() -> None:
 
     f = fuse([_reading(50.00), _reading(50.04), _reading(49.98), _reading(50.02), _reading(53.0)], 5, 2, 0.5)
     assert f is not None
-    assert abs(f.radius_mm - 50.01) < 1e-9 and f.frames_used == 4 and f.frames_total == 5  # the 53 mm frame is rejected
-    assert f.flags == [] and abs(f.spread_mm - 0.06) < 1e-9
-    assert f.uncertainty_mm == 0.05  # the single-frame value: frames share calibration and edge bias
-    assert f.margin_mm is not None and abs(f.margin_mm - 31.01) < 1e-9
+    # the 53 mm frame is rejected
+    assert abs(f.reading.radius_mm - 50.01) < 1e-9 and f.frames_used == 4 and f.frames_total == 5
+    assert f.reading.flags == [] and abs(f.spread_mm - 0.06) < 1e-9
+    assert f.reading.uncertainty_mm == 0.05  # the single-frame value: frames share calibration and edge bias
+    assert f.reading.margin_mm is not None and abs(f.reading.margin_mm - 31.01) < 1e-9
 
 
 def test_fusion_flags_disagreement_and_majority_flags() -> None:
@@ -60,10 +61,10 @@ def test_fusion_flags_disagreement_and_majority_flags() -> None:
 
     spread = fuse([_reading(50.0, flags=("near_image_border",)), _reading(50.9, flags=("near_image_border",)),
                    _reading(51.8)], 3, 2, 0.5)
-    assert spread is not None and "frames_disagree" in spread.flags and "near_image_border" in spread.flags
-    assert spread.uncertainty_mm > 0.5  # the observed spread, not the optimistic single-frame sigma
+    assert spread is not None and {"frames_disagree", "near_image_border"} <= set(spread.reading.flags)
+    assert spread.reading.uncertainty_mm > 0.5  # the observed spread, not the optimistic single-frame sigma
     minority = fuse([_reading(50.0, flags=("low_match_score",)), _reading(50.0), _reading(50.01)], 3, 2, 0.5)
-    assert minority is not None and minority.flags == []
+    assert minority is not None and minority.reading.flags == []
 
 
 def test_fusion_needs_enough_frames() -> None:
@@ -72,7 +73,7 @@ def test_fusion_needs_enough_frames() -> None:
     assert fuse([_reading(50.0)], 5, 2, 0.5) is None
     assert fuse([], 5, 1, 0.5) is None
     one = fuse([_reading(50.0, core=None)], 5, 1, 0.5)
-    assert one is not None and one.core_radius_mm is None and one.margin_mm is None
+    assert one is not None and one.reading.core_radius_mm is None and one.reading.margin_mm is None
 
 
 # -- frame checks ----------------------------------------------------------------------------------------

@@ -13,31 +13,22 @@ majority); half-angle, radius profile and volume are medians over the frames of 
 from __future__ import annotations
 
 import statistics
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
+from app.contract import Reading
 from app.core.vision.measure import BobbinMeasurement
 from app.core.vocabulary import Flag, Shape
 
 
 @dataclass(frozen=True)
 class Fused:
-    radius_mm: float
-    uncertainty_mm: float
-    core_radius_mm: float | None
-    core_source: str | None
-    distance_mm: float
+    """The one reading of a spindle at a station (under the contract, ``app.contract.Reading``), and how the
+    frames agreed on it."""
+
+    reading: Reading
     frames_used: int
     frames_total: int
     spread_mm: float  # max - min of the frames kept
-    flags: list[str] = field(default_factory=list)
-    shape: str = Shape.CYLINDER  # the shape most frames saw; unknown when no shape has a majority
-    half_angle_deg: float | None = None
-    radius_profile_mm: dict[str, float] | None = None
-    yarn_volume_cm3: float | None = None
-
-    @property
-    def margin_mm(self) -> float | None:
-        return None if self.core_radius_mm is None else self.radius_mm - self.core_radius_mm
 
 
 def fuse(readings: list[BobbinMeasurement], frames_total: int, min_frames: int,
@@ -46,6 +37,7 @@ def fuse(readings: list[BobbinMeasurement], frames_total: int, min_frames: int,
 
     Flags: every flag raised in at least half the frames kept; ``frames_disagree`` when the kept frames
     spread wider than ``max_spread_mm`` or more than a third were rejected as outliers.
+    Raises ``pydantic.ValidationError`` when the fused values break the contract's bounds.
     """
     if len(readings) < min_frames:
         return None
@@ -79,14 +71,17 @@ def fuse(readings: list[BobbinMeasurement], frames_total: int, min_frames: int,
     volumes = [r.yarn_volume_cm3 for r in same if r.yarn_volume_cm3 is not None]
     cores = [r.core_radius_mm for r in kept if r.core_radius_mm is not None]
     sources = [r.core_source for r in kept if r.core_source is not None]
-    return Fused(
-        radius_mm=radius,
-        uncertainty_mm=max(single, robust_sd),
-        core_radius_mm=statistics.median(cores) if cores else None,
-        core_source=statistics.mode(sources) if sources else None,
-        distance_mm=statistics.median(r.distance_mm for r in kept),
-        frames_used=len(kept), frames_total=frames_total, spread_mm=spread, flags=flags, shape=shape,
-        half_angle_deg=statistics.median(angles) if angles else None,
-        radius_profile_mm={k: statistics.median(p[k] for p in profiles) for k in profiles[0]} if profiles else None,
-        yarn_volume_cm3=statistics.median(volumes) if volumes else None,
-    )
+    core = statistics.median(cores) if cores else None
+    reading = Reading.model_validate({  # the core's words and dicts, checked into the contract's types
+        "radius_mm": radius,
+        "uncertainty_mm": max(single, robust_sd),
+        "core_radius_mm": core,
+        "core_source": statistics.mode(sources) if sources else None,
+        "margin_mm": None if core is None else radius - core,
+        "distance_mm": statistics.median(r.distance_mm for r in kept),
+        "flags": flags, "shape": shape,
+        "half_angle_deg": statistics.median(angles) if angles else None,
+        "radius_profile_mm": {k: statistics.median(p[k] for p in profiles) for k in profiles[0]} if profiles else None,
+        "yarn_volume_cm3": statistics.median(volumes) if volumes else None,
+    })
+    return Fused(reading, frames_used=len(kept), frames_total=frames_total, spread_mm=spread)

@@ -28,7 +28,7 @@ from app.contract import MeasurementCreate, WorkerHeartbeatCreate, iso_utc, read
 from app.core.vision.camera import StereoCalibration, split_side_by_side
 from app.core.vision.errors import VisionError
 from app.core.vision.measure import BobbinMeasurement, MeasureOptions, measure_rois
-from app.core.vocabulary import CameraState, Method, Source
+from app.core.vocabulary import CameraState, Source
 from worker.capture import Capture, CapturedFrame
 from worker.fuse import fuse
 from worker.plan import PatrolPlan, Station
@@ -234,17 +234,17 @@ class Worker:
         measured_at = datetime.fromtimestamp(sorted(times)[len(times) // 2], UTC)
         queued = 0
         for view in station.spindles:
-            fused = fuse(readings[view.spindle], frames, fusion.min_frames, fusion.max_spread_mm)
-            if fused is None:
-                got = len(readings[view.spindle])
-                self._error(f"station {station.id}: spindle {view.spindle} measured in {got} of {frames} frames "
-                            f"(need {fusion.min_frames}): {reasons.get(view.spindle, 'no reading')}")
-                continue
             client_id = f"{self.worker_id}:{uuid.uuid4().hex}"
             try:  # the API's own contract: what it would refuse is never queued
+                fused = fuse(readings[view.spindle], frames, fusion.min_frames, fusion.max_spread_mm)
+                if fused is None:
+                    got = len(readings[view.spindle])
+                    self._error(f"station {station.id}: spindle {view.spindle} measured in {got} of {frames} "
+                                f"frames (need {fusion.min_frames}): {reasons.get(view.spindle, 'no reading')}")
+                    continue
                 reading = MeasurementCreate(client_id=client_id, spindle_id=view.spindle, measured_at=measured_at,
                                             source=Source.PATROL, camera_id=self.plan.camera.id, station=station.id,
-                                            method=Method.GEOMETRIC, **reading_fields(fused))
+                                            **reading_fields(fused.reading.model_dump()))
             except ValidationError as exc:
                 self._error(f"station {station.id}: spindle {view.spindle}: reading not sent, the API would refuse "
                             f"it: {exc.errors()[0]['loc']}: {exc.errors()[0]['msg']}")

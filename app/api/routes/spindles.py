@@ -22,7 +22,7 @@ from app.api.deps import (
 from app.api.errors import Problem, problem_responses
 from app.api.etags import conditional, weak_etag
 from app.api.views import picture_url
-from app.contract import as_utc
+from app.contract import MeasurementPublic, as_utc
 from app.core import forecast as fc
 from app.core.views import margin_view
 from app.core.vocabulary import Source, Status
@@ -30,7 +30,6 @@ from app.db.models import Measurement
 from app.schemas import (
     ChangePublic,
     MarginPublic,
-    MeasurementPublic,
     Page,
     ReplacementCreate,
     ReplacementPublic,
