@@ -338,8 +338,9 @@ def _demo_settings(service: ServiceSettings, worker: WorkerSettings) -> tuple[Se
                                        "auto_upgrade": True}
     if "calibration" not in service.given():
         service_demo["calibration"] = demo_calibration(Path("data"))
-    worker_demo: dict[str, object] = {"layout": examples / "layout.yaml", "patrol": examples / "patrol.yaml",
-                                      "worker_id": "demo-robot"}
+    # Keywords, not a dict literal: these are settings' names (WorkerSettings.patrol), not the vocabulary's words.
+    worker_demo: dict[str, object] = dict(layout=examples / "layout.yaml", patrol=examples / "patrol.yaml",
+                                          worker_id="demo-robot")
     service = ServiceSettings.load(**{k: v for k, v in service_demo.items() if k not in service.given()})
     worker = WorkerSettings.load(**{k: v for k, v in worker_demo.items() if k not in worker.given()},
                                  worker_key=None)
