@@ -225,6 +225,10 @@ _SESSION_START = _proc_stat("self")
 def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
     if _SESSION_START is None or not Path("/proc").is_dir():
         return
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        # Under pytest-xdist only the controller looks, after every worker has ended: a worker that finished
+        # early would take another worker's children, orphaned for a moment by a test's kill -9, for leftovers.
+        return
     deadline = time.monotonic() + 10.0  # children of the last test may still be on their way out
     left = _leftovers(_SESSION_START[1])
     while left and time.monotonic() < deadline:
