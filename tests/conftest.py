@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import fcntl
+import os
+import pickle
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -18,6 +23,38 @@ def opencv_calib_dir() -> Path:
     return OPENCV_CALIB
 
 
+def _made_once(tmp_path_factory: pytest.TempPathFactory, name: str, make: Callable[[], Any]) -> Any:
+    """``make()``, computed by one test process of the run and read by the others (pytest-xdist workers share
+    the parent of their base temporary folder): an estimated calibration costs 13 s a process. Pickled, so the
+    others get the same arrays to the bit, and under a file lock, so none reads a half-written file."""
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return make()
+    shared = tmp_path_factory.getbasetemp().parent
+    with (shared / f"{name}.lock").open("w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        done = shared / f"{name}.pickle"
+        if done.exists():
+            return pickle.loads(done.read_bytes())
+        value = make()
+        done.write_bytes(pickle.dumps(value))
+        return value
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Under pytest-xdist (``--dist loadgroup``), the tests of a module that use one of its module-scoped
+    fixtures run on one process, in the module's order: the fixture (a server with the data earlier tests
+    stored, a module's measured sample) is then made once and seen as the module's tests expect."""
+    for item in items:
+        fixtures = getattr(item, "_fixtureinfo", None)
+        if fixtures is None or item.get_closest_marker("xdist_group") is not None:
+            continue
+        for name in fixtures.names_closure:
+            defs = fixtures.name2fixturedefs.get(name)
+            if defs and defs[-1].scope == "module":
+                item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+                break
+
+
 @pytest.fixture(scope="session")
 def true_calibration():
     from app.simulation.synth import hbvcam_truth
@@ -26,24 +63,27 @@ def true_calibration():
 
 
 @pytest.fixture(scope="session")
-def estimated_calibration(true_calibration):
+def estimated_calibration(true_calibration, tmp_path_factory):
     """The camera as a user would have it: calibrated from rendered chessboards, not the truth."""
     from app.core.vision.calibrate import calibrate_stereo
     from app.simulation.synth import chessboard_poses, render_chessboard_pair
 
-    views = []
-    for i, (R, origin) in enumerate(chessboard_poses(10, seed=77)):
-        left, right = render_chessboard_pair(true_calibration, R, origin, seed=i)
-        views.append((f"b{i}", left, right))
-    return calibrate_stereo(views, (9, 6), 25.0).calibration.rectified()
+    def make():
+        views = []
+        for i, (R, origin) in enumerate(chessboard_poses(10, seed=77)):
+            left, right = render_chessboard_pair(true_calibration, R, origin, seed=i)
+            views.append((f"b{i}", left, right))
+        return calibrate_stereo(views, (9, 6), 25.0).calibration.rectified()
+
+    return _made_once(tmp_path_factory, "estimated_calibration", make)
 
 
 @pytest.fixture(scope="session")
-def demo_render(true_calibration):
+def demo_render(true_calibration, tmp_path_factory):
     from app.simulation.synth import demo_scene, render_stereo
 
     scene = demo_scene(1)
-    return scene, render_stereo(true_calibration, scene)
+    return _made_once(tmp_path_factory, "demo_render", lambda: (scene, render_stereo(true_calibration, scene)))
 
 
 @pytest.fixture(scope="session")
@@ -62,7 +102,6 @@ def frame_jpeg(demo_render) -> bytes:
 # --------------------------------------------------------------------------------------------------
 
 import contextlib  # noqa: E402
-import os  # noqa: E402
 import signal  # noqa: E402
 import socket  # noqa: E402
 import subprocess  # noqa: E402

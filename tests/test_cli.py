@@ -13,9 +13,6 @@ import pytest
 
 from app.core.vision.camera import load_calibration, save_calibration
 
-# One test process runs this module, so its module fixtures are computed once (pytest-xdist loadgroup).
-pytestmark = pytest.mark.xdist_group("cli")
-
 
 def run(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=300)

@@ -34,9 +34,6 @@ from tests.tolerances import (
     FOREIGN_SOUND_MM,
 )
 
-# One test process runs this module, so its module fixtures are computed once (pytest-xdist loadgroup).
-pytestmark = pytest.mark.xdist_group("foreign")
-
 FOREIGN = SHARED / "data" / "foreign-stereo"
 UNSOUND = {"shape_inconsistent", "left_right_disagree"}
 
