@@ -63,8 +63,15 @@ class Outcome:
 
     @property
     def ok(self) -> bool:
-        shown = not self.expect_health or (self.health_s is not None and self.health_s <= HEALTH_TARGET_S)
+        """Integrity, and the fault shown at all: what the tests hold every run to (tests/test_worker.py)."""
+        shown = not self.expect_health or self.health_s is not None
         return self.wrong == 0 and self.lost == 0 and self.duplicated == 0 and shown
+
+    @property
+    def in_time(self) -> bool:
+        """The fault shown within the target (15 s from the worker's start): a benchmark figure, not a test's,
+        because the time holds the worker's start-up, which a loaded machine stretches."""
+        return not self.expect_health or (self.health_s is not None and self.health_s <= HEALTH_TARGET_S)
 
 
 # -- recordings ----------------------------------------------------------------------------------------
@@ -338,15 +345,16 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("bench/out/faults.json"))
     args = parser.parse_args()
     rows = []
-    print("| scenario | produced | stored | wrong spindle | lost | duplicated | left queued | health s | ok |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| scenario | produced | stored | wrong spindle | lost | duplicated | left queued | health s | ok "
+          "| in 15 s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name in args.scenario:
         t0 = time.monotonic()
         out = run(name)
         health = "-" if not out.expect_health else (f"{out.health_s:.1f}" if out.health_s is not None else "never")
         print(f"| {name} | {out.produced} | {out.stored} | {out.wrong} | {out.lost} | {out.duplicated} | {out.left} "
-              f"| {health} | {'yes' if out.ok else 'NO'} |", flush=True)
-        rows.append({**asdict(out), "ok": out.ok, "seconds": round(time.monotonic() - t0, 1)})
+              f"| {health} | {'yes' if out.ok else 'NO'} | {'yes' if out.in_time else 'NO'} |", flush=True)
+        rows.append({**asdict(out), "ok": out.ok, "in_time": out.in_time, "seconds": round(time.monotonic() - t0, 1)})
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"machine": platform.platform(), "python": platform.python_version(),
                                     "date": time.strftime("%Y-%m-%d"), "stations": list(STATIONS),

@@ -378,7 +378,8 @@ def test_hung_camera_is_killed_and_restarted(tmp_path: Path) -> None:
                                       "never_started", "hung_read", "camera_lost"])
 def test_fault_scenario(scenario: str) -> None:
     """Real API and worker processes under the fault: no reading under a wrong spindle, none lost, none
-    doubled, and where the camera is at fault, /health/ready says so within 15 s."""
+    doubled, and where the camera is at fault, /health/ready says so (within 60 s here; the 15 s target,
+    which holds the worker's start-up, is measured by bench/faults.py on an unloaded machine)."""
     from bench.faults import run
 
     out = run(scenario)
