@@ -254,6 +254,14 @@ def rectify_points(x: FloatArray, y: FloatArray, M: FloatArray, D: FloatArray, R
     return out[:, 0], out[:, 1]
 
 
+def unrectify_points(x: FloatArray, y: FloatArray, M: FloatArray, D: FloatArray, R: FloatArray,
+                     P: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Rectified pixel points of one eye back to its raw image (the inverse of ``rectify_points``)."""
+    rays = np.linalg.solve(P[:, :3], np.vstack([x, y, np.ones_like(x)])).T @ R  # R^T r, row-wise
+    uv = cv2.projectPoints(rays.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), M, D)[0].reshape(-1, 2)
+    return uv[:, 0], uv[:, 1]
+
+
 def _effective_count(res: FloatArray) -> float:
     """Number of independent residuals, allowing for correlation between neighbouring rows.
 
@@ -413,7 +421,7 @@ def _aim(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess
 
 
 PLANE_MARGIN_PX = 48  # a separating plane covers this much beyond the guesses: the scans, the straightness
-# probe (``measure._SideBends``, 30 px) and the edge model's level samples all look inside it
+# probe (``straightness.SideBends``, 30 px) and the edge model's level samples all look inside it
 ALTERNATIVE_APART_PX = 1.0  # a side's alternative lies at least this far from every other one (rectified px)
 MAX_OUTER_LINES = 2  # lines looked for outside the located one, each outside the last
 OUTER_SUPPORT = 0.5  # ... each on at least this fraction of the rows: a silhouette runs the package's length

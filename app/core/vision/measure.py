@@ -7,9 +7,10 @@ left image -> candidate cells scored by the centroid-distance template (``locali
            -> the core tube: one radius about the package's axis that fits all four of its lines (``core_tube``)
            -> quality flags.
 The same bobbin is found in the right image among its own candidates, along the epipolar band: the
-rectified rows must overlap and the disparity must fall in the search range. Where no closed cell can be
-measured, the package is looked for as a pair of straight sides (``side_pairs``), the right eye along its
-rectified rows.
+rectified rows must overlap and the disparity must fall in the search range (``match``). The sides' bends
+(``straightness``) decide which of each side's alternatives stand and feed the shape rule (``shape``).
+Where no closed cell can be measured, the package is looked for as a pair of straight sides
+(``side_pairs``), the right eye along its rectified rows.
 """
 
 from __future__ import annotations
@@ -28,12 +29,12 @@ from numpy.typing import NDArray
 from app.core.vision import baselines
 from app.core.vision.camera import StereoCalibration, check_pair
 from app.core.vision.core_tube import Eye, columns_on_rows, find_core_tube
-from app.core.vision.edges import Silhouette, bend_px, find_edge_points, measure_silhouette, rectify_points
+from app.core.vision.edges import Silhouette, measure_silhouette, rectify_points
 from app.core.vision.errors import InputError, MethodError, NoBobbinError, VisionError
 from app.core.vision.localise import Candidate, Region, Roi, load_template, locate_bobbins
+from app.core.vision.match import epipolar_band, match_right, rectified_band
 from app.core.vision.shape import (
     ConeFit,
-    ShapeRules,
     ShapeVerdict,
     classify,
     fit_cone,
@@ -43,12 +44,12 @@ from app.core.vision.shape import (
 from app.core.vision.side_pairs import locate_pairs
 from app.core.vision.solver import (
     CircleFit,
-    EdgeLine,
     cross_section_basis,
     edge_planes,
     fit_circle_with_covariance,
     wedge_interior,
 )
+from app.core.vision.straightness import SideBends, line_in_raw, profile_px
 from app.core.vision.trace import Trace
 from app.core.vocabulary import CoreSource, Flag, Method, Shape
 
@@ -195,41 +196,6 @@ def _silhouette(gray: Planes, regions: list[Region], M: FloatArray, D: FloatArra
                               min_points=min_points, outline_px=outline_px)
 
 
-def _rect_rows(region: Region, M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray
-               ) -> tuple[float, float, float]:
-    """(top, bottom, centre x) of a region in rectified coordinates of its eye."""
-    x, y, w, h = region.bbox
-    xs = np.array([x + w / 2, x + w / 2, x + w / 2], float)
-    ys = np.array([y, y + h, y + h / 2], float)
-    rx, ry = rectify_points(xs, ys, M, D, R, P)
-    return float(ry[0]), float(ry[1]), float(rx[2])
-
-
-def _match_right(cand: Candidate, right_cands: list[Candidate], calib: StereoCalibration,
-                 options: MeasureOptions) -> list[Candidate]:
-    """Right-image candidates that may be the same bobbin, best first: the same rectified rows, a
-    disparity in the search range, about the same pixel width (the two eyes see a bobbin at nearly the
-    same scale)."""
-    rect = calib.rect
-    top, bottom, cx = _rect_rows(cand.package, calib.M1, calib.D1, rect.R1, rect.P1)
-    f, b = rect.focal_px, rect.baseline_mm
-    d_min, d_max = f * b / options.search_range_mm[1], f * b / options.search_range_mm[0]
-    ranked = []
-    for other in right_cands:
-        t2, b2, cx2 = _rect_rows(other.package, calib.M2, calib.D2, rect.R2, rect.P2)
-        overlap = (min(bottom, b2) - max(top, t2)) / max(bottom - top, b2 - t2)
-        disparity = cx - cx2
-        if overlap < 0.7 or not d_min <= disparity <= d_max:
-            continue
-        ratio = other.package.bbox[2] / cand.package.bbox[2]
-        if not 0.75 < ratio < 1.33:
-            continue
-        cost = (1.0 - overlap) + abs(np.log(ratio)) + 0.2 * (1.0 - other.score)
-        ranked.append((cost, other))
-    ranked.sort(key=lambda item: item[0])
-    return [other for _, other in ranked]
-
-
 @dataclass(frozen=True)
 class _Solved:
     fit: CircleFit
@@ -253,13 +219,13 @@ Picks = tuple[tuple[int, int], tuple[int, int]]  # per eye, the left and the rig
 
 
 def _consistent_sides(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, solver: str,
-                      bends: _SideBends) -> tuple[float, Silhouette, Silhouette, _Solved, Picks] | None:
+                      bends: SideBends) -> tuple[float, Silhouette, Silhouette, _Solved, Picks] | None:
     """The four tangent lines that one circle fits: (disagreement in sigmas, left, right, solution, picks).
 
     The located sides stand where the two eyes' radii agree and every side is straight. Otherwise the
     sides' alternatives (``edges.measure_silhouette``: lines outside the located one, and the one aimed on
     the colour plane that best separates yarn from wall) are tried: only straight ones
-    (``_SideBends.straight``), outermost first, because texture stripes lie inside a silhouette and never
+    (``SideBends.straight``), outermost first, because texture stripes lie inside a silhouette and never
     outside it. Four tangents over-determine the circle (paper Sec. 3: three unknowns), so a texture line
     or a shadow edge taken for a side shows as the two eyes' radii disagreeing. Where no straight
     combination agrees, the located sides are returned, to be flagged.
@@ -332,7 +298,7 @@ def _trace_package(trace: Trace, calib: StereoCalibration, sil_l: Silhouette, si
         for (x, y), line, name in zip(sil.raw_points, (sil.left, sil.right), ("left", "right"), strict=False):
             trace.edge_points(eye, x, y)
             rows = np.arange(int(y.min()), int(y.max()) + 1, dtype=np.int64)
-            trace.line(eye, _line_in_raw(line, rows, M, D, R, P), rows.astype(float),
+            trace.line(eye, line_in_raw(line, rows, M, D, R, P), rows.astype(float),
                        f"{name} side: {line.n_points} rows, rms {line.residual_px:.2f} px", "side")
         y0, y1 = (int(v) for v in (min(float(y.min()) for _, y in sil.raw_points),
                                    max(float(y.max()) for _, y in sil.raw_points)))
@@ -345,7 +311,7 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
                  roi: Roi | None, sgbm: baselines.SgbmDepth | None, trace: Trace | None = None
                  ) -> BobbinMeasurement:
     rect = calib.rect
-    matches = _match_right(cand, right_cands, calib, options)
+    matches = match_right(cand, right_cands, calib, options.search_range_mm)
     if not matches:
         raise NoBobbinError(f"right eye: none of {len(right_cands)} outlines lies on the same rectified rows with "
                             "a disparity in the search range and a similar width")
@@ -355,12 +321,12 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
     solver = _SOLVER_OF.get(options.method, "bisector")
     # The best-ranked right candidate normally is the bobbin; where neighbours look alike, the one whose
     # tangents agree with the left eye's is.
-    tried: list[tuple[float, Candidate, Silhouette, Silhouette, _Solved, Picks, _SideBends]] = []
+    tried: list[tuple[float, Candidate, Silhouette, Silhouette, _Solved, Picks, SideBends]] = []
     for other in matches[:MAX_RIGHT_TRIES]:
         sil_r = _silhouette(gray_r, [other.package], calib.M2, calib.D2, rect.R2, rect.P2, outline_px=other.outline_px)
         if sil_r is None:
             continue
-        bends = _SideBends(calib, (cand.package, other.package), (gray_l, gray_r), (sil_l, sil_r))
+        bends = SideBends(calib, (cand.package, other.package), (gray_l, gray_r), (sil_l, sil_r))
         best = _consistent_sides(calib, sil_l, sil_r, solver, bends)
         if best is None:
             continue
@@ -481,7 +447,7 @@ class _ShapeResult:
 def _shape(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, pkg: _Solved, package: Region,
            bend: float) -> _ShapeResult:
     """Cylinder, cone or neither, from the four silhouette planes and the straightness of the outline
-    (``bend``: the worst side's, ``_SideBends``)."""
+    (``bend``: the worst side's, ``SideBends``)."""
     rect = calib.rect
     edges = [sil_l.left, sil_l.right, sil_r.left, sil_r.right]
     ref_y = 0.5 * (sil_l.left.y_ref + sil_l.right.y_ref)
@@ -491,7 +457,7 @@ def _shape(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, pkg: 
     mid = 0.5 * (s_top + s_bottom)
     # Again with the reference at mid-height, so that the propagated sigma is that of the radius there.
     cone, cov = fit_cone_with_covariance(rect.P1, rect.P2, edges, ref_y, first.moved_to(mid).axis_point_mm)
-    verdict = classify(cone, math.sqrt(max(cov[0, 0], 0.0)), _profile_px(package), bend)
+    verdict = classify(cone, math.sqrt(max(cov[0, 0], 0.0)), profile_px(package), bend)
     return _ShapeResult(verdict, cone, math.sqrt(max(cov[1, 1], 0.0)), s_top - mid, s_bottom - mid)
 
 
@@ -525,118 +491,6 @@ def _axial_extent(cone: ConeFit, package: Region, calib: StereoCalibration) -> t
     return solve(float(ry[0]), lambda r: float(r.min())), solve(float(ry[1]), lambda r: float(r.max()))
 
 
-STRAIGHTNESS_SEARCH_PX = 30  # how far from the fitted line a side's rows are searched for their own edge
-
-
-def _line_in_raw(line: EdgeLine, rows: NDArray[np.int64], M: FloatArray, D: FloatArray, R: FloatArray,
-                 P: FloatArray) -> FloatArray:
-    """Raw-image column of a rectified-image line on each raw row: points along the line are taken back
-    through the rectifying rotation and the lens distortion, then interpolated by row."""
-    y_rect = np.arange(float(rows.min()) - 80.0, float(rows.max()) + 80.0, 2.0)
-    ux, uy = _unrectify_points(line.slope * (y_rect - line.y_ref) + line.x_ref, y_rect, M, D, R, P)
-    order = np.argsort(uy)
-    return np.interp(rows.astype(float), uy[order], ux[order])
-
-
-def _probe_rows(package: Region) -> NDArray[np.int64] | None:
-    """The middle 80 % of a package's rows, or None where it is too short to probe."""
-    rows, _, _ = package.row_extent()
-    n = len(rows)
-    return None if n < 40 else rows[int(0.1 * n):int(0.9 * n)]
-
-
-def _plane_bend_px(gray: Planes, plane: NDArray[np.float32], rows: NDArray[np.int64], side: str, line: EdgeLine,
-                   M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray) -> float:
-    """One side's bend on grey and on the plane it was aimed on where that is another (``edges``: where the
-    wall differs from the yarn in hue, grey shows the yarn's texture more clearly than the silhouette, and
-    a colour plane's 4:2:0 chroma can bend by a pixel where the wall's colour changes). A real step or
-    bulge shows on every plane that shows the side: the straighter counts."""
-    guess = _line_in_raw(line, rows, M, D, R, P)
-    planes = [gray[0]] + ([plane] if plane is not gray[0] else [])
-    return min(_side_bend_px(p, rows, guess, side, line, M, D, R, P) for p in planes)
-
-
-class _SideBends:
-    """How far each side of the package departs from its fitted line, in both eyes and for each of its
-    alternatives (``edges.Silhouette.alternatives``), probed once each: the choice of sides
-    (``_consistent_sides``) and the shape rule (``_shape``) both read it.
-
-    The probe looks at the middle 80 % of *all* the package's rows (``edges.bend_px``, px). The silhouette
-    fit itself uses only the longest run of full-width rows, so a narrower part (the smaller of two merged
-    packages, a sloughed layer) never reaches it; here every row is searched for the clear edge nearest the
-    fitted line: the straight side of a sound cylinder or cone stays within about a tenth of a pixel of it,
-    a step shows its height. A package too short to probe bends by 0.
-    """
-
-    def __init__(self, calib: StereoCalibration, packages: tuple[Region, Region], grays: tuple[Planes, Planes],
-                 sils: tuple[Silhouette, Silhouette]) -> None:
-        self._eyes = Eye.both(calib)
-        self._packages, self._grays, self._sils = packages, grays, sils
-        self._limit = ShapeRules().max_bend_px
-        self._cache: dict[tuple[int, int, int], float] = {}
-
-    def bend(self, eye: int, side: int, alt: int) -> float:
-        """Side ``side`` (0 left) of eye ``eye`` (0 left) as its alternative ``alt`` (0: the located one)."""
-        key = (eye, side, alt)
-        if key not in self._cache:
-            rows = _probe_rows(self._packages[eye])
-            sil, gray = self._sils[eye], self._grays[eye]
-            if rows is None:
-                self._cache[key] = 0.0
-            else:
-                if alt == 0:  # the located side: no need to find the alternatives
-                    line, plane = (sil.left, sil.right)[side], (sil.planes or (gray[0],) * 2)[side]
-                else:
-                    line, plane = sil.alternatives[side][alt].line, sil.alternatives[side][alt].plane
-                e = self._eyes[eye]
-                self._cache[key] = _plane_bend_px(gray, plane, rows, ("left", "right")[side], line, e.M, e.D, e.R, e.P)
-        return self._cache[key]
-
-    def straight(self, eye: int, side: int, alt: int) -> bool:
-        """Whether that side is within the shape rules' bend limit."""
-        return self.bend(eye, side, alt) <= self._limit
-
-    def worst(self, picks: tuple[tuple[int, int], tuple[int, int]]) -> float:
-        """The largest bend of the four sides chosen (per eye: left and right alternative)."""
-        return max(self.bend(e, k, picks[e][k]) for e in (0, 1) for k in (0, 1))
-
-
-def _side_bend_px(plane: NDArray[np.float32], rows: NDArray[np.int64], guess: FloatArray, side: str, line: EdgeLine,
-                  M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray) -> float:
-    """``_SideBends.bend`` of one side on one plane: inf where most rows show no edge near the line."""
-    found = find_edge_points(plane, rows, guess, side, refine_px=STRAIGHTNESS_SEARCH_PX)
-    if len(found.x) < 20:
-        return float("inf")  # most rows show no edge near the line: not a clean silhouette
-    # A package edge has the silhouette's polarity and about its contrast; a background edge that
-    # won a row where the silhouette is faint has neither as a rule, and is not evidence of a step.
-    on_line = np.abs(found.x - np.interp(found.y, rows.astype(float), guess)) < 1.0
-    typical = float(np.median(found.contrast[on_line])) if on_line.sum() >= 10 else float(np.median(found.contrast))
-    alike = (np.sign(found.contrast) == np.sign(typical)) & (np.abs(found.contrast) >= 0.5 * abs(typical))
-    if alike.sum() < 20:
-        return float("inf")
-    rx, ry = rectify_points(found.x[alike], found.y[alike], M, D, R, P)
-    return bend_px(rx, ry, line)
-
-
-def _profile_px(package: Region, parts: int = 4) -> float:
-    """How far the coarse outline's sides depart from straight lines over the middle 80 % of its rows
-    (px, worst side): the range of the median residual from a fitted line over ``parts`` stretches of
-    rows, as ``edges.bend_px`` does at full resolution. It sees what the silhouette fit never looks at:
-    rows narrower than the package's straight sides, e.g. the smaller of two merged packages."""
-    rows, left, right = package.row_extent()
-    n = len(rows)
-    if n < 10 * parts:
-        return 0.0
-    keep = slice(int(0.1 * n), int(0.9 * n))
-    y = rows[keep].astype(float)
-    worst = 0.0
-    for side in (left[keep], right[keep]):
-        resid = side - np.polyval(np.polyfit(y, side, 1), y)
-        medians = [float(np.median(chunk)) for chunk in np.array_split(resid, parts)]
-        worst = max(worst, max(medians) - min(medians))
-    return worst
-
-
 CONTINUE_GAP_PX = 12  # stacked bobbins on a creel are 40 mm and more apart (~100 px); parts of one package touch
 
 
@@ -666,64 +520,7 @@ def _continued(m: BobbinMeasurement, cand: Candidate, cands: list[Candidate]) ->
     return m
 
 
-EPIPOLAR_SLACK_PX = 40  # raw rows of the two eyes differ by the rectifying rotations and the distortion
-
-
-def _epipolar_band(roi: Roi, calib: StereoCalibration, options: MeasureOptions) -> Roi:
-    """The part of the right image where a bobbin seen inside ``roi`` of the left image can appear."""
-    assert calib.image_size is not None
-    w, h = calib.image_size
-    d_max = calib.rect.focal_px * calib.rect.baseline_mm / options.search_range_mm[0]
-    x0 = max(int(roi.x - d_max) - EPIPOLAR_SLACK_PX, 0)
-    x1 = min(roi.x + roi.w + EPIPOLAR_SLACK_PX, w)
-    y0 = max(roi.y - EPIPOLAR_SLACK_PX, 0)
-    y1 = min(roi.y + roi.h + EPIPOLAR_SLACK_PX, h)
-    return Roi(x0, y0, x1 - x0, y1 - y0)
-
-
 ROI_PAIR_TRIES = 6  # side pairs measured at most in one ROI before it is reported as not measurable
-BAND_SLACK_PX = 16  # raw pixels around the rectified band: the coarse outline is good to a few pixels
-
-
-def _unrectify_points(x: FloatArray, y: FloatArray, M: FloatArray, D: FloatArray, R: FloatArray,
-                      P: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Rectified pixel points of one eye back to its raw image (the inverse of ``rectify_points``)."""
-    rays = np.linalg.solve(P[:, :3], np.vstack([x, y, np.ones_like(x)])).T @ R  # R^T r, row-wise
-    uv = cv2.projectPoints(rays.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), M, D)[0].reshape(-1, 2)
-    return uv[:, 0], uv[:, 1]
-
-
-def _rectified_band(bbox: tuple[int, int, int, int], calib: StereoCalibration, options: MeasureOptions
-                    ) -> tuple[Roi, tuple[int, int]]:
-    """The part of the raw right image where a bobbin seen in ``bbox`` of the raw left image can appear,
-    and the raw right rows (first, last) that its outline spans there.
-
-    Issue 10: a few tenths of a degree between the eyes and principal points several pixels apart put the
-    same bobbin 10-15 px higher or lower in the raw right image, so the band is built in rectified
-    coordinates: the same rectified rows, shifted left by a disparity that the search range allows, then
-    mapped back through the right eye's rectification and distortion.
-    """
-    assert calib.image_size is not None
-    w, h = calib.image_size
-    rect = calib.rect
-    x, y, bw, bh = bbox
-    cx = np.array([x, x + bw, x, x + bw, x, x + bw], float)
-    cy = np.array([y, y, y + bh, y + bh, y + bh / 2, y + bh / 2], float)
-    rx, ry = rectify_points(cx, cy, calib.M1, calib.D1, rect.R1, rect.P1)
-    f, b = rect.focal_px, rect.baseline_mm
-    d_min, d_max = f * b / options.search_range_mm[1], f * b / options.search_range_mm[0]
-    top, bottom = float(ry.min()), float(ry.max())
-    left, right = float(rx.min()) - d_max, float(rx.max()) - d_min
-    gx = np.array([left, right, left, right, left, right])
-    gy = np.array([top, top, bottom, bottom, 0.5 * (top + bottom), 0.5 * (top + bottom)])
-    ux, uy = _unrectify_points(gx, gy, calib.M2, calib.D2, rect.R2, rect.P2)
-    x0 = int(np.clip(np.floor(ux.min()) - BAND_SLACK_PX, 0, w - 1))
-    x1 = int(np.clip(np.ceil(ux.max()) + BAND_SLACK_PX, x0 + 1, w))
-    y0 = int(np.clip(np.floor(uy.min()) - BAND_SLACK_PX, 0, h - 1))
-    y1 = int(np.clip(np.ceil(uy.max()) + BAND_SLACK_PX, y0 + 1, h))
-    top_row, bottom_row = (int(np.clip(round(float(uy[k].mean())), 0, h - 1)) for k in ([0, 1], [2, 3]))
-    span = (top_row, bottom_row)
-    return Roi(x0, y0, x1 - x0, y1 - y0), span
 
 
 def _plausible(m: BobbinMeasurement, options: MeasureOptions) -> bool:
@@ -814,7 +611,7 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
         # weaker evidence than a closed cell, so its reading is held to ``_side_pair_stands``.
         pairs = locate_pairs(left, min_score=WHOLE_FRAME_PAIR_SCORE)[:WHOLE_FRAME_PAIRS]
         for cand in pairs:
-            band, span = _rectified_band(cand.bbox, prep.calib, options)
+            band, span = rectified_band(cand.bbox, prep.calib, options.search_range_mm)
             right_pairs = locate_pairs(right, roi=band, distinct=False, span=span)
             attempt("side pair", cand, right_pairs, pairs, _side_pair_stands)
     if not results and unmeasured:
@@ -916,7 +713,7 @@ def _prepare(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCal
 def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], prep: _Prepared,
                  options: MeasureOptions, trace: Trace | None = None) -> BobbinMeasurement:
     # The same bobbin in the right eye lies along the same rows, shifted left by its disparity.
-    right_cands = locate_bobbins(right, prep.template, roi=_epipolar_band(roi, prep.calib, options),
+    right_cands = locate_bobbins(right, prep.template, roi=epipolar_band(roi, prep.calib, options.search_range_mm),
                                  min_score=0.5 * options.min_match_score)
     cands = locate_bobbins(left, prep.template, roi=roi)
     where = ','.join(map(str, roi.as_list()))
@@ -931,7 +728,7 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     # box), the package is looked for as a pair of straight sides, and the right eye along its rectified rows.
     pairs = locate_pairs(left, roi=roi)
     for cand in pairs[:ROI_PAIR_TRIES]:
-        band, span = _rectified_band(cand.bbox, prep.calib, options)
+        band, span = rectified_band(cand.bbox, prep.calib, options.search_range_mm)
         if trace is not None:
             trace.box("right", (band.x, band.y, band.w, band.h), "search band", "band")
         right_pairs = locate_pairs(right, roi=band, distinct=False, span=span)

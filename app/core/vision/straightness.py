@@ -1,0 +1,137 @@
+"""How straight a package's sides are: the probes that the choice of sides and the shape rule read.
+
+A sound cylinder's or cone's side stays within about a tenth of a pixel of its fitted line over all its
+rows; a step where layers sloughed, two packages merged, or a texture line taken for the silhouette does
+not. The probes search every row of the package again near each fitted line (``edges.find_edge_points``)
+and measure the bend of what they find (``edges.bend_px``); ``profile_px`` does the same, coarsely, on the
+localiser's outline.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from app.core.vision.camera import StereoCalibration
+from app.core.vision.core_tube import Eye
+from app.core.vision.edges import Silhouette, bend_px, find_edge_points, rectify_points, unrectify_points
+from app.core.vision.localise import Region
+from app.core.vision.shape import ShapeRules
+from app.core.vision.solver import EdgeLine
+
+FloatArray = NDArray[np.float64]
+Planes = Sequence[NDArray[np.float32]]  # one eye's image planes, grey first (``measure.Planes``)
+
+
+STRAIGHTNESS_SEARCH_PX = 30  # how far from the fitted line a side's rows are searched for their own edge
+
+
+def line_in_raw(line: EdgeLine, rows: NDArray[np.int64], M: FloatArray, D: FloatArray, R: FloatArray,
+                P: FloatArray) -> FloatArray:
+    """Raw-image column of a rectified-image line on each raw row: points along the line are taken back
+    through the rectifying rotation and the lens distortion, then interpolated by row."""
+    y_rect = np.arange(float(rows.min()) - 80.0, float(rows.max()) + 80.0, 2.0)
+    ux, uy = unrectify_points(line.slope * (y_rect - line.y_ref) + line.x_ref, y_rect, M, D, R, P)
+    order = np.argsort(uy)
+    return np.interp(rows.astype(float), uy[order], ux[order])
+
+
+def probe_rows(package: Region) -> NDArray[np.int64] | None:
+    """The middle 80 % of a package's rows, or None where it is too short to probe."""
+    rows, _, _ = package.row_extent()
+    n = len(rows)
+    return None if n < 40 else rows[int(0.1 * n):int(0.9 * n)]
+
+
+def plane_bend_px(gray: Planes, plane: NDArray[np.float32], rows: NDArray[np.int64], side: str, line: EdgeLine,
+                  M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray) -> float:
+    """One side's bend on grey and on the plane it was aimed on where that is another (``edges``: where the
+    wall differs from the yarn in hue, grey shows the yarn's texture more clearly than the silhouette, and
+    a colour plane's 4:2:0 chroma can bend by a pixel where the wall's colour changes). A real step or
+    bulge shows on every plane that shows the side: the straighter counts."""
+    guess = line_in_raw(line, rows, M, D, R, P)
+    planes = [gray[0]] + ([plane] if plane is not gray[0] else [])
+    return min(side_bend_px(p, rows, guess, side, line, M, D, R, P) for p in planes)
+
+
+class SideBends:
+    """How far each side of the package departs from its fitted line, in both eyes and for each of its
+    alternatives (``edges.Silhouette.alternatives``), probed once each: the choice of sides
+    (``_consistent_sides``) and the shape rule (``_shape``) both read it.
+
+    The probe looks at the middle 80 % of *all* the package's rows (``edges.bend_px``, px). The silhouette
+    fit itself uses only the longest run of full-width rows, so a narrower part (the smaller of two merged
+    packages, a sloughed layer) never reaches it; here every row is searched for the clear edge nearest the
+    fitted line: the straight side of a sound cylinder or cone stays within about a tenth of a pixel of it,
+    a step shows its height. A package too short to probe bends by 0.
+    """
+
+    def __init__(self, calib: StereoCalibration, packages: tuple[Region, Region], grays: tuple[Planes, Planes],
+                 sils: tuple[Silhouette, Silhouette]) -> None:
+        self._eyes = Eye.both(calib)
+        self._packages, self._grays, self._sils = packages, grays, sils
+        self._limit = ShapeRules().max_bend_px
+        self._cache: dict[tuple[int, int, int], float] = {}
+
+    def bend(self, eye: int, side: int, alt: int) -> float:
+        """Side ``side`` (0 left) of eye ``eye`` (0 left) as its alternative ``alt`` (0: the located one)."""
+        key = (eye, side, alt)
+        if key not in self._cache:
+            rows = probe_rows(self._packages[eye])
+            sil, gray = self._sils[eye], self._grays[eye]
+            if rows is None:
+                self._cache[key] = 0.0
+            else:
+                if alt == 0:  # the located side: no need to find the alternatives
+                    line, plane = (sil.left, sil.right)[side], (sil.planes or (gray[0],) * 2)[side]
+                else:
+                    line, plane = sil.alternatives[side][alt].line, sil.alternatives[side][alt].plane
+                e = self._eyes[eye]
+                self._cache[key] = plane_bend_px(gray, plane, rows, ("left", "right")[side], line, e.M, e.D, e.R, e.P)
+        return self._cache[key]
+
+    def straight(self, eye: int, side: int, alt: int) -> bool:
+        """Whether that side is within the shape rules' bend limit."""
+        return self.bend(eye, side, alt) <= self._limit
+
+    def worst(self, picks: tuple[tuple[int, int], tuple[int, int]]) -> float:
+        """The largest bend of the four sides chosen (per eye: left and right alternative)."""
+        return max(self.bend(e, k, picks[e][k]) for e in (0, 1) for k in (0, 1))
+
+
+def side_bend_px(plane: NDArray[np.float32], rows: NDArray[np.int64], guess: FloatArray, side: str, line: EdgeLine,
+                 M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray) -> float:
+    """``SideBends.bend`` of one side on one plane: inf where most rows show no edge near the line."""
+    found = find_edge_points(plane, rows, guess, side, refine_px=STRAIGHTNESS_SEARCH_PX)
+    if len(found.x) < 20:
+        return float("inf")  # most rows show no edge near the line: not a clean silhouette
+    # A package edge has the silhouette's polarity and about its contrast; a background edge that
+    # won a row where the silhouette is faint has neither as a rule, and is not evidence of a step.
+    on_line = np.abs(found.x - np.interp(found.y, rows.astype(float), guess)) < 1.0
+    typical = float(np.median(found.contrast[on_line])) if on_line.sum() >= 10 else float(np.median(found.contrast))
+    alike = (np.sign(found.contrast) == np.sign(typical)) & (np.abs(found.contrast) >= 0.5 * abs(typical))
+    if alike.sum() < 20:
+        return float("inf")
+    rx, ry = rectify_points(found.x[alike], found.y[alike], M, D, R, P)
+    return bend_px(rx, ry, line)
+
+
+def profile_px(package: Region, parts: int = 4) -> float:
+    """How far the coarse outline's sides depart from straight lines over the middle 80 % of its rows
+    (px, worst side): the range of the median residual from a fitted line over ``parts`` stretches of
+    rows, as ``edges.bend_px`` does at full resolution. It sees what the silhouette fit never looks at:
+    rows narrower than the package's straight sides, e.g. the smaller of two merged packages."""
+    rows, left, right = package.row_extent()
+    n = len(rows)
+    if n < 10 * parts:
+        return 0.0
+    keep = slice(int(0.1 * n), int(0.9 * n))
+    y = rows[keep].astype(float)
+    worst = 0.0
+    for side in (left[keep], right[keep]):
+        resid = side - np.polyval(np.polyfit(y, side, 1), y)
+        medians = [float(np.median(chunk)) for chunk in np.array_split(resid, parts)]
+        worst = max(worst, max(medians) - min(medians))
+    return worst
