@@ -19,6 +19,13 @@ from app.core.vision.localise import Candidate, Region, Roi
 FloatArray = NDArray[np.float64]
 
 
+def disparity_range_px(calib: StereoCalibration, search_range_mm: tuple[float, float]) -> tuple[float, float]:
+    """(smallest, largest) rectified disparity of a point in the search range: d = f b / Z, so the far end
+    gives the smallest."""
+    f, b = calib.rect.focal_px, calib.rect.baseline_mm
+    return f * b / search_range_mm[1], f * b / search_range_mm[0]
+
+
 def rect_rows(region: Region, M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray
               ) -> tuple[float, float, float]:
     """(top, bottom, centre x) of a region in rectified coordinates of its eye."""
@@ -36,8 +43,7 @@ def match_right(cand: Candidate, right_cands: list[Candidate], calib: StereoCali
     same scale)."""
     rect = calib.rect
     top, bottom, cx = rect_rows(cand.package, calib.M1, calib.D1, rect.R1, rect.P1)
-    f, b = rect.focal_px, rect.baseline_mm
-    d_min, d_max = f * b / search_range_mm[1], f * b / search_range_mm[0]
+    d_min, d_max = disparity_range_px(calib, search_range_mm)
     ranked = []
     for other in right_cands:
         t2, b2, cx2 = rect_rows(other.package, calib.M2, calib.D2, rect.R2, rect.P2)
@@ -61,7 +67,7 @@ def epipolar_band(roi: Roi, calib: StereoCalibration, search_range_mm: tuple[flo
     """The part of the right image where a bobbin seen inside ``roi`` of the left image can appear."""
     assert calib.image_size is not None
     w, h = calib.image_size
-    d_max = calib.rect.focal_px * calib.rect.baseline_mm / search_range_mm[0]
+    _, d_max = disparity_range_px(calib, search_range_mm)
     x0 = max(int(roi.x - d_max) - EPIPOLAR_SLACK_PX, 0)
     x1 = min(roi.x + roi.w + EPIPOLAR_SLACK_PX, w)
     y0 = max(roi.y - EPIPOLAR_SLACK_PX, 0)
@@ -89,8 +95,7 @@ def rectified_band(bbox: tuple[int, int, int, int], calib: StereoCalibration, se
     cx = np.array([x, x + bw, x, x + bw, x, x + bw], float)
     cy = np.array([y, y, y + bh, y + bh, y + bh / 2, y + bh / 2], float)
     rx, ry = rectify_points(cx, cy, calib.M1, calib.D1, rect.R1, rect.P1)
-    f, b = rect.focal_px, rect.baseline_mm
-    d_min, d_max = f * b / search_range_mm[1], f * b / search_range_mm[0]
+    d_min, d_max = disparity_range_px(calib, search_range_mm)
     top, bottom = float(ry.min()), float(ry.max())
     left, right = float(rx.min()) - d_max, float(rx.max()) - d_min
     gx = np.array([left, right, left, right, left, right])
