@@ -423,13 +423,21 @@ def cmd_serve(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+SERVER_HEALTHCHECK_S = 60
+"""How long uvicorn's supervisor waits for a server process to answer before it kills and restarts it."""
+
+
 def _run_server(app: object, settings: ServiceSettings, args: argparse.Namespace) -> None:
     """uvicorn on ``app``; with ``--workers N``, N server processes, each building its app from ``settings``.
 
     uvicorn's own ``run(..., workers=N)`` accepts only an import string, whose module would read its settings
     from the environment again, without what this command decided (the demo's layout, the worker's key).
     So the processes are started by uvicorn's supervisor with a factory that carries the validated settings:
-    the supervisor pickles its config into each spawned process."""
+    the supervisor pickles its config into each spawned process.
+
+    A spawned process answers the supervisor's health check only once it has imported the app (numpy, OpenCV,
+    SQLAlchemy): several seconds on a loaded 2-core box, where uvicorn's default 5 s had the supervisor kill a
+    process still starting (seen in CI). Hence ``SERVER_HEALTHCHECK_S``."""
     import functools
 
     import uvicorn
@@ -441,7 +449,8 @@ def _run_server(app: object, settings: ServiceSettings, args: argparse.Namespace
         uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)  # type: ignore[arg-type]
         return
     config = uvicorn.Config(functools.partial(create_app, settings), factory=True, host=args.host, port=args.port,
-                            log_level=args.log_level, workers=args.workers)
+                            log_level=args.log_level, workers=args.workers,
+                            timeout_worker_healthcheck=SERVER_HEALTHCHECK_S)
     Multiprocess(config, sockets=[config.bind_socket()]).run()
 
 

@@ -66,8 +66,11 @@ def test_a_plain_install_upgrades_the_database_and_serves_the_demo(tmp_path: Pat
         assert page.status_code == 200 and "shop.js" in page.text  # the pages ship inside it too
         assert httpx.get(f"http://127.0.0.1:{port}/ui/static/shop.js", timeout=5).status_code == 200
         assert (empty / "data" / "yarn-margin.db").is_file()
-        out = (tmp_path / "demo.log").read_text()
-        assert out.count("Started server process") == 2, out[-3000:]
+        while (out := (tmp_path / "demo.log").read_text()).count("Started server process") < 2:
+            # The first process to finish starting answers; the second may still be importing.
+            assert time.monotonic() < deadline, out[-3000:]
+            time.sleep(0.5)
+        assert out.count("Started server process") == 2 and "died" not in out, out[-3000:]
         key = out.split("writer key for POST requests (X-API-Key): ", 1)[1].split()[0]
         for _ in range(8):  # new connections, spread over both processes: each knows the key (422, not 401)
             r = httpx.post(f"http://127.0.0.1:{port}/measurements", json={}, headers={"X-API-Key": key}, timeout=5)
