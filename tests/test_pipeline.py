@@ -101,6 +101,20 @@ def test_quality_flags(true_calibration, estimated_calibration) -> None:
     assert "near_image_border" in by_x[1].flags
 
 
+def test_every_method_is_chosen_by_name() -> None:
+    """Issue 10: the baselines are methods looked up by name, not branches of the pipeline; every name of the
+    vocabulary has one, and the names a measurement accepts are exactly the registered ones."""
+    from app.core.vision import methods
+    from app.core.vision.measure import METHODS
+    from app.core.vocabulary import Method
+
+    assert set(methods.METHODS) == set(Method) and set(METHODS) == set(Method)
+    assert methods.method("lsq").solver == "eq6" and methods.method("geometric").solver == "bisector"
+    assert [m for m, chosen in methods.METHODS.items() if chosen.needs_depth] == [Method.SGBM]
+    with pytest.raises(InputError, match="unknown method 'stereo'"):
+        MeasureOptions(method="stereo")
+
+
 @pytest.mark.parametrize("method", ["lsq", "monocular", "sgbm"])
 def test_other_methods_measure(method, demo_render, estimated_calibration) -> None:
     scene, render = demo_render

@@ -9,6 +9,9 @@ Modules, top-down:
 - ``limb``: the silhouette of a limb darker than the wall.
 - ``solver``: tangent planes to the package, axis direction, the bisector solver (Sec. 3.1) and Eq. 6.
 - ``baselines``: the monocular and SGBM methods of the paper's Table 1.
+- ``methods``: the radius methods by name (geometric, lsq and the two baselines): solver and radius source.
+- ``match``, ``straightness``, ``core_tube``, ``separate``: the right eye's match, the sides' bends, the core
+  tube about the solved axis, the colour plane that separates yarn from wall.
 - ``shape``: cylinder, cone or neither.
 - ``measure``: the pipeline from a stereo pair to typed bobbin results.
 - ``trace``, ``draw``: what one measurement saw, and its picture (``measure --debug``).

@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.core.vision import baselines
+from app.core.vision import baselines, methods
 from app.core.vision.camera import StereoCalibration, check_pair
 from app.core.vision.core_tube import Eye, columns_on_rows, find_core_tube
 from app.core.vision.edges import Silhouette, measure_silhouette, rectify_points
@@ -55,8 +55,7 @@ from app.core.vocabulary import CoreSource, Flag, Method, Shape
 
 FloatArray = NDArray[np.float64]
 
-METHODS = tuple(Method)
-_SOLVER_OF: dict[str, str] = {Method.GEOMETRIC: "bisector", Method.LSQ: "eq6"}
+METHODS = tuple(methods.METHODS)  # the names a measurement accepts: the registered methods
 
 # Rows of a cell whose width is at least this fraction of its typical width belong to the straight sides.
 SIDE_WIDTH_FRACTION = 0.9
@@ -318,7 +317,8 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
     sil_l = _silhouette(gray_l, [cand.package], calib.M1, calib.D1, rect.R1, rect.P1, outline_px=cand.outline_px)
     if sil_l is None:
         raise NoBobbinError("left eye: too few rows of clean silhouette edge to fit the package sides")
-    solver = _SOLVER_OF.get(options.method, "bisector")
+    chosen = methods.method(options.method)
+    solver = chosen.solver
     # The best-ranked right candidate normally is the bobbin; where neighbours look alike, the one whose
     # tangents agree with the left eye's is.
     tried: list[tuple[float, Candidate, Silhouette, Silhouette, _Solved, Picks, SideBends]] = []
@@ -375,15 +375,10 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
     radius, sigma = pkg.fit.radius_mm, pkg.sigma_mm
     if shape.verdict.shape != Shape.CYLINDER:
         radius, sigma = shape.cone.radius_mm, shape.sigma_radius_mm
-    # The baselines report their own uncertainty, never the geometric method's (issue 14: 0.03 mm claimed
-    # for errors of 2-20 mm).
-    if options.method == Method.MONOCULAR:
-        radius, sigma = baselines.monocular_radius_mm(sil_l, rect.focal_px, options.reference_distance_mm,
-                                                      options.working_range_mm)
-    elif options.method == Method.SGBM:
-        assert sgbm is not None
-        radius, sigma = sgbm.radius_mm(sil_l, c_l if core_source == CoreSource.MEASURED else None, core_radius,
-                                       rect.focal_px, rect.baseline_mm)
+    # The method's radius and sigma: the solver's for the geometric methods, a baseline's own (``methods``).
+    radius, sigma = chosen.radius(methods.Measured(
+        radius, sigma, sil_l, c_l if core_source == CoreSource.MEASURED else None, core_radius, rect.focal_px,
+        rect.baseline_mm, options.reference_distance_mm, options.working_range_mm, sgbm))
 
     # Geometry of the axis, in the left camera frame (rectified frame rotated back by R1^T).
     a_rect, p_rect = axis_fit.axis_dir, axis_fit.axis_point_mm  # a cone's: at the visible mid-height
@@ -706,7 +701,7 @@ def _prepare(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCal
         calib = calib.with_image_size((left.shape[1], left.shape[0]))
     calib = calib.rectified()
     template = options.template if options.template is not None else load_template()
-    sgbm = baselines.SgbmDepth.compute(left, right, calib) if options.method == Method.SGBM else None
+    sgbm = baselines.SgbmDepth.compute(left, right, calib) if methods.method(options.method).needs_depth else None
     return _Prepared(calib, template, Planes(left), Planes(right), sgbm)
 
 
