@@ -55,6 +55,16 @@ def test_reference_files_read_and_rectify(reference, opencv_calib_dir: Path) -> 
     # Rectified: corresponding corners share a row, to a fraction of a pixel.
     assert np.max(np.abs(rl[:, 1] - rr[:, 1])) < 1.0
     assert np.mean(np.abs(rl[:, 1] - rr[:, 1])) < 0.3
+    # Each eye maps the same way (exact, iterated), and back to its raw pixels.
+    for eye, corners, ref in zip(cal.eyes(), (c_l, c_r), (rl, rr), strict=True):
+        raw = corners.reshape(-1, 2).astype(np.float64)
+        x, y = eye.rectify(raw[:, 0], raw[:, 1])
+        assert np.max(np.hypot(x - ref[:, 0], y - ref[:, 1])) < 0.02, eye.name
+        bx, by = eye.unrectify(x, y)
+        assert np.max(np.hypot(bx - raw[:, 0], by - raw[:, 1])) < 1e-3, eye.name
+    assert np.linalg.norm(cal.eye("right").centre_mm) == pytest.approx(cal.baseline_mm)
+    with pytest.raises(ValueError, match="'left' or 'right'"):
+        cal.eye("middle")
     # And the whole-image rectification maps are usable.
     m1x, m1y = cv2.initUndistortRectifyMap(cal.M1, cal.D1, r.R1, r.P1, (640, 480), cv2.CV_32FC1)
     rect = cv2.remap(left, m1x, m1y, cv2.INTER_LINEAR)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from app.core.vision.camera import Eye
 from app.core.vision.edges import measure_silhouette
 from app.core.vision.measure import Planes
 from app.core.vision.separate import separation
@@ -68,7 +69,8 @@ def test_one_alternative_of_each_side_lies_on_the_silhouette() -> None:
     M = np.array([[1500.0, 0.0, W / 2], [0.0, 1500.0, H / 2], [0.0, 0.0, 1.0]])
     P = np.hstack([M, np.zeros((3, 1))])
     guess_l, guess_r = np.full(len(rows), EDGES_PX[0] + 3.0), np.full(len(rows), EDGES_PX[1] - 3.0)
-    sil = measure_silhouette(planes, rows, guess_l, guess_r, M, np.zeros(5), np.eye(3), P, outline_px=8)
+    eye = Eye("left", M, np.zeros(5), np.zeros(3), np.zeros(3), np.eye(3), P)
+    sil = measure_silhouette(planes, rows, guess_l, guess_r, eye, outline_px=8)
     assert sil is not None
     for k, truth in enumerate(EDGES_PX):
         offsets = [_offsets(fit.x, truth) for fit in sil.alternatives[k]]

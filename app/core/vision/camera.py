@@ -8,6 +8,8 @@ Conventions (the same as OpenCV's ``stereo_calib`` sample, whose file layout we 
 - ``R, T``: rotation and translation that map left-camera coordinates to right-camera coordinates,
   ``X_r = R @ X_l + T``, with ``T`` in millimetres.
 - ``R1, R2, P1, P2, Q``: the rectification of ``cv2.stereoRectify``; computed when the file lacks them.
+- ``Eye``: one eye's share of all that (``calib.eye("left")``): what every stage that maps points between an
+  eye's raw image and its rectified frame needs, passed as one object rather than four matrices.
 
 The rectified left frame ("rect" below) is the left camera frame rotated by ``R1``; every 3-D result is
 reported back in the (unrectified) left camera frame, which is what ``center_mm`` means.
@@ -109,6 +111,57 @@ class StereoCalibration:
         if self.rectification is None:
             raise CalibrationError("calibration is not rectified; call rectified() first")
         return self.rectification
+
+    def eye(self, name: str) -> Eye:
+        """The ``"left"`` or ``"right"`` eye, with its rectification (the calibration must be rectified)."""
+        rect = self.rect
+        if name == "left":
+            return Eye("left", self.M1, self.D1, np.zeros(3), np.zeros(3), rect.R1, rect.P1)
+        if name == "right":
+            return Eye("right", self.M2, self.D2, cv2.Rodrigues(np.asarray(self.R, np.float64))[0].ravel(),
+                       np.asarray(self.T, np.float64).ravel(), rect.R2, rect.P2)
+        raise ValueError(f"an eye is 'left' or 'right', not {name!r}")
+
+    def eyes(self) -> tuple[Eye, Eye]:
+        """(left, right)."""
+        return self.eye("left"), self.eye("right")
+
+
+UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 1e-10)
+
+
+@dataclass(frozen=True)
+class Eye:
+    """One eye of a rectified rig: its name (``"left"``, ``"right"``, as traces label it), intrinsics ``M``
+    (3, 3), distortion ``D``, the pose of the left camera frame in this eye (``rvec``, ``tvec``: Rodrigues
+    vector and mm; zero for the left eye) and its rectification ``R`` (3, 3), ``P`` (3, 4)."""
+
+    name: str
+    M: FloatArray
+    D: FloatArray
+    rvec: FloatArray
+    tvec: FloatArray
+    R: FloatArray
+    P: FloatArray
+
+    @property
+    def centre_mm(self) -> FloatArray:
+        """The optical centre in the left camera frame."""
+        rot = cv2.Rodrigues(self.rvec)[0]
+        return np.asarray(-rot.T @ self.tvec, np.float64)
+
+    def rectify(self, x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Raw pixel points (n,) to rectified pixel coordinates (exact: ``cv2.undistortPoints`` iterated to
+        convergence, so that no resampling blur and no distortion residue reaches a silhouette line)."""
+        pts = np.column_stack([x, y]).reshape(-1, 1, 2).astype(np.float64)
+        out = cv2.undistortPoints(pts, self.M, self.D, None, self.R, self.P, UNDISTORT_CRITERIA).reshape(-1, 2)
+        return out[:, 0], out[:, 1]
+
+    def unrectify(self, x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Rectified pixel points (n,) back to the raw image (the inverse of ``rectify``)."""
+        rays = np.linalg.solve(self.P[:, :3], np.vstack([x, y, np.ones_like(x)])).T @ self.R  # R^T r, row-wise
+        uv = cv2.projectPoints(rays.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), self.M, self.D)[0].reshape(-1, 2)
+        return uv[:, 0], uv[:, 1]
 
 
 # --------------------------------------------------------------------------------------------------

@@ -36,7 +36,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.core.vision.camera import StereoCalibration
+from app.core.vision.camera import Eye, StereoCalibration
 from app.core.vision.edges import Silhouette, measure_silhouette
 
 FloatArray = NDArray[np.float64]
@@ -57,33 +57,6 @@ TEXTURE_PX = 14
 MIN_STEP = 4.0  # grey levels per pixel: below this no step counts
 MIN_RUN_ROWS = 16  # the weakest of the four lines must hold a run this long
 AIM_PX = 3  # the silhouette fit searches this far either side of the predicted line
-
-
-@dataclass(frozen=True)
-class Eye:
-    """One eye of the rig as the tube search needs it: intrinsics, distortion, pose of the left camera
-    frame in this eye (``rvec``, ``tvec``) and its rectification (``R``, ``P``)."""
-
-    M: FloatArray
-    D: FloatArray
-    rvec: FloatArray
-    tvec: FloatArray
-    R: FloatArray
-    P: FloatArray
-
-    @property
-    def centre_mm(self) -> FloatArray:
-        """The optical centre in the left camera frame."""
-        rot = cv2.Rodrigues(self.rvec)[0]
-        return np.asarray(-rot.T @ self.tvec, np.float64)
-
-    @classmethod
-    def both(cls, calib: StereoCalibration) -> tuple[Eye, Eye]:
-        rect = calib.rect
-        left = cls(calib.M1, calib.D1, np.zeros(3), np.zeros(3), rect.R1, rect.P1)
-        right = cls(calib.M2, calib.D2, cv2.Rodrigues(calib.R)[0].ravel(), calib.T.astype(np.float64).ravel(),
-                    rect.R2, rect.P2)
-        return left, right
 
 
 @dataclass(frozen=True)
@@ -182,7 +155,7 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
 
     ``planes``: each eye's float32 planes (grey first); ``packages``: each eye's raw package box (x, y, w, h).
     """
-    eyes = Eye.both(calib)
+    eyes = calib.eyes()
     distance = float(np.linalg.norm(axis_point_mm))
     step_mm = 0.5 * distance / calib.rect.focal_px  # half a pixel of radius at the axis's distance
     radii = np.arange(RADIUS_RANGE[0] * package_radius_mm, RADIUS_RANGE[1] * package_radius_mm, step_mm)
@@ -238,8 +211,7 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
     sils: list[Silhouette] = []
     for e, rows, left_c, right_c in picked:
         order = np.argsort(rows)
-        eye = eyes[e]
-        sil = measure_silhouette(planes[e], rows[order], left_c[order], right_c[order], eye.M, eye.D, eye.R, eye.P,
+        sil = measure_silhouette(planes[e], rows[order], left_c[order], right_c[order], eyes[e],
                                  min_points=min(MIN_RUN_ROWS, len(rows)), outline_px=AIM_PX)
         if sil is None:
             return TubeSearch(radius, rows_held, None, f"{('left', 'right')[e]} eye: the tube's lines do not fit")

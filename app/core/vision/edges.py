@@ -19,10 +19,10 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from app.core.vision.camera import Eye
 from app.core.vision.limb import dark_limb_shift
 from app.core.vision.separate import MIN_SEPARATION, separating_plane, separation
 from app.core.vision.solver import EdgeLine
@@ -30,7 +30,6 @@ from app.core.vision.tone import linear_light
 
 FloatArray = NDArray[np.float64]
 
-UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 1e-10)
 SCAN_IN_PX = 20  # the first pass starts this far inside the coarse outline (cells are only as exact as their
 # quarter-size image and the regrowth of their edges allow) ...
 # ... and scans this far outward: a few pixels more than a cell can be off, and no further, so that a
@@ -246,22 +245,6 @@ def find_edge_points(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_x
     return RawEdge(x[ok], rows[ok].astype(np.float64), contrast[ok])
 
 
-def rectify_points(x: FloatArray, y: FloatArray, M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray
-                   ) -> tuple[FloatArray, FloatArray]:
-    """Map raw pixel points to rectified pixel coordinates (exact, iterated to convergence)."""
-    pts = np.column_stack([x, y]).reshape(-1, 1, 2).astype(np.float64)
-    out = cv2.undistortPoints(pts, M, D, None, R, P, UNDISTORT_CRITERIA).reshape(-1, 2)
-    return out[:, 0], out[:, 1]
-
-
-def unrectify_points(x: FloatArray, y: FloatArray, M: FloatArray, D: FloatArray, R: FloatArray,
-                     P: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Rectified pixel points of one eye back to its raw image (the inverse of ``rectify_points``)."""
-    rays = np.linalg.solve(P[:, :3], np.vstack([x, y, np.ones_like(x)])).T @ R  # R^T r, row-wise
-    uv = cv2.projectPoints(rays.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), M, D)[0].reshape(-1, 2)
-    return uv[:, 0], uv[:, 1]
-
-
 def _effective_count(res: FloatArray) -> float:
     """Number of independent residuals, allowing for correlation between neighbouring rows.
 
@@ -459,8 +442,7 @@ class SideFit:
 
 
 def _locate_side(plane: NDArray[np.float32], refine_on: Sequence[NDArray[np.float32]], fit_raw: EdgeLine,
-                 rows: NDArray[np.int64], side: str, M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray,
-                 min_points: int) -> SideFit | None:
+                 rows: NDArray[np.int64], side: str, eye: Eye, min_points: int) -> SideFit | None:
     """Second pass around the aimed line ``fit_raw``: the clear step nearest it on every row, on the first
     plane of ``refine_on`` that shows it on most rows (grey's full resolution before a colour plane's 4:2:0
     chroma), then the dark-limb correction and the rectified line fit."""
@@ -476,7 +458,7 @@ def _locate_side(plane: NDArray[np.float32], refine_on: Sequence[NDArray[np.floa
     outward = -1 if side == "left" else 1
     shift = dark_limb_shift(refined, second.x, second.y, outward)
     x = second.x + outward * shift
-    rx, ry = rectify_points(x, second.y, M, D, R, P)
+    rx, ry = eye.rectify(x, second.y)
     line = fit_edge_line(rx, ry, min_points, contrast=second.contrast)
     if line is None:
         return None
@@ -486,8 +468,7 @@ def _locate_side(plane: NDArray[np.float32], refine_on: Sequence[NDArray[np.floa
 
 
 def _side_fits(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess: FloatArray, side: str,
-               scan: tuple[int, int], M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray, min_points: int
-               ) -> tuple[list[SideFit], Callable[[], list[SideFit]]]:
+               scan: tuple[int, int], eye: Eye, min_points: int) -> tuple[list[SideFit], Callable[[], list[SideFit]]]:
     """The located line of one side (in a list: empty where none), and a function that adds every other line
     the side may be and returns them all, the located one first (``measure_silhouette``)."""
     aim = slice(None, None, AIM_ROW_STEP)  # the first pass only aims the second: every third row is enough
@@ -497,7 +478,7 @@ def _side_fits(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64],
     def add(aimed: tuple[NDArray[np.float32], EdgeLine] | None, refine_on: Sequence[NDArray[np.float32]]) -> None:
         if aimed is None:
             return
-        fit = _locate_side(aimed[0], refine_on or [aimed[0]], aimed[1], rows, side, M, D, R, P, min_points)
+        fit = _locate_side(aimed[0], refine_on or [aimed[0]], aimed[1], rows, side, eye, min_points)
         if fit is not None and all(_apart_px(fit.line, other.line) > ALTERNATIVE_APART_PX for other in fits):
             fits.append(fit)
 
@@ -525,11 +506,12 @@ def _side_fits(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64],
 
 
 def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess_left: FloatArray,
-                       guess_right: FloatArray, M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray,
-                       min_points: int = MIN_ROWS, outline_px: int | None = None) -> Silhouette | None:
+                       guess_right: FloatArray, eye: Eye, min_points: int = MIN_ROWS,
+                       outline_px: int | None = None) -> Silhouette | None:
     """Both silhouette lines of an object from coarse raw-image outline positions on ``rows``.
 
-    ``channels``: the image as float32 planes (grey first, then colour channels), all (H, W).
+    ``channels``: the image as float32 planes (grey first, then colour channels), all (H, W), of ``eye``;
+    the lines are fitted in its rectified frame.
     ``outline_px``: how far the coarse outline may be off; the first pass searches that far inside it and
     4 px further outside (default: ``SCAN_IN_PX`` in, ``SCAN_OUT_PX`` out, for the cell outlines). A
     narrower search keeps a straight texture line inside a dark limb from taking the place of the side.
@@ -545,7 +527,7 @@ def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np
     extend: list[Callable[[], list[SideFit]]] = []
     scan = (SCAN_IN_PX, SCAN_OUT_PX) if outline_px is None else (outline_px, outline_px + 4)
     for side, guess in (("left", guess_left), ("right", guess_right)):
-        fits, more = _side_fits(channels, rows, guess, side, scan, M, D, R, P, min_points)
+        fits, more = _side_fits(channels, rows, guess, side, scan, eye, min_points)
         if not fits:  # nothing located on grey and colour: the alternatives are all there is
             fits = more()
             if not fits:

@@ -12,8 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from app.core.vision.camera import StereoCalibration
-from app.core.vision.edges import rectify_points, unrectify_points
+from app.core.vision.camera import Eye, StereoCalibration
 from app.core.vision.localise import Candidate, Region, Roi
 
 FloatArray = NDArray[np.float64]
@@ -26,13 +25,12 @@ def disparity_range_px(calib: StereoCalibration, search_range_mm: tuple[float, f
     return f * b / search_range_mm[1], f * b / search_range_mm[0]
 
 
-def rect_rows(region: Region, M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray
-              ) -> tuple[float, float, float]:
-    """(top, bottom, centre x) of a region in rectified coordinates of its eye."""
+def rect_rows(region: Region, eye: Eye) -> tuple[float, float, float]:
+    """(top, bottom, centre x) of a region of ``eye``'s raw image in that eye's rectified coordinates."""
     x, y, w, h = region.bbox
     xs = np.array([x + w / 2, x + w / 2, x + w / 2], float)
     ys = np.array([y, y + h, y + h / 2], float)
-    rx, ry = rectify_points(xs, ys, M, D, R, P)
+    rx, ry = eye.rectify(xs, ys)
     return float(ry[0]), float(ry[1]), float(rx[2])
 
 
@@ -41,12 +39,12 @@ def match_right(cand: Candidate, right_cands: list[Candidate], calib: StereoCali
     """Right-image candidates that may be the same bobbin, best first: the same rectified rows, a
     disparity in the search range, about the same pixel width (the two eyes see a bobbin at nearly the
     same scale)."""
-    rect = calib.rect
-    top, bottom, cx = rect_rows(cand.package, calib.M1, calib.D1, rect.R1, rect.P1)
+    left, right = calib.eyes()
+    top, bottom, cx = rect_rows(cand.package, left)
     d_min, d_max = disparity_range_px(calib, search_range_mm)
     ranked = []
     for other in right_cands:
-        t2, b2, cx2 = rect_rows(other.package, calib.M2, calib.D2, rect.R2, rect.P2)
+        t2, b2, cx2 = rect_rows(other.package, right)
         overlap = (min(bottom, b2) - max(top, t2)) / max(bottom - top, b2 - t2)
         disparity = cx - cx2
         if overlap < 0.7 or not d_min <= disparity <= d_max:
@@ -90,17 +88,17 @@ def rectified_band(bbox: tuple[int, int, int, int], calib: StereoCalibration, se
     """
     assert calib.image_size is not None
     w, h = calib.image_size
-    rect = calib.rect
+    left_eye, right_eye = calib.eyes()
     x, y, bw, bh = bbox
     cx = np.array([x, x + bw, x, x + bw, x, x + bw], float)
     cy = np.array([y, y, y + bh, y + bh, y + bh / 2, y + bh / 2], float)
-    rx, ry = rectify_points(cx, cy, calib.M1, calib.D1, rect.R1, rect.P1)
+    rx, ry = left_eye.rectify(cx, cy)
     d_min, d_max = disparity_range_px(calib, search_range_mm)
     top, bottom = float(ry.min()), float(ry.max())
     left, right = float(rx.min()) - d_max, float(rx.max()) - d_min
     gx = np.array([left, right, left, right, left, right])
     gy = np.array([top, top, bottom, bottom, 0.5 * (top + bottom), 0.5 * (top + bottom)])
-    ux, uy = unrectify_points(gx, gy, calib.M2, calib.D2, rect.R2, rect.P2)
+    ux, uy = right_eye.unrectify(gx, gy)
     x0 = int(np.clip(np.floor(ux.min()) - BAND_SLACK_PX, 0, w - 1))
     x1 = int(np.clip(np.ceil(ux.max()) + BAND_SLACK_PX, x0 + 1, w))
     y0 = int(np.clip(np.floor(uy.min()) - BAND_SLACK_PX, 0, h - 1))

@@ -27,9 +27,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.core.vision import baselines, methods
-from app.core.vision.camera import StereoCalibration, check_pair
-from app.core.vision.core_tube import Eye, columns_on_rows, find_core_tube
-from app.core.vision.edges import Silhouette, measure_silhouette, rectify_points
+from app.core.vision.camera import Eye, StereoCalibration, check_pair
+from app.core.vision.core_tube import columns_on_rows, find_core_tube
+from app.core.vision.edges import Silhouette, measure_silhouette
 from app.core.vision.errors import InputError, MethodError, NoBobbinError, VisionError
 from app.core.vision.localise import Candidate, Region, Roi, load_template, locate_bobbins
 from app.core.vision.match import epipolar_band, match_right, rectified_band
@@ -179,8 +179,8 @@ def _side_rows(rows: NDArray[np.int64], left: FloatArray, right: FloatArray) -> 
     return keep
 
 
-def _silhouette(gray: Planes, regions: list[Region], M: FloatArray, D: FloatArray,
-                R: FloatArray, P: FloatArray, min_points: int = 12, outline_px: int | None = None) -> Silhouette | None:
+def _silhouette(gray: Planes, regions: list[Region], eye: Eye, min_points: int = 12, outline_px: int | None = None
+                ) -> Silhouette | None:
     rows_all, left_all, right_all = [], [], []
     for region in regions:
         rows, left, right = region.row_extent()
@@ -191,7 +191,7 @@ def _silhouette(gray: Planes, regions: list[Region], M: FloatArray, D: FloatArra
     rows_cat = np.concatenate(rows_all)
     if len(rows_cat) < min_points:
         return None
-    return measure_silhouette(gray, rows_cat, np.concatenate(left_all), np.concatenate(right_all), M, D, R, P,
+    return measure_silhouette(gray, rows_cat, np.concatenate(left_all), np.concatenate(right_all), eye,
                               min_points=min_points, outline_px=outline_px)
 
 
@@ -265,15 +265,15 @@ def _consistent_sides(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhou
 MAX_SIDE_COMBINATIONS = 36  # side alternatives solved at most per right-eye candidate
 
 
-def _axis_columns(fit: CircleFit, calib: StereoCalibration, eye: str, rows: NDArray[np.int64]) -> FloatArray:
-    """Raw-image column of the solved axis on each raw row of one eye."""
+def _axis_columns(fit: CircleFit, calib: StereoCalibration, eye: Eye, rows: NDArray[np.int64]) -> FloatArray:
+    """Raw-image column of the solved axis on each raw row of ``eye``."""
     rect = calib.rect
     point, direction = rect.R1.T @ fit.axis_point_mm, rect.R1.T @ fit.axis_dir  # left camera frame
     # Points along the axis within the field of view only: the distortion polynomial folds back on
     # itself far outside the image and would give nonsense columns.
     t = np.linspace(-0.45, 0.45, 181) * float(point[2])
     pts = point[None, :] + t[:, None] * direction[None, :]
-    return columns_on_rows(pts, Eye.both(calib)[0 if eye == "left" else 1], rows)
+    return columns_on_rows(pts, eye, rows)
 
 
 def _near_border(regions: list[Region | None], size: tuple[int, int], margin: int) -> bool:
@@ -290,19 +290,17 @@ def _near_border(regions: list[Region | None], size: tuple[int, int], margin: in
 def _trace_package(trace: Trace, calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, other: Candidate,
                    fit: CircleFit) -> None:
     """Record both eyes' edge points, fitted sides (drawn back in raw coordinates) and the solved axis."""
-    rect = calib.rect
     trace.box("right", other.bbox, f"matched {other.score:.2f}", "candidate")
-    for eye, sil, M, D, R, P in (("left", sil_l, calib.M1, calib.D1, rect.R1, rect.P1),
-                                 ("right", sil_r, calib.M2, calib.D2, rect.R2, rect.P2)):
+    for eye, sil in zip(calib.eyes(), (sil_l, sil_r), strict=True):
         for (x, y), line, name in zip(sil.raw_points, (sil.left, sil.right), ("left", "right"), strict=False):
-            trace.edge_points(eye, x, y)
+            trace.edge_points(eye.name, x, y)
             rows = np.arange(int(y.min()), int(y.max()) + 1, dtype=np.int64)
-            trace.line(eye, line_in_raw(line, rows, M, D, R, P), rows.astype(float),
+            trace.line(eye.name, line_in_raw(line, rows, eye), rows.astype(float),
                        f"{name} side: {line.n_points} rows, rms {line.residual_px:.2f} px", "side")
         y0, y1 = (int(v) for v in (min(float(y.min()) for _, y in sil.raw_points),
                                    max(float(y.max()) for _, y in sil.raw_points)))
         rows = np.arange(max(y0 - 60, 0), y1 + 60, dtype=np.int64)
-        trace.line(eye, _axis_columns(fit, calib, eye, rows), rows.astype(float), "axis", "axis")
+        trace.line(eye.name, _axis_columns(fit, calib, eye, rows), rows.astype(float), "axis", "axis")
 
 
 def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
@@ -314,7 +312,8 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
     if not matches:
         raise NoBobbinError(f"right eye: none of {len(right_cands)} outlines lies on the same rectified rows with "
                             "a disparity in the search range and a similar width")
-    sil_l = _silhouette(gray_l, [cand.package], calib.M1, calib.D1, rect.R1, rect.P1, outline_px=cand.outline_px)
+    eye_l, eye_r = calib.eyes()
+    sil_l = _silhouette(gray_l, [cand.package], eye_l, outline_px=cand.outline_px)
     if sil_l is None:
         raise NoBobbinError("left eye: too few rows of clean silhouette edge to fit the package sides")
     chosen = methods.method(options.method)
@@ -323,7 +322,7 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
     # tangents agree with the left eye's is.
     tried: list[tuple[float, Candidate, Silhouette, Silhouette, _Solved, Picks, SideBends]] = []
     for other in matches[:MAX_RIGHT_TRIES]:
-        sil_r = _silhouette(gray_r, [other.package], calib.M2, calib.D2, rect.R2, rect.P2, outline_px=other.outline_px)
+        sil_r = _silhouette(gray_r, [other.package], eye_r, outline_px=other.outline_px)
         if sil_r is None:
             continue
         bends = SideBends(calib, (cand.package, other.package), (gray_l, gray_r), (sil_l, sil_r))
@@ -462,8 +461,7 @@ def _axial_extent(cone: ConeFit, package: Region, calib: StereoCalibration) -> t
     r(s)) reaches that row, found by bisection (the rim's extreme row grows with s)."""
     rect = calib.rect
     x, y, w, h = package.bbox
-    _, ry = rectify_points(np.array([x + w / 2, x + w / 2], float), np.array([y, y + h - 1], float),
-                            calib.M1, calib.D1, rect.R1, rect.P1)
+    _, ry = calib.eye("left").rectify(np.array([x + w / 2, x + w / 2], float), np.array([y, y + h - 1], float))
     e1, e2 = cross_section_basis(cone.axis_dir)
     theta = np.linspace(0, 2 * np.pi, 96, endpoint=False)
     ring = np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2  # (96, 3)

@@ -14,9 +14,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from app.core.vision.camera import StereoCalibration
-from app.core.vision.core_tube import Eye
-from app.core.vision.edges import Silhouette, bend_px, find_edge_points, rectify_points, unrectify_points
+from app.core.vision.camera import Eye, StereoCalibration
+from app.core.vision.edges import Silhouette, bend_px, find_edge_points
 from app.core.vision.localise import Region
 from app.core.vision.shape import ShapeRules
 from app.core.vision.solver import EdgeLine
@@ -28,12 +27,11 @@ Planes = Sequence[NDArray[np.float32]]  # one eye's image planes, grey first (``
 STRAIGHTNESS_SEARCH_PX = 30  # how far from the fitted line a side's rows are searched for their own edge
 
 
-def line_in_raw(line: EdgeLine, rows: NDArray[np.int64], M: FloatArray, D: FloatArray, R: FloatArray,
-                P: FloatArray) -> FloatArray:
-    """Raw-image column of a rectified-image line on each raw row: points along the line are taken back
+def line_in_raw(line: EdgeLine, rows: NDArray[np.int64], eye: Eye) -> FloatArray:
+    """Raw-image column of a line of ``eye``'s rectified image on each raw row: points along the line are taken back
     through the rectifying rotation and the lens distortion, then interpolated by row."""
     y_rect = np.arange(float(rows.min()) - 80.0, float(rows.max()) + 80.0, 2.0)
-    ux, uy = unrectify_points(line.slope * (y_rect - line.y_ref) + line.x_ref, y_rect, M, D, R, P)
+    ux, uy = eye.unrectify(line.slope * (y_rect - line.y_ref) + line.x_ref, y_rect)
     order = np.argsort(uy)
     return np.interp(rows.astype(float), uy[order], ux[order])
 
@@ -46,14 +44,14 @@ def probe_rows(package: Region) -> NDArray[np.int64] | None:
 
 
 def plane_bend_px(gray: Planes, plane: NDArray[np.float32], rows: NDArray[np.int64], side: str, line: EdgeLine,
-                  M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray) -> float:
+                  eye: Eye) -> float:
     """One side's bend on grey and on the plane it was aimed on where that is another (``edges``: where the
     wall differs from the yarn in hue, grey shows the yarn's texture more clearly than the silhouette, and
     a colour plane's 4:2:0 chroma can bend by a pixel where the wall's colour changes). A real step or
     bulge shows on every plane that shows the side: the straighter counts."""
-    guess = line_in_raw(line, rows, M, D, R, P)
+    guess = line_in_raw(line, rows, eye)
     planes = [gray[0]] + ([plane] if plane is not gray[0] else [])
-    return min(side_bend_px(p, rows, guess, side, line, M, D, R, P) for p in planes)
+    return min(side_bend_px(p, rows, guess, side, line, eye) for p in planes)
 
 
 class SideBends:
@@ -70,7 +68,7 @@ class SideBends:
 
     def __init__(self, calib: StereoCalibration, packages: tuple[Region, Region], grays: tuple[Planes, Planes],
                  sils: tuple[Silhouette, Silhouette]) -> None:
-        self._eyes = Eye.both(calib)
+        self._eyes = calib.eyes()
         self._packages, self._grays, self._sils = packages, grays, sils
         self._limit = ShapeRules().max_bend_px
         self._cache: dict[tuple[int, int, int], float] = {}
@@ -88,8 +86,7 @@ class SideBends:
                     line, plane = (sil.left, sil.right)[side], (sil.planes or (gray[0],) * 2)[side]
                 else:
                     line, plane = sil.alternatives[side][alt].line, sil.alternatives[side][alt].plane
-                e = self._eyes[eye]
-                self._cache[key] = plane_bend_px(gray, plane, rows, ("left", "right")[side], line, e.M, e.D, e.R, e.P)
+                self._cache[key] = plane_bend_px(gray, plane, rows, ("left", "right")[side], line, self._eyes[eye])
         return self._cache[key]
 
     def straight(self, eye: int, side: int, alt: int) -> bool:
@@ -102,7 +99,7 @@ class SideBends:
 
 
 def side_bend_px(plane: NDArray[np.float32], rows: NDArray[np.int64], guess: FloatArray, side: str, line: EdgeLine,
-                 M: FloatArray, D: FloatArray, R: FloatArray, P: FloatArray) -> float:
+                 eye: Eye) -> float:
     """``SideBends.bend`` of one side on one plane: inf where most rows show no edge near the line."""
     found = find_edge_points(plane, rows, guess, side, refine_px=STRAIGHTNESS_SEARCH_PX)
     if len(found.x) < 20:
@@ -114,7 +111,7 @@ def side_bend_px(plane: NDArray[np.float32], rows: NDArray[np.int64], guess: Flo
     alike = (np.sign(found.contrast) == np.sign(typical)) & (np.abs(found.contrast) >= 0.5 * abs(typical))
     if alike.sum() < 20:
         return float("inf")
-    rx, ry = rectify_points(found.x[alike], found.y[alike], M, D, R, P)
+    rx, ry = eye.rectify(found.x[alike], found.y[alike])
     return bend_px(rx, ry, line)
 
 
