@@ -45,11 +45,12 @@ SIDE_ALTERNATIVE_PX = 0.05
 # 2026-12-15 after the side alternatives and the nested side pairs in an ROI. A side pair's reading stands only where
 # both eyes agree and its outline is a clean cylinder or cone, so frames that give a reading, of 16: 13 with the
 # tight box (all sound: no shape_inconsistent, no left_right_disagree) and 10 with the box grown by 15 % (all
-# sound). Pinned at those counts, so that losing one fails.
+# sound). Pinned at those counts, so that losing one fails. 2026-12-19: with 20 side pairs tried per box, not 6
+# (measure.ROI_PAIR_TRIES), the box grown by 15 % gives 11 (c010 stands at the 7th pair); tight is unchanged.
 FOREIGN_MIN_MEASURED_TIGHT = 13
-FOREIGN_MIN_MEASURED_PATROL = 10
+FOREIGN_MIN_MEASURED_PATROL = 11
 FOREIGN_MIN_SOUND_TIGHT = 13
-FOREIGN_MIN_SOUND_PATROL = 10
+FOREIGN_MIN_SOUND_PATROL = 11
 # Every sound reading: worst |error| measured 0.36 mm (c004: a side 0.7 px inside where the bobbin's shadow meets
 # it; c015: 0.35 mm, two sides 0.2-0.3 px out), pinned at 2.5x that.
 FOREIGN_SOUND_MM = 0.9

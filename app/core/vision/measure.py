@@ -513,7 +513,13 @@ def _continued(m: BobbinMeasurement, cand: Candidate, cands: list[Candidate]) ->
     return m
 
 
-ROI_PAIR_TRIES = 6  # side pairs measured at most in one ROI before it is reported as not measurable
+# Side pairs measured at most in one ROI before it is reported as not measurable. In a patrol box that also
+# holds parts of neighbours, the pairs that span a neighbour's side, a post or the wall rank above the target
+# (their score grows with their size), and each fails only at the geometry (the eyes disagree, an implausible
+# distance). On the foreign sample's boxes grown by 15-50 % the target stood at tries 7-18; with 6 tries the
+# box was reported unmeasurable (docs/benchmarks.md, "ROI budget"). The price is time where nothing stands:
+# 20 tries of 0.3-1 s each on this 2-core machine (issue 11).
+ROI_PAIR_TRIES = 20
 
 
 def _plausible(m: BobbinMeasurement, options: MeasureOptions) -> bool:
