@@ -164,6 +164,7 @@ def summarise(rows: list[Row], calib_rms: float, boards: int) -> dict[str, objec
         "median_geometric_ms_per_bobbin_with_roi": float(np.median(roi_times)) if roi_times else None,
         "sgbm_over_geometric_speed": times["sgbm"] / times["geometric"],
         "fraction_within_1_sigma": float(np.mean(np.array(z) <= 1.0)) if z else None,
+        "fraction_within_3_sigma": float(np.mean(np.array(z) <= 3.0)) if z else None,
         "core_measured": sum(r.core_error_mm is not None for r in rows),
         "core_mae_mm": (float(np.mean([abs(r.core_error_mm) for r in rows if r.core_error_mm is not None]))
                         if any(r.core_error_mm is not None for r in rows) else None),
@@ -202,7 +203,7 @@ def main() -> None:
     print(markdown(summary))
     for key in ("median_time_ms_per_frame", "median_geometric_ms_per_bobbin_full_frame",
                 "median_geometric_ms_per_bobbin_with_roi", "sgbm_over_geometric_speed", "fraction_within_1_sigma",
-                "calibration_rms_px", "core_measured", "core_mae_mm"):
+                "fraction_within_3_sigma", "calibration_rms_px", "core_measured", "core_mae_mm"):
         print(f"{key}: {summary[key]}")
 
 

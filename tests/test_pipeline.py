@@ -101,6 +101,15 @@ def test_quality_flags(true_calibration, estimated_calibration) -> None:
     assert "near_image_border" in by_x[1].flags
 
 
+def test_side_bias_is_the_eyes_excess_disagreement() -> None:
+    """Half the part of the two eyes' radius difference that their noise does not explain; nothing within it."""
+    from app.core.vision.measure import side_bias_mm
+
+    assert side_bias_mm(0.0, 0.05) == 0.0 and side_bias_mm(0.04, 0.05) == 0.0 and side_bias_mm(-0.05, 0.05) == 0.0
+    assert side_bias_mm(0.2, 0.05) == pytest.approx(0.5 * np.sqrt(0.2**2 - 0.05**2))
+    assert side_bias_mm(-0.2, 0.05) == side_bias_mm(0.2, 0.05)
+
+
 def test_every_method_is_chosen_by_name() -> None:
     """Issue 10: the baselines are methods looked up by name, not branches of the pipeline; every name of the
     vocabulary has one, and the names a measurement accepts are exactly the registered ones."""

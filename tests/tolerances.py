@@ -51,6 +51,10 @@ FOREIGN_MIN_MEASURED_TIGHT = 13
 FOREIGN_MIN_MEASURED_PATROL = 11
 FOREIGN_MIN_SOUND_TIGHT = 13
 FOREIGN_MIN_SOUND_PATROL = 11
+# |error| <= 3 sigma, of the readings: measured 12 of 13 (tight) and 10 of 11 (patrol) with the eyes' excess
+# disagreement in sigma (measure.side_bias_mm); c015 stays out (5.2 sigma). Pinned at 0.9, so that one more
+# reading out fails either mode.
+FOREIGN_MIN_WITHIN_3_SIGMA = 0.9
 # Every sound reading: worst |error| measured 0.36 mm (c004: a side 0.7 px inside where the bobbin's shadow meets
 # it; c015: 0.35 mm, two sides 0.2-0.3 px out), pinned at 2.5x that.
 FOREIGN_SOUND_MM = 0.9

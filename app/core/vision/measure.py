@@ -303,6 +303,24 @@ def _trace_package(trace: Trace, calib: StereoCalibration, sil_l: Silhouette, si
         trace.line(eye.name, _axis_columns(fit, calib, eye, rows), rows.astype(float), "axis", "axis")
 
 
+SIDE_BIAS_SHARE = 0.5  # of the eyes' disagreement beyond its noise, the share that reaches the fused radius
+
+
+def side_bias_mm(diff_mm: float, sigma_lr_mm: float) -> float:
+    """The radius's one-sigma error from side biases that the propagated sigma does not hold (mm).
+
+    The four tangent lines over-determine the circle (paper Sec. 3: three unknowns), so each eye's pair gives
+    its own radius. Noise alone makes them differ by about ``sigma_lr_mm``; a side located off the silhouette
+    (a shadow along it, a blurred limb, a texture line) makes them differ by more, and moves the fused radius
+    too. With each side's bias independent and alike, the difference of the eyes' radii has twice the variance
+    of one eye's, and the fused radius (both eyes) half of it: the fused radius's share of the excess
+    difference is one half (``SIDE_BIAS_SHARE``). It is one sample of the biases, so it says something only
+    where it stands out of the noise: sqrt(max(diff^2 - sigma_lr^2, 0)). On the foreign sample (tight box) it
+    is below 0.03 mm for every reading but the two whose sides are off (c004: 0.19 mm of excess for a 0.36 mm
+    error; c015: 0.06 mm for 0.35 mm, both eyes' sides out alike, which no disagreement shows)."""
+    return SIDE_BIAS_SHARE * math.sqrt(max(diff_mm**2 - sigma_lr_mm**2, 0.0))
+
+
 def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
                  gray_r: Planes, calib: StereoCalibration, options: MeasureOptions,
                  roi: Roi | None, sgbm: baselines.SgbmDepth | None, trace: Trace | None = None
@@ -372,8 +390,11 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
             core_radius, core_source = options.core_radius_mm, CoreSource.GIVEN
 
     radius, sigma = pkg.fit.radius_mm, pkg.sigma_mm
+    diff = pkg.fit.radius_left_mm - pkg.fit.radius_right_mm  # the two eyes' radii
     if shape.verdict.shape != Shape.CYLINDER:
         radius, sigma = shape.cone.radius_mm, shape.sigma_radius_mm
+        diff = shape.cone.radius_left_mm - shape.cone.radius_right_mm
+    sigma = math.hypot(sigma, side_bias_mm(diff, pkg.sigma_lr_mm))
     # The method's radius and sigma: the solver's for the geometric methods, a baseline's own (``methods``).
     radius, sigma = chosen.radius(methods.Measured(
         radius, sigma, sil_l, c_l if core_source == CoreSource.MEASURED else None, core_radius, rect.focal_px,
@@ -396,9 +417,6 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
         flags.append(Flag.LOW_MATCH_SCORE)
     if shape.verdict.shape == Shape.UNKNOWN:
         flags.append(Flag.SHAPE_INCONSISTENT)
-    diff = pkg.fit.radius_left_mm - pkg.fit.radius_right_mm
-    if shape.verdict.shape != Shape.CYLINDER:
-        diff = shape.cone.radius_left_mm - shape.cone.radius_right_mm
     if abs(diff) > max(LR_AGREE_SIGMA * pkg.sigma_lr_mm, 0.3):
         flags.append(Flag.LEFT_RIGHT_DISAGREE)
     margin = None if core_radius is None else radius - core_radius
