@@ -10,6 +10,7 @@ Modules, top-down:
 - ``solver``: tangent planes to the package, axis direction, the bisector solver (Sec. 3.1) and Eq. 6.
 - ``baselines``: the monocular and SGBM methods of the paper's Table 1.
 - ``methods``: the radius methods by name (geometric, lsq and the two baselines): solver and radius source.
+- ``silhouettes``: a package's sides in each eye, and the four tangents one circle fits.
 - ``match``, ``straightness``, ``core_tube``, ``separate``: the right eye's match, the sides' bends, the core
   tube about the solved axis, the colour plane that separates yarn from wall.
 - ``shape``: cylinder, cone or neither.

@@ -521,7 +521,7 @@ def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np
     Each side may also be another line than the one located: a coherent line outside it, or the one aimed
     on the plane that best separates the yarn from the wall in colour (``separate``). These are the side's
     alternatives (``Silhouette.alternatives``), found only when first asked for; which line is the
-    silhouette only the other eye can tell (``measure._consistent_sides``).
+    silhouette only the other eye can tell (``silhouettes.consistent_sides``).
     """
     found: list[list[SideFit]] = []
     extend: list[Callable[[], list[SideFit]]] = []

@@ -2,8 +2,9 @@
 
 left image -> candidate cells scored by the centroid-distance template (``localise``)
            -> package rows and coarse silhouette (the cell's outline)
-           -> sub-pixel silhouette lines in both eyes, rectified (``edges``)
-           -> four tangent planes -> axis and radius (``solver``), with propagated uncertainty
+           -> sub-pixel silhouette lines in both eyes, rectified (``silhouettes``, ``edges``)
+           -> four tangent planes -> axis and radius (``solver``), with propagated uncertainty; the sides'
+              alternatives where the eyes disagree (``silhouettes.consistent_sides``)
            -> the core tube: one radius about the package's axis that fits all four of its lines (``core_tube``)
            -> quality flags.
 The same bobbin is found in the right image among its own candidates, along the epipolar band: the
@@ -15,7 +16,6 @@ Where no closed cell can be measured, the package is looked for as a pair of str
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from app.core.vision import baselines, methods
 from app.core.vision.camera import Eye, StereoCalibration, check_pair
 from app.core.vision.core_tube import columns_on_rows, find_core_tube
-from app.core.vision.edges import Silhouette, measure_silhouette
+from app.core.vision.edges import Silhouette
 from app.core.vision.errors import InputError, MethodError, NoBobbinError, VisionError
 from app.core.vision.localise import Candidate, Region, Roi, load_template, locate_bobbins
 from app.core.vision.match import epipolar_band, match_right, rectified_band
@@ -42,11 +42,18 @@ from app.core.vision.shape import (
     yarn_volume_mm3,
 )
 from app.core.vision.side_pairs import locate_pairs
+from app.core.vision.silhouettes import (
+    LR_AGREE_SIGMA,
+    Picks,
+    Solved,
+    consistent_sides,
+    package_silhouette,
+    solve_tangents,
+)
 from app.core.vision.solver import (
     CircleFit,
     cross_section_basis,
     edge_planes,
-    fit_circle_with_covariance,
     wedge_interior,
 )
 from app.core.vision.straightness import SideBends, line_in_raw, profile_px
@@ -57,10 +64,6 @@ FloatArray = NDArray[np.float64]
 
 METHODS = tuple(methods.METHODS)  # the names a measurement accepts: the registered methods
 
-# Rows of a cell whose width is at least this fraction of its typical width belong to the straight sides.
-SIDE_WIDTH_FRACTION = 0.9
-# Rows trimmed off each end of the straight sides (the end faces curve into them).
-END_TRIM_PX, END_TRIM_FRACTION = 4, 0.04
 # How far the two eyes' core radii may differ (at least): the stubs are short (30-80 rows), so each eye's pair
 # of lines carries more of the texture's and the chroma's bias than its sigma says; the tube search
 # (``core_tube``) already demands one radius that puts a step on all four lines, which is what rejects a
@@ -156,113 +159,6 @@ class MeasureResult:
 
 # --------------------------------------------------------------------------------------------------
 
-def _side_rows(rows: NDArray[np.int64], left: FloatArray, right: FloatArray) -> NDArray[np.bool_]:
-    """Rows of a cell on its straight sides: wide enough, in the longest run, ends trimmed."""
-    width = right - left
-    if len(width) == 0:
-        return np.zeros(0, bool)
-    typical = float(np.percentile(width, 75))
-    ok = width >= SIDE_WIDTH_FRACTION * typical
-    # Longest contiguous run of qualifying rows.
-    best_start, best_len, start = 0, 0, None
-    for i, flag in enumerate(np.append(ok, False)):
-        if flag and start is None:
-            start = i
-        elif not flag and start is not None:
-            if i - start > best_len:
-                best_start, best_len = start, i - start
-            start = None
-    keep = np.zeros(len(rows), bool)
-    trim = int(END_TRIM_PX + END_TRIM_FRACTION * best_len)
-    if best_len > 2 * trim:
-        keep[best_start + trim:best_start + best_len - trim] = True
-    return keep
-
-
-def _silhouette(gray: Planes, regions: list[Region], eye: Eye, min_points: int = 12, outline_px: int | None = None
-                ) -> Silhouette | None:
-    rows_all, left_all, right_all = [], [], []
-    for region in regions:
-        rows, left, right = region.row_extent()
-        keep = _side_rows(rows, left, right)
-        rows_all.append(rows[keep])
-        left_all.append(left[keep])
-        right_all.append(right[keep])
-    rows_cat = np.concatenate(rows_all)
-    if len(rows_cat) < min_points:
-        return None
-    return measure_silhouette(gray, rows_cat, np.concatenate(left_all), np.concatenate(right_all), eye,
-                              min_points=min_points, outline_px=outline_px)
-
-
-@dataclass(frozen=True)
-class _Solved:
-    fit: CircleFit
-    sigma_mm: float
-    sigma_lr_mm: float  # sigma of the left-minus-right radius difference
-
-
-def _solve(calib: StereoCalibration, left: Silhouette, right: Silhouette, solver: str,
-           axis: FloatArray | None = None) -> _Solved:
-    rect = calib.rect
-    edges = [left.left, left.right, right.left, right.right]
-    ref_y = 0.5 * (left.left.y_ref + left.right.y_ref)
-    fit, cov = fit_circle_with_covariance(rect.P1, rect.P2, edges, ref_y, solver=solver, axis=axis)
-    return _Solved(fit, float(np.sqrt(cov[0, 0])), float(np.sqrt(cov[1, 1])))
-
-
-LR_AGREE_SIGMA = 4.0  # the two eyes' radii agree within this many sigmas of their difference
-
-
-Picks = tuple[tuple[int, int], tuple[int, int]]  # per eye, the left and the right side's alternative
-
-
-def _consistent_sides(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, solver: str,
-                      bends: SideBends) -> tuple[float, Silhouette, Silhouette, _Solved, Picks] | None:
-    """The four tangent lines that one circle fits: (disagreement in sigmas, left, right, solution, picks).
-
-    The located sides stand where the two eyes' radii agree and every side is straight. Otherwise the
-    sides' alternatives (``edges.measure_silhouette``: lines outside the located one, and the one aimed on
-    the colour plane that best separates yarn from wall) are tried: only straight ones
-    (``SideBends.straight``), outermost first, because texture stripes lie inside a silhouette and never
-    outside it. Four tangents over-determine the circle (paper Sec. 3: three unknowns), so a texture line
-    or a shadow edge taken for a side shows as the two eyes' radii disagreeing. Where no straight
-    combination agrees, the located sides are returned, to be flagged.
-    """
-    def solve(picks: Picks) -> tuple[float, Silhouette, Silhouette, _Solved, Picks] | None:
-        left, right = sil_l.choose(picks[0]), sil_r.choose(picks[1])
-        try:
-            solved = _solve(calib, left, right, solver)
-        except VisionError:
-            return None
-        disagreement = abs(solved.fit.radius_left_mm - solved.fit.radius_right_mm) / max(solved.sigma_lr_mm, 1e-6)
-        return disagreement, left, right, solved, picks
-
-    located = solve(((0, 0), (0, 0)))
-    if located is not None and located[0] < LR_AGREE_SIGMA and all(
-            bends.straight(e, k, 0) for e in (0, 1) for k in (0, 1)):
-        return located
-    # Per eye and side, the straight alternatives, outermost first (left sides: smallest x).
-    ranked = []
-    for e, sil in enumerate((sil_l, sil_r)):
-        for k, alts in enumerate(sil.alternatives):
-            outward = -1.0 if k == 0 else 1.0
-            position = [outward * a.line.x_ref for a in alts]
-            order = sorted(range(len(alts)), key=position.__getitem__, reverse=True)
-            ranked.append([(rank, i) for rank, i in enumerate(order) if bends.straight(e, k, i)])
-    if not all(ranked):
-        return located
-    combos = sorted(itertools.product(*ranked), key=lambda c: sum(rank for rank, _ in c))
-    for (_, ll), (_, lr), (_, rl), (_, rr) in combos[:MAX_SIDE_COMBINATIONS]:
-        if (ll, lr, rl, rr) == (0, 0, 0, 0):
-            continue
-        tried = solve(((ll, lr), (rl, rr)))
-        if tried is not None and tried[0] < LR_AGREE_SIGMA:
-            return tried
-    return located
-
-
-MAX_SIDE_COMBINATIONS = 36  # side alternatives solved at most per right-eye candidate
 
 
 def _axis_columns(fit: CircleFit, calib: StereoCalibration, eye: Eye, rows: NDArray[np.int64]) -> FloatArray:
@@ -331,20 +227,20 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
         raise NoBobbinError(f"right eye: none of {len(right_cands)} outlines lies on the same rectified rows with "
                             "a disparity in the search range and a similar width")
     eye_l, eye_r = calib.eyes()
-    sil_l = _silhouette(gray_l, [cand.package], eye_l, outline_px=cand.outline_px)
+    sil_l = package_silhouette(gray_l, [cand.package], eye_l, outline_px=cand.outline_px)
     if sil_l is None:
         raise NoBobbinError("left eye: too few rows of clean silhouette edge to fit the package sides")
     chosen = methods.method(options.method)
     solver = chosen.solver
     # The best-ranked right candidate normally is the bobbin; where neighbours look alike, the one whose
     # tangents agree with the left eye's is.
-    tried: list[tuple[float, Candidate, Silhouette, Silhouette, _Solved, Picks, SideBends]] = []
+    tried: list[tuple[float, Candidate, Silhouette, Silhouette, Solved, Picks, SideBends]] = []
     for other in matches[:MAX_RIGHT_TRIES]:
-        sil_r = _silhouette(gray_r, [other.package], eye_r, outline_px=other.outline_px)
+        sil_r = package_silhouette(gray_r, [other.package], eye_r, outline_px=other.outline_px)
         if sil_r is None:
             continue
         bends = SideBends(calib, (cand.package, other.package), (gray_l, gray_r), (sil_l, sil_r))
-        best = _consistent_sides(calib, sil_l, sil_r, solver, bends)
+        best = consistent_sides(calib, sil_l, sil_r, solver, bends)
         if best is None:
             continue
         tried.append((best[0], other, *best[1:], bends))
@@ -375,7 +271,7 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
                 trace.edge_points(eye, px, py, kind="core")
     if c_l is not None and c_r is not None:
         try:
-            core = _solve(calib, c_l, c_r, "bisector", axis=axis_fit.axis_dir)
+            core = solve_tangents(calib, c_l, c_r, "bisector", axis=axis_fit.axis_dir)
             # Both eyes' tangent pairs must give the same tube, as for the package: a texture edge taken
             # for a stub's side gives each eye another radius (issue 10).
             core_agrees = abs(core.fit.radius_left_mm - core.fit.radius_right_mm) <= max(4.0 * core.sigma_lr_mm,
@@ -456,7 +352,7 @@ class _ShapeResult:
                 "radius_profile_mm": profile, "package_height_mm": height, "yarn_volume_cm3": volume}
 
 
-def _shape(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, pkg: _Solved, package: Region,
+def _shape(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, pkg: Solved, package: Region,
            bend: float) -> _ShapeResult:
     """Cylinder, cone or neither, from the four silhouette planes and the straightness of the outline
     (``bend``: the worst side's, ``SideBends``)."""

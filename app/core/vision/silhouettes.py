@@ -1,0 +1,146 @@
+"""A package's silhouette in each eye, and the four tangent lines that one circle fits (issue 10, item 6).
+
+- ``package_silhouette``: the rows of a coarse outline on the package's straight sides, and the sub-pixel
+  side lines fitted there (``edges``);
+- ``solve_tangents``: the circle tangent to the four lines, with its propagated sigma (``solver``);
+- ``consistent_sides``: where the located sides disagree between the eyes or bend, the combination of each
+  side's alternatives on which both eyes' radii agree (four tangents over-determine the circle).
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from app.core.vision.camera import Eye, StereoCalibration
+from app.core.vision.edges import Silhouette, measure_silhouette
+from app.core.vision.errors import VisionError
+from app.core.vision.localise import Region
+from app.core.vision.solver import CircleFit, fit_circle_with_covariance
+from app.core.vision.straightness import SideBends
+
+FloatArray = NDArray[np.float64]
+Planes = Sequence[NDArray[np.float32]]  # one eye's image planes, grey first (``measure.Planes``)
+
+# Rows of a cell whose width is at least this fraction of its typical width belong to the straight sides.
+SIDE_WIDTH_FRACTION = 0.9
+# Rows trimmed off each end of the straight sides (the end faces curve into them).
+END_TRIM_PX, END_TRIM_FRACTION = 4, 0.04
+
+
+def side_rows(rows: NDArray[np.int64], left: FloatArray, right: FloatArray) -> NDArray[np.bool_]:
+    """Rows of a cell on its straight sides: wide enough, in the longest run, ends trimmed."""
+    width = right - left
+    if len(width) == 0:
+        return np.zeros(0, bool)
+    typical = float(np.percentile(width, 75))
+    ok = width >= SIDE_WIDTH_FRACTION * typical
+    # Longest contiguous run of qualifying rows.
+    best_start, best_len, start = 0, 0, None
+    for i, flag in enumerate(np.append(ok, False)):
+        if flag and start is None:
+            start = i
+        elif not flag and start is not None:
+            if i - start > best_len:
+                best_start, best_len = start, i - start
+            start = None
+    keep = np.zeros(len(rows), bool)
+    trim = int(END_TRIM_PX + END_TRIM_FRACTION * best_len)
+    if best_len > 2 * trim:
+        keep[best_start + trim:best_start + best_len - trim] = True
+    return keep
+
+
+def package_silhouette(gray: Planes, regions: list[Region], eye: Eye, min_points: int = 12,
+                       outline_px: int | None = None) -> Silhouette | None:
+    """Both sides of a package in one eye from its coarse outline(s) (``regions``): the rows of the straight
+    sides (``side_rows``), the sub-pixel lines fitted on them (``edges.measure_silhouette``); None where too
+    few rows are usable."""
+    rows_all, left_all, right_all = [], [], []
+    for region in regions:
+        rows, left, right = region.row_extent()
+        keep = side_rows(rows, left, right)
+        rows_all.append(rows[keep])
+        left_all.append(left[keep])
+        right_all.append(right[keep])
+    rows_cat = np.concatenate(rows_all)
+    if len(rows_cat) < min_points:
+        return None
+    return measure_silhouette(gray, rows_cat, np.concatenate(left_all), np.concatenate(right_all), eye,
+                              min_points=min_points, outline_px=outline_px)
+
+
+@dataclass(frozen=True)
+class Solved:
+    fit: CircleFit
+    sigma_mm: float
+    sigma_lr_mm: float  # sigma of the left-minus-right radius difference
+
+
+def solve_tangents(calib: StereoCalibration, left: Silhouette, right: Silhouette, solver: str,
+                   axis: FloatArray | None = None) -> Solved:
+    """The circle tangent to the four lines (``solver``: ``bisector``, paper Eq. 5-7, or ``eq6``, Eq. 6),
+    with its radius's propagated sigma and that of the two eyes' radius difference."""
+    rect = calib.rect
+    edges = [left.left, left.right, right.left, right.right]
+    ref_y = 0.5 * (left.left.y_ref + left.right.y_ref)
+    fit, cov = fit_circle_with_covariance(rect.P1, rect.P2, edges, ref_y, solver=solver, axis=axis)
+    return Solved(fit, float(np.sqrt(cov[0, 0])), float(np.sqrt(cov[1, 1])))
+
+
+LR_AGREE_SIGMA = 4.0  # the two eyes' radii agree within this many sigmas of their difference
+
+
+Picks = tuple[tuple[int, int], tuple[int, int]]  # per eye, the left and the right side's alternative
+
+
+def consistent_sides(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, solver: str,
+                     bends: SideBends) -> tuple[float, Silhouette, Silhouette, Solved, Picks] | None:
+    """The four tangent lines that one circle fits: (disagreement in sigmas, left, right, solution, picks).
+
+    The located sides stand where the two eyes' radii agree and every side is straight. Otherwise the
+    sides' alternatives (``edges.measure_silhouette``: lines outside the located one, and the one aimed on
+    the colour plane that best separates yarn from wall) are tried: only straight ones
+    (``SideBends.straight``), outermost first, because texture stripes lie inside a silhouette and never
+    outside it. Four tangents over-determine the circle (paper Sec. 3: three unknowns), so a texture line
+    or a shadow edge taken for a side shows as the two eyes' radii disagreeing. Where no straight
+    combination agrees, the located sides are returned, to be flagged.
+    """
+    def solve(picks: Picks) -> tuple[float, Silhouette, Silhouette, Solved, Picks] | None:
+        left, right = sil_l.choose(picks[0]), sil_r.choose(picks[1])
+        try:
+            solved = solve_tangents(calib, left, right, solver)
+        except VisionError:
+            return None
+        disagreement = abs(solved.fit.radius_left_mm - solved.fit.radius_right_mm) / max(solved.sigma_lr_mm, 1e-6)
+        return disagreement, left, right, solved, picks
+
+    located = solve(((0, 0), (0, 0)))
+    if located is not None and located[0] < LR_AGREE_SIGMA and all(
+            bends.straight(e, k, 0) for e in (0, 1) for k in (0, 1)):
+        return located
+    # Per eye and side, the straight alternatives, outermost first (left sides: smallest x).
+    ranked = []
+    for e, sil in enumerate((sil_l, sil_r)):
+        for k, alts in enumerate(sil.alternatives):
+            outward = -1.0 if k == 0 else 1.0
+            position = [outward * a.line.x_ref for a in alts]
+            order = sorted(range(len(alts)), key=position.__getitem__, reverse=True)
+            ranked.append([(rank, i) for rank, i in enumerate(order) if bends.straight(e, k, i)])
+    if not all(ranked):
+        return located
+    combos = sorted(itertools.product(*ranked), key=lambda c: sum(rank for rank, _ in c))
+    for (_, ll), (_, lr), (_, rl), (_, rr) in combos[:MAX_SIDE_COMBINATIONS]:
+        if (ll, lr, rl, rr) == (0, 0, 0, 0):
+            continue
+        tried = solve(((ll, lr), (rl, rr)))
+        if tried is not None and tried[0] < LR_AGREE_SIGMA:
+            return tried
+    return located
+
+
+MAX_SIDE_COMBINATIONS = 36  # side alternatives solved at most per right-eye candidate
