@@ -219,8 +219,11 @@ def side_bias_mm(diff_mm: float, sigma_lr_mm: float) -> float:
 
 def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
                  gray_r: Planes, calib: StereoCalibration, options: MeasureOptions,
-                 roi: Roi | None, sgbm: baselines.SgbmDepth | None, trace: Trace | None = None
-                 ) -> BobbinMeasurement:
+                 roi: Roi | None, sgbm: baselines.SgbmDepth | None, trace: Trace | None = None,
+                 stands: Callable[[BobbinMeasurement, MeasureOptions], None] | None = None) -> BobbinMeasurement:
+    """One candidate measured. ``stands`` (the caller holds the final reading to it too): where the radius is
+    the solver's, it is also asked before the core tube search, which none of its tests needs, so that a
+    candidate that cannot stand is spared that search (a patrol box tries up to ``ROI_PAIR_TRIES``)."""
     rect = calib.rect
     matches = match_right(cand, right_cands, calib, options.search_range_mm)
     if not matches:
@@ -258,6 +261,41 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
     axis_fit = pkg.fit if shape.verdict.shape == Shape.CYLINDER else replace(
         pkg.fit, axis_point_mm=shape.cone.axis_point_mm, axis_dir=shape.cone.axis_dir)
 
+    radius, sigma = pkg.fit.radius_mm, pkg.sigma_mm
+    diff = pkg.fit.radius_left_mm - pkg.fit.radius_right_mm  # the two eyes' radii
+    if shape.verdict.shape != Shape.CYLINDER:
+        radius, sigma = shape.cone.radius_mm, shape.sigma_radius_mm
+        diff = shape.cone.radius_left_mm - shape.cone.radius_right_mm
+    sigma = math.hypot(sigma, side_bias_mm(diff, pkg.sigma_lr_mm))
+
+    # Geometry of the axis, in the left camera frame (rectified frame rotated back by R1^T).
+    a_rect, p_rect = axis_fit.axis_dir, axis_fit.axis_point_mm  # a cone's: at the visible mid-height
+    centre = rect.R1.T @ p_rect
+    distance = float(np.linalg.norm(p_rect - (p_rect @ a_rect) * a_rect))
+    lo, hi = options.working_range_mm
+    if not lo <= distance <= hi:
+        flags.append(Flag.OUTSIDE_WORKING_RANGE)
+    if cand.score < options.min_match_score:
+        flags.append(Flag.LOW_MATCH_SCORE)
+    if shape.verdict.shape == Shape.UNKNOWN:
+        flags.append(Flag.SHAPE_INCONSISTENT)
+    if abs(diff) > max(LR_AGREE_SIGMA * pkg.sigma_lr_mm, 0.3):
+        flags.append(Flag.LEFT_RIGHT_DISAGREE)
+    x, y, w, h = roi.as_list() if roi is not None else cand.package.bbox
+
+    def reading(radius: float, sigma: float, core_radius: float | None, core_source: str | None
+                ) -> BobbinMeasurement:
+        margin = None if core_radius is None else radius - core_radius
+        return BobbinMeasurement(
+            radius_mm=float(radius), core_radius_mm=core_radius, core_source=core_source, margin_mm=margin,
+            distance_mm=distance, center_mm=(float(centre[0]), float(centre[1]), float(centre[2])),
+            uncertainty_mm=sigma, roi=(x, y, w, h), match_score=cand.score, flags=sorted(flags),
+            **shape.fields(radius, core_radius),
+        )
+
+    if stands is not None and not chosen.own_radius:
+        stands(reading(radius, sigma, None, None), options)  # raises where it cannot stand
+
     # The core tube shares the package's axis; both stubs together give the longest lines.
     core_radius, core_source = None, None
     # (``core_tube``: one radius about the axis that puts a step on all four of the tube's lines.)
@@ -285,44 +323,16 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
         if options.core_radius_mm is not None:
             core_radius, core_source = options.core_radius_mm, CoreSource.GIVEN
 
-    radius, sigma = pkg.fit.radius_mm, pkg.sigma_mm
-    diff = pkg.fit.radius_left_mm - pkg.fit.radius_right_mm  # the two eyes' radii
-    if shape.verdict.shape != Shape.CYLINDER:
-        radius, sigma = shape.cone.radius_mm, shape.sigma_radius_mm
-        diff = shape.cone.radius_left_mm - shape.cone.radius_right_mm
-    sigma = math.hypot(sigma, side_bias_mm(diff, pkg.sigma_lr_mm))
     # The method's radius and sigma: the solver's for the geometric methods, a baseline's own (``methods``).
     radius, sigma = chosen.radius(methods.Measured(
         radius, sigma, sil_l, c_l if core_source == CoreSource.MEASURED else None, core_radius, rect.focal_px,
         rect.baseline_mm, options.reference_distance_mm, options.working_range_mm, sgbm))
-
-    # Geometry of the axis, in the left camera frame (rectified frame rotated back by R1^T).
-    a_rect, p_rect = axis_fit.axis_dir, axis_fit.axis_point_mm  # a cone's: at the visible mid-height
-    centre = rect.R1.T @ p_rect
-    distance = float(np.linalg.norm(p_rect - (p_rect @ a_rect) * a_rect))
-
-    lo, hi = options.working_range_mm
-    if not lo <= distance <= hi:
-        flags.append(Flag.OUTSIDE_WORKING_RANGE)
     size = (gray_l[0].shape[1], gray_l[0].shape[0])
     core_spans = [c.raw_x_span for c in (c_l, c_r) if c is not None and core_source == CoreSource.MEASURED]
     if _near_border([cand.package, other.package], size, options.border_px) or any(
-            lo < options.border_px or hi > size[0] - options.border_px for lo, hi in core_spans):
+            left < options.border_px or right > size[0] - options.border_px for left, right in core_spans):
         flags.append(Flag.NEAR_IMAGE_BORDER)
-    if cand.score < options.min_match_score:
-        flags.append(Flag.LOW_MATCH_SCORE)
-    if shape.verdict.shape == Shape.UNKNOWN:
-        flags.append(Flag.SHAPE_INCONSISTENT)
-    if abs(diff) > max(LR_AGREE_SIGMA * pkg.sigma_lr_mm, 0.3):
-        flags.append(Flag.LEFT_RIGHT_DISAGREE)
-    margin = None if core_radius is None else radius - core_radius
-    x, y, w, h = roi.as_list() if roi is not None else cand.package.bbox
-    return BobbinMeasurement(
-        radius_mm=float(radius), core_radius_mm=core_radius, core_source=core_source, margin_mm=margin,
-        distance_mm=distance, center_mm=(float(centre[0]), float(centre[1]), float(centre[2])),
-        uncertainty_mm=sigma, roi=(x, y, w, h), match_score=cand.score, flags=sorted(flags),
-        **shape.fields(radius, core_radius),
-    )
+    return reading(radius, sigma, core_radius, core_source)
 
 
 @dataclass(frozen=True)
@@ -675,7 +685,7 @@ def _try_candidate(what: str, cand: Candidate, right_cands: list[Candidate], can
     label = f"{what} {cand.score:.2f}"
     try:
         m = _continued(_measure_one(cand, right_cands, prep.gray_l, prep.gray_r, prep.calib, options, roi,
-                                    prep.sgbm, trace), cand, cands)
+                                    prep.sgbm, trace, stands), cand, cands)
         if stands is not None:
             stands(m, options)  # after _continued: an outline that continues into another part is not clean
     except MethodError:

@@ -51,6 +51,12 @@ class RadiusMethod:
     radius: RadiusOf
     needs_depth: bool = False  # SGBM: the dense disparity of the whole pair is computed before any bobbin
 
+    @property
+    def own_radius(self) -> bool:
+        """Whether the reported radius is not the solver's (a baseline's): then nothing about the reading is
+        known before the method has measured it."""
+        return self.radius is not _solved
+
 
 def _solved(m: Measured) -> tuple[float, float]:
     return m.radius_mm, m.sigma_mm
