@@ -27,7 +27,7 @@ from datetime import UTC, datetime, timedelta
 
 import numpy as np
 
-from app.core.forecast import Filter, Reading, forecast, machine_state, observe
+from app.core.forecast import CHANGE_MIN_MM, Filter, Reading, forecast, machine_state, observe
 from app.simulation import patrol
 
 T0 = datetime(2026, 1, 1, tzinfo=UTC)
@@ -43,7 +43,7 @@ def evaluate(histories: list[patrol.SpindleHistory], mes: bool = False) -> dict[
     errors: dict[tuple[str, bool], list[float]] = defaultdict(list)
     clean: list[float] = []
     tally = [0, 0, 0, 0]  # instants: interval holds the truth, interval judged, bobbin loaded, forecast given
-    readings_total = missed = late = false = swaps = unseen = 0
+    readings_total = missed = late = false = swaps = unseen = no_rise = 0
     update_s, updates = 0.0, 0
     for h in histories:
         f = Filter()
@@ -83,6 +83,9 @@ def evaluate(histories: list[patrol.SpindleHistory], mes: bool = False) -> dict[
             else:
                 missed += 1
                 late += int(any(first + 1 < d <= first + 6 for d in detections))
+                # The new bobbin's first reading not CHANGE_MIN_MM above the old one's last: no rise shows the
+                # swap (a fast loom drew the new bobbin below the old level while the robot was away).
+                no_rise += int(h.readings[first].radius_mm < h.readings[first - 1].radius_mm + CHANGE_MIN_MM)
         false += len([d for d in detections if d not in used])
 
     def stats(values: list[float]) -> dict[str, float | int | None]:
@@ -98,7 +101,7 @@ def evaluate(histories: list[patrol.SpindleHistory], mes: bool = False) -> dict[
         "relative_runout_error": {"overall": stats(overall), "clean": stats(clean), **table},
         "coverage_95": round(tally[0] / max(tally[1], 1), 4),
         "swaps": swaps, "swaps_never_seen_loaded": unseen, "missed_changes": missed,
-        "missed_but_detected_later": late, "false_changes": false,
+        "missed_but_detected_later": late, "missed_without_a_rise": no_rise, "false_changes": false,
         "false_changes_per_1000_readings": round(1000 * false / max(readings_total, 1), 3),
         "update_us": round(1e6 * update_s / max(updates, 1), 1),
     }
