@@ -95,3 +95,33 @@ def test_the_sender_sets_aside_only_what_the_api_refuses_for_good(server: Server
 def test_a_sender_without_a_heartbeat_refuses_to_start(tmp_path: Path) -> None:
     with pytest.raises(RuntimeError, match="heartbeat"):
         Sender("http://127.0.0.1:9", None, "x", tmp_path / "q.db").start()
+
+
+def test_an_empty_position_is_given_up_once_it_cannot_be_fused(server: Server, recording: Recording,
+                                                               tmp_path: Path) -> None:
+    """Issue 11: a region where no bobbin stands costs up to ROI_PAIR_TRIES side pairs a frame. Once it has
+    failed in more frames than the fusion can spare (frames - min_frames + 1), it is not measured again at
+    that station; the spindles beside it are measured in every frame and queued."""
+    import yaml
+
+    replay = tmp_path / "unused.avi"
+    replay.write_bytes(b"")
+    write_manifest(tmp_path / "unused.avi.stations.json", [])
+    path = write_plan(tmp_path, replay)
+    doc = yaml.safe_load(path.read_text())
+    doc["stations"][0]["spindles"].append({"spindle": "M1-9", "roi": [40, 40, 260, 360]})  # bare wall
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    plan = load_plan(path)
+    queue_path = tmp_path / "queue.db"
+    worker = Worker(plan, DurableQueue(queue_path), InProcessFrames(recording),
+                    Sender(server.url, WRITER_KEY, "direct-3", queue_path), "direct-3")
+    fusion = plan.file.fusion
+    assert fusion.frames - fusion.min_frames + 1 < fusion.frames  # the recording's plan leaves room to give up
+    station_a = plan.stations[0]
+    assert worker.run_station(station_a) == len(STATIONS["M1-A"])
+    assert {p["spindle_id"] for _, _, p in worker.queue.peek()} == set(STATIONS["M1-A"])
+    given_up = [e for e in worker.errors if "M1-9" in e]
+    tried = fusion.frames - fusion.min_frames + 1
+    assert len(given_up) == 1 and f"measured in 0 of {tried} frames tried of {fusion.frames}" in given_up[0], given_up
+    assert "no measurable bobbin in ROI 40,40,260,360" in given_up[0]
+    worker.queue.close()

@@ -210,19 +210,30 @@ class Worker:
         rois = self.plan.rois(station)
         readings: dict[str, list[BobbinMeasurement]] = {v.spindle: [] for v in station.spindles}
         reasons: dict[str, str] = {}
+        tried = dict.fromkeys(readings, 0)
+        # A spindle that failed in this many frames can no longer be measured in ``min_frames`` of them: its
+        # region is not measured again at this station. Where no bobbin stands (an empty creel position), a
+        # box costs up to ROI_PAIR_TRIES side pairs a frame (issue 11).
+        give_up = fusion.frames - fusion.min_frames + 1
         times: list[float] = []
         frames = 0
         timeout = self.policy.frame_timeout_s + self.policy.startup_grace_s
         for item in self.capture.take(station.id, fusion.frames, timeout, self.stop_event):
             frames += 1
             times.append(item.captured_at)
+            live = [k for k, view in enumerate(station.spindles)
+                    if tried[view.spindle] - len(readings[view.spindle]) < give_up]
+            if not live:
+                continue
             try:
                 left, right = split_side_by_side(item.frame, swap=self.plan.camera.swap_halves)
-                outcomes = measure_rois(left, right, calib, rois, self.options)
+                outcomes = measure_rois(left, right, calib, [rois[k] for k in live], self.options)
             except VisionError as exc:
                 self._error(f"station {station.id}: frame not measurable: {exc}")
                 continue
-            for view, outcome in zip(station.spindles, outcomes, strict=True):
+            for k, outcome in zip(live, outcomes, strict=True):
+                view = station.spindles[k]
+                tried[view.spindle] += 1
                 if isinstance(outcome, VisionError):
                     reasons[view.spindle] = str(outcome)
                 else:
@@ -239,8 +250,9 @@ class Worker:
                 fused = fuse(readings[view.spindle], frames, fusion.min_frames, fusion.max_spread_mm)
                 if fused is None:
                     got = len(readings[view.spindle])
-                    self._error(f"station {station.id}: spindle {view.spindle} measured in {got} of {frames} "
-                                f"frames (need {fusion.min_frames}): {reasons.get(view.spindle, 'no reading')}")
+                    self._error(f"station {station.id}: spindle {view.spindle} measured in {got} of "
+                                f"{tried[view.spindle]} frames tried of {frames} (need {fusion.min_frames}): "
+                                f"{reasons.get(view.spindle, 'no reading')}")
                     continue
                 reading = MeasurementCreate(client_id=client_id, spindle_id=view.spindle, measured_at=measured_at,
                                             source=Source.PATROL, camera_id=self.plan.camera.id, station=station.id,
