@@ -33,11 +33,20 @@ def recording() -> Recording:
     return make_recording()
 
 
-def _worker(tmp_path: Path, server: Server, recording: Recording, worker_id: str) -> Worker:
+def _worker(tmp_path: Path, server: Server, recording: Recording, worker_id: str,
+            extra_views: list[dict[str, object]] | None = None) -> Worker:
+    """``extra_views``: more spindle regions at the first station than the recording's bobbins."""
+    import yaml
+
     replay = tmp_path / "unused.avi"
     replay.write_bytes(b"")  # the plan names a replay; the frames come from the in-process source
     write_manifest(tmp_path / "unused.avi.stations.json", [])
-    plan = load_plan(write_plan(tmp_path, replay))
+    path = write_plan(tmp_path, replay)
+    if extra_views:
+        doc = yaml.safe_load(path.read_text())
+        doc["stations"][0]["spindles"].extend(extra_views)
+        path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    plan = load_plan(path)
     queue_path = tmp_path / "queue.db"
     return Worker(plan, DurableQueue(queue_path), InProcessFrames(recording),
                   Sender(server.url, WRITER_KEY, worker_id, queue_path), worker_id)
@@ -102,19 +111,9 @@ def test_an_empty_position_is_given_up_once_it_cannot_be_fused(server: Server, r
     """Issue 11: a region where no bobbin stands costs up to ROI_PAIR_TRIES side pairs a frame. Once it has
     failed in more frames than the fusion can spare (frames - min_frames + 1), it is not measured again at
     that station; the spindles beside it are measured in every frame and queued."""
-    import yaml
-
-    replay = tmp_path / "unused.avi"
-    replay.write_bytes(b"")
-    write_manifest(tmp_path / "unused.avi.stations.json", [])
-    path = write_plan(tmp_path, replay)
-    doc = yaml.safe_load(path.read_text())
-    doc["stations"][0]["spindles"].append({"spindle": "M1-9", "roi": [40, 40, 260, 360]})  # bare wall
-    path.write_text(yaml.safe_dump(doc, sort_keys=False))
-    plan = load_plan(path)
-    queue_path = tmp_path / "queue.db"
-    worker = Worker(plan, DurableQueue(queue_path), InProcessFrames(recording),
-                    Sender(server.url, WRITER_KEY, "direct-3", queue_path), "direct-3")
+    worker = _worker(tmp_path, server, recording, "direct-3",
+                     extra_views=[{"spindle": "M1-9", "roi": [40, 40, 260, 360]}])  # bare wall
+    plan = worker.plan
     fusion = plan.file.fusion
     assert fusion.frames - fusion.min_frames + 1 < fusion.frames  # the recording's plan leaves room to give up
     station_a = plan.stations[0]

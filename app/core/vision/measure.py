@@ -442,7 +442,7 @@ def _continued(m: BobbinMeasurement, cand: Candidate, cands: list[Candidate]) ->
 # (their score grows with their size), and each fails only at the geometry (the eyes disagree, an implausible
 # distance). On the foreign sample's boxes grown by 15-50 % the target stood at tries 7-18; with 6 tries the
 # box was reported unmeasurable (docs/benchmarks.md, "ROI budget"). The price is time where nothing stands:
-# 20 tries of 0.3-1 s each on this 2-core machine (issue 11).
+# 20 tries of 0.35-1.5 s each on this 2-core machine (issue 11).
 ROI_PAIR_TRIES = 20
 
 

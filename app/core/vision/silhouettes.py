@@ -10,7 +10,6 @@
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,10 +20,9 @@ from app.core.vision.edges import Silhouette, measure_silhouette
 from app.core.vision.errors import VisionError
 from app.core.vision.localise import Region
 from app.core.vision.solver import CircleFit, fit_circle_with_covariance
-from app.core.vision.straightness import SideBends
+from app.core.vision.straightness import Picks, Planes, SideBends
 
 FloatArray = NDArray[np.float64]
-Planes = Sequence[NDArray[np.float32]]  # one eye's image planes, grey first (``measure.Planes``)
 
 # Rows of a cell whose width is at least this fraction of its typical width belong to the straight sides.
 SIDE_WIDTH_FRACTION = 0.9
@@ -93,9 +91,6 @@ def solve_tangents(calib: StereoCalibration, left: Silhouette, right: Silhouette
 
 
 LR_AGREE_SIGMA = 4.0  # the two eyes' radii agree within this many sigmas of their difference
-
-
-Picks = tuple[tuple[int, int], tuple[int, int]]  # per eye, the left and the right side's alternative
 
 
 def consistent_sides(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, solver: str,

@@ -22,6 +22,7 @@ from app.core.vision.solver import EdgeLine
 
 FloatArray = NDArray[np.float64]
 Planes = Sequence[NDArray[np.float32]]  # one eye's image planes, grey first (``measure.Planes``)
+Picks = tuple[tuple[int, int], tuple[int, int]]  # per eye, the left and the right side's alternative
 
 
 STRAIGHTNESS_SEARCH_PX = 30  # how far from the fitted line a side's rows are searched for their own edge
@@ -93,7 +94,7 @@ class SideBends:
         """Whether that side is within the shape rules' bend limit."""
         return self.bend(eye, side, alt) <= self._limit
 
-    def worst(self, picks: tuple[tuple[int, int], tuple[int, int]]) -> float:
+    def worst(self, picks: Picks) -> float:
         """The largest bend of the four sides chosen (per eye: left and right alternative)."""
         return max(self.bend(e, k, picks[e][k]) for e in (0, 1) for k in (0, 1))
 
