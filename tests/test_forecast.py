@@ -219,3 +219,32 @@ def test_a_swap_read_late_on_a_fast_loom_is_still_found() -> None:
            Reading(T0 + timedelta(hours=1.6), math.sqrt(0.3 * FULL + 19**2), 0.05, 19)]
     _, events = run(rs)
     assert events[6] == "pending" and events[7] == "bobbin_change"
+
+
+def _fast_loom_then_gap(after: list[tuple[float, float]]) -> list[str]:
+    """A loom that empties a package in an hour, read every 6 min down to 0.35 of a full package, then the
+    readings ``after``: (hours, share of a full package)."""
+    from datetime import timedelta
+
+    rate = FULL / 1.0
+    rs = [Reading(T0 + timedelta(minutes=6 * k), math.sqrt((0.85 * FULL - rate * k / 10) + 19**2), 0.05, 19)
+          for k in range(6)]
+    rs += [Reading(T0 + timedelta(hours=at), math.sqrt(share * FULL + 19**2), 0.05, 19) for at, share in after]
+    return run(rs)[1]
+
+
+def test_a_swap_read_below_the_old_level_is_found_when_the_old_bobbin_must_have_run_out() -> None:
+    """The robot charged for 70 min; the old bobbin (0.35 of a package, 21 min of running left) ran out and the
+    new one was drawn down to 0.2 of a package: no rise at all. The old bobbin cannot hold yarn after 70 min of
+    running, so the reading is a new bobbin's, confirmed by the next one where the loom's rate puts it."""
+    events = _fast_loom_then_gap([(1.7, 0.2), (1.8, 0.1)])
+    assert events[6] == "pending" and events[7] == "bobbin_change"
+
+
+def test_a_new_bobbin_read_once_then_at_its_core_is_a_change_only_when_the_gap_could_draw_it_so_far() -> None:
+    """A new bobbin read once, at 0.15 of a package, then empty: a change when the gap before it was long
+    enough to draw a full package down to 0.15 (70 min at an hour a package); after a 6-minute gap the same two
+    readings are an upward outlier on a spindle whose old bobbin ran out."""
+    assert _fast_loom_then_gap([(1.7, 0.15), (1.95, 0.0)])[6:] == ["pending", "bobbin_change"]
+    events = _fast_loom_then_gap([(0.9, 0.0), (1.0, 0.15), (1.25, 0.0)])
+    assert "bobbin_change" not in events

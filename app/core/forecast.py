@@ -46,6 +46,7 @@ CHANGE_MIN_MM = 2.0
 # 2-20 mm of radius cannot do both).
 UNMISTAKABLE_FULL, UNMISTAKABLE_RISE = 0.8, 0.5
 DRAWN_FROM_MIN_FULL = 0.1  # see _drawn_from: the next reading must show this share of a full package
+RAN_OUT_RATE_REL = 0.2  # see _ran_out_unseen: the rate known within this share, and slower by it still ran out
 RATE_NOISE_MM2_PER_H2 = 400.0  # random-walk density of the rate: how fast a loom's speed may drift
 LEVEL_NOISE_MM2_SQ_PER_H = 25.0  # unmodelled wobble of s itself
 INITIAL_RATE_SIGMA = 20000.0  # mm^2/h: "anything from stopped to a full package in 45 minutes"
@@ -176,6 +177,8 @@ def observe(f: Filter, r: Reading, spec: BobbinSpec) -> Update:
         # One reading up is an outlier as often as a swap: wait for the next to agree (a change is then
         # reported one reading late, never twice).
         return Update(replace(f, pending=(r.measured_at.isoformat(), z, var_z)), False, "pending")
+    if f.pending is None and _ran_out_unseen(f, r.measured_at, z, var_z, full):
+        return Update(replace(f, pending=(r.measured_at.isoformat(), z, var_z)), False, "pending")
     if f.pending is not None:
         at, pz, pvar = f.pending
         if _drawn_from(f, at, pz, pvar, r.measured_at, z, var_z, full):
@@ -201,17 +204,48 @@ def _drawn_from(f: Filter, at: str, pz: float, pvar: float, t: datetime, z: floa
     a gap (the robot charging) in which the loom, at its well-known rate, would have emptied the old bobbin,
     and with the next reading exactly where the risen one is after the loom drew at that rate. (Without the
     gap condition this caught a few more late-read swaps but doubled the false changes.)"""
-    if f.t is None or f.learned < MIN_READINGS or f.v >= 0 or math.sqrt(f.p_vv) > 0.2 * -f.v:
+    if f.t is None or f.learned < 1 or f.v >= 0 or math.sqrt(f.p_vv) > RAN_OUT_RATE_REL * -f.v:
         return False
-    if z < max(CHANGE_SIGMA * math.sqrt(var_z), DRAWN_FROM_MIN_FULL * full):
-        return False  # a bare core (an empty spindle standing) reads like anything drawn down to nothing
     pending_at = datetime.fromisoformat(at)
     gap = max((pending_at - f.t).total_seconds() / 3600.0, 0.0)
     if f.s + f.v * gap > 0:
         return False  # the old bobbin, running, would still hold yarn: a standing loom explains the level
     dt = max((t - pending_at).total_seconds() / 3600.0, 0.0)
-    tol = 3.0 * math.sqrt(pvar + var_z + (dt * 0.2 * f.v) ** 2)
-    return abs(z - (pz + f.v * dt)) < tol
+    tol = 3.0 * math.sqrt(pvar + var_z + (dt * RAN_OUT_RATE_REL * f.v) ** 2)
+    drawn_to = abs(z - (pz + f.v * dt)) < tol  # where the risen one is after the loom drew at its rate
+    if z < max(CHANGE_SIGMA * math.sqrt(var_z), DRAWN_FROM_MIN_FULL * full):
+        # A bare core reads like anything drawn down to nothing, an upward outlier on an empty spindle too. It
+        # confirms only a rise that was a new bobbin beyond doubt: the gap before it was long enough to draw a
+        # full package down to it (at the fast end of the rate), and the loom has drawn it to the core since.
+        emptied = pz + (1.0 - RAN_OUT_RATE_REL) * f.v * dt < 0
+        return (drawn_to or emptied) and full + (1.0 + RAN_OUT_RATE_REL) * f.v * _running_h(f, pending_at) < pz
+    return drawn_to
+
+
+def _running_h(f: Filter, t: datetime) -> float:
+    """Hours the loom ran between the last reading and ``t``: the wall time less what the MES says it stood
+    (ended stops, and the one it is in)."""
+    assert f.t is not None
+    wall_dt = max((t - f.t).total_seconds() / 3600.0, 0.0)
+    standing_h = 0.0 if f.machine_stood_since is None else max((t - max(f.machine_stood_since, f.t))
+                                                                  .total_seconds() / 3600.0, 0.0)
+    return max(wall_dt - f.hold_h - standing_h, 0.0)
+
+
+def _ran_out_unseen(f: Filter, t: datetime, z: float, var_z: float, full: float) -> bool:
+    """A reading with yarn on it where the old bobbin, at its well-known rate and for the hours the loom ran,
+    would have emptied well before: a new bobbin, drawn down below the old one's last level while the robot was
+    away (no rise shows it). It waits for the next reading as a rise does, and ``_drawn_from`` confirms it.
+
+    A stop hidden in the gap explains the same level, and the next reading too; the MES's word on the loom's
+    stops takes that out (``_running_h``). Without it this trades a few false changes for half the missed
+    ones (the forecasting benchmark, seed 5: 23 -> 16 missed, 31 -> 34 false; seed 6: 14 -> 8, 36 -> 43)."""
+    if f.t is None or f.learned < 1 or f.v >= 0 or math.sqrt(f.p_vv) > RAN_OUT_RATE_REL * -f.v:
+        return False
+    if z < max(CHANGE_SIGMA * math.sqrt(var_z), DRAWN_FROM_MIN_FULL * full):
+        return False  # a bare core, or a reading too noisy to say it holds yarn
+    # Even at the slow end of the rate (speeds drift by up to 8 %), the old bobbin ran empty in the interval.
+    return f.s + (1.0 - RAN_OUT_RATE_REL) * f.v * _running_h(f, t) < 0
 
 
 def _confirms(pending: tuple[str, float, float], z: float, var_z: float) -> bool:
@@ -225,10 +259,7 @@ def _fold(f: Filter, t: datetime, z: float, var_z: float, spec: BobbinSpec) -> U
     """A reading that is not a change: running (Kalman), standing (level only) or an outlier."""
     assert f.t is not None
     wall_dt = max((t - f.t).total_seconds() / 3600.0, 0.0)
-    # The running time of the interval: less what the MES says the loom stood (ended stops, and the one on).
-    standing_h = 0.0 if f.machine_stood_since is None else max((t - max(f.machine_stood_since, f.t))
-                                                                  .total_seconds() / 3600.0, 0.0)
-    dt = max(wall_dt - f.hold_h - standing_h, 0.0)
+    dt = _running_h(f, t)
     f = replace(f, hold_h=0.0)
     assert f.t is not None
     known = f.learned >= 2 and f.v < 0 and math.sqrt(f.p_vv) < RATE_KNOWN_REL * -f.v
