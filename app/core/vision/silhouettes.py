@@ -130,12 +130,28 @@ def consistent_sides(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhoue
         return located
     combos = sorted(itertools.product(*ranked), key=lambda c: sum(rank for rank, _ in c))
     for (_, ll), (_, lr), (_, rl), (_, rr) in combos[:MAX_SIDE_COMBINATIONS]:
-        if (ll, lr, rl, rr) == (0, 0, 0, 0):
+        if (ll, lr, rl, rr) == (0, 0, 0, 0) or _shifted(sil_l, ll, lr) or _shifted(sil_r, rl, rr):
             continue
         tried = solve(((ll, lr), (rl, rr)))
         if tried is not None and tried[0] < LR_AGREE_SIGMA:
             return tried
     return located
+
+
+def _shifted(sil: Silhouette, left_pick: int, right_pick: int) -> bool:
+    """Both of an eye's sides replaced by lines beside the located ones on the same side: the eye's outline
+    moved sideways, not made wider or narrower. The four tangents cannot check that: moving one eye's two
+    lines together changes the disparity, so the depth and both eyes' radii alike, and they still agree (a
+    workshop render: one side bent by a box behind it, and a texture line inside one side with a colour
+    fringe outside the other agreed, 18 mm too near and 2.1 mm small). Texture stripes lie inside a
+    silhouette and outer lines outside it: a true correction moves the two sides apart or together."""
+    if left_pick == 0 or right_pick == 0:
+        return False
+    alts = sil.alternatives
+    def moved(k: int, pick: int) -> float:
+        located, other = alts[k][0].line, alts[k][pick].line
+        return other.x_ref + other.slope * (located.y_ref - other.y_ref) - located.x_ref
+    return moved(0, left_pick) * moved(1, right_pick) > 0
 
 
 MAX_SIDE_COMBINATIONS = 36  # side alternatives solved at most per right-eye candidate

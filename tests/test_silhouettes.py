@@ -1,0 +1,78 @@
+"""Which of the sides' alternatives ``silhouettes.consistent_sides`` takes, against analytic tangent lines.
+
+A cylinder of known radius in the rectified frame of the HBVCAM rig; each eye's located sides and their
+alternatives are exact silhouette lines moved by known amounts (a texture stripe inside, a line outside).
+Which side bends is given, not probed: the rule under test is the choice, not the probe.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from app.core.vision.edges import SideFit, Silhouette
+from app.core.vision.silhouettes import consistent_sides
+from app.core.vision.solver import EdgeLine
+from app.core.vision.straightness import SideBends
+from app.simulation.synth import hbvcam_truth
+from tests.geometry_truth import exact_edges
+
+CALIB = hbvcam_truth().rectified()
+CENTRE_MM = np.array([30.0, 0.0, 650.0])  # in the rectified left frame
+RADIUS_MM = 77.5
+LINE_SIGMA_PX = 0.1  # each line's offset sigma: what a located side of ~300 rows gives
+
+
+class GivenBends(SideBends):
+    """The bends of the sides named ``bent`` (eye, side, alternative) are over the limit; all others none."""
+
+    def __init__(self, bent: set[tuple[int, int, int]]) -> None:
+        self._bent, self._limit, self._cache = bent, 0.8, {}
+
+    def bend(self, eye: int, side: int, alt: int) -> float:
+        return 5.0 if (eye, side, alt) in self._bent else 0.0
+
+
+def _exact(eye: str) -> list[EdgeLine]:
+    P = CALIB.rect.P1 if eye == "left" else CALIB.rect.P2
+    lines = exact_edges(P, CENTRE_MM, np.array([0.0, 1.0, 0.0]), RADIUS_MM)
+    return [replace(e, cov=np.diag([1e-8, LINE_SIGMA_PX**2])) for e in lines]
+
+
+def _silhouette(eye: str, moves_px: tuple[tuple[float, ...], tuple[float, ...]]) -> Silhouette:
+    """Each side as the exact line moved by each of ``moves_px`` (the first is the located one, px, + right)."""
+    plane = np.zeros((4, 4), np.float32)
+    y = np.arange(300.0, 700.0)
+    sides = []
+    for exact, moves in zip(_exact(eye), moves_px, strict=True):
+        sides.append([SideFit(replace(exact, x_ref=exact.x_ref + m), np.full(len(y), exact.x_ref + m), y, plane)
+                      for m in moves])
+    return Silhouette.of(sides[0], sides[1])
+
+
+def test_a_bent_side_is_replaced_by_the_alternative_that_makes_the_eyes_agree() -> None:
+    """The left eye's left side bends (something behind it) and sits on a stripe 5 px inside; its alternative
+    is the silhouette."""
+    left = _silhouette("left", ((5.0, 0.0), (0.0,)))
+    right = _silhouette("right", ((0.0,), (0.0,)))
+    chosen = consistent_sides(CALIB, left, right, "bisector", GivenBends({(0, 0, 0)}))
+    assert chosen is not None
+    _, _, _, solved, picks = chosen
+    assert picks == ((1, 0), (0, 0))
+    assert solved.fit.radius_mm == pytest.approx(RADIUS_MM, abs=0.01)
+
+
+def test_both_sides_of_one_eye_are_not_moved_the_same_way() -> None:
+    """The located sides are right, but the left eye's left side bends. Its alternative is a stripe 4 px
+    inside, and the right side's is a line 4.5 px outside: together they move the left eye's outline 4 px
+    to the right, which both eyes' radii agree with (the depth changes, not the width), 2 mm small. No such
+    pair is taken: the located sides come back, for the bend to be flagged."""
+    left = _silhouette("left", ((0.0, 4.0), (0.0, 4.5)))
+    right = _silhouette("right", ((0.0,), (0.0,)))
+    chosen = consistent_sides(CALIB, left, right, "bisector", GivenBends({(0, 0, 0)}))
+    assert chosen is not None
+    _, _, _, solved, picks = chosen
+    assert picks == ((0, 0), (0, 0))
+    assert solved.fit.radius_mm == pytest.approx(RADIUS_MM, abs=0.01)
