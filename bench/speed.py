@@ -14,6 +14,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse
+import contextlib
 import json
 import platform
 import statistics
@@ -21,10 +22,13 @@ import time
 
 import cv2
 import numpy as np
+from numpy.typing import NDArray
 
+from app.core.vision.calibrate import StereoCalibration
+from app.core.vision.errors import VisionError
 from app.core.vision.localise import Roi
-from app.core.vision.measure import MeasureOptions, measure_stereo
-from app.simulation.synth import bench_scene, demo_scene, hbvcam_truth, render_stereo
+from app.core.vision.measure import BobbinMeasurement, MeasureOptions, measure_rois, measure_stereo
+from app.simulation.synth import Imaging, Scene, bench_scene, bobbin_roi, demo_scene, hbvcam_truth, render_stereo
 
 
 def _timed(fn, repeat: int) -> float:  # type: ignore[no-untyped-def]
@@ -36,6 +40,12 @@ def _timed(fn, repeat: int) -> float:  # type: ignore[no-untyped-def]
     return statistics.median(times)
 
 
+def _whole_frame(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCalibration) -> None:
+    """The whole-frame mode; a frame where it finds nothing still costs its time."""
+    with contextlib.suppress(VisionError):
+        measure_stereo(left, right, calib)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=6)
@@ -43,27 +53,30 @@ def main() -> None:
     args = parser.parse_args()
     cv2.setNumThreads(1)
     calib = hbvcam_truth().rectified()
-    renders = [render_stereo(calib, demo_scene(s)) for s in (1, 2)]
+    scenes: list[tuple[Scene, Imaging | None]] = [(demo_scene(s), None) for s in (1, 2)]
     rng = np.random.default_rng(7)
     for i in range(max(args.frames - 2, 0)):
         scene, imaging = bench_scene("workshop", float(rng.uniform(40, 100)), float(rng.uniform(560, 660)), seed=90 + i)
-        renders.append(render_stereo(calib, scene, imaging))
+        scenes.append((scene, imaging))
+    renders = [(scene, render_stereo(calib, scene, imaging)) for scene, imaging in scenes]
     rows = []
-    for k, r in enumerate(renders):
-        full = measure_stereo(r.left, r.right, calib)
-        n = len(full.bobbins)
-        rois = []
-        for b in full.bobbins:  # each bobbin's box with a 40 px margin, as a patrol plan would give it
-            x0, y0 = max(b.roi[0] - 40, 0), max(b.roi[1] - 40, 0)
-            rois.append(Roi(x0, y0, min(b.roi[2] + 80, 1920 - x0), min(b.roi[3] + 80, 1080 - y0)))
-        t_full = _timed(lambda r=r: measure_stereo(r.left, r.right, calib), args.repeat)
-        t_roi = _timed(lambda r=r, rois=rois: measure_stereo(r.left, r.right, calib, rois=rois), args.repeat)
+    for k, (scene, r) in enumerate(renders):
+        # The patrol plan's boxes: each bobbin's own box with a 40 px margin, from the scene's truth (not from
+        # the full-frame result, whose false finds would put a box on bare wall).
+        rois = [Roi(*bobbin_roi(b, calib)) for b in scene.bobbins]
+        n = len(rois)
+        outcomes = measure_rois(r.left, r.right, calib, rois)
+        measured = sum(isinstance(o, BobbinMeasurement) for o in outcomes)
+        t_full = _timed(lambda r=r: _whole_frame(r.left, r.right, calib), args.repeat)
+        t_roi = _timed(lambda r=r, rois=rois: measure_rois(r.left, r.right, calib, rois), args.repeat)
         t_sgbm = _timed(lambda r=r: measure_stereo(r.left, r.right, calib, options=MeasureOptions(
             method="sgbm", core_radius_mm=19.0)), max(1, args.repeat // 2))
-        rows.append({"frame": k, "bobbins": n, "geometric_ms": t_full, "geometric_ms_per_bobbin": t_full / max(n, 1),
-                     "roi_ms_per_bobbin": t_roi / max(n, 1), "sgbm_ms": t_sgbm})
-        print(f"frame {k}: {n} bobbins  geometric {t_full:6.1f} ms ({t_full / max(n, 1):5.1f}/bobbin)  "
-              f"roi {t_roi / max(n, 1):5.1f} ms/bobbin  sgbm {t_sgbm:7.1f} ms", flush=True)
+        rows.append({"frame": k, "bobbins": n, "measured_in_roi": measured, "geometric_ms": t_full,
+                     "geometric_ms_per_bobbin": t_full / max(n, 1), "roi_ms_per_bobbin": t_roi / max(n, 1),
+                     "sgbm_ms": t_sgbm})
+        print(f"frame {k}: {n} bobbins ({measured} measured in their ROI)  geometric {t_full:6.1f} ms "
+              f"({t_full / max(n, 1):5.1f}/bobbin)  roi {t_roi / max(n, 1):5.1f} ms/bobbin  sgbm {t_sgbm:7.1f} ms",
+              flush=True)
     med = {key: statistics.median(r[key] for r in rows) for key in rows[0] if key not in ("frame", "bobbins")}
     summary = {"date": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()}, {os.cpu_count()} cores, "
                f"Python {platform.python_version()}, OpenCV {cv2.__version__}", "median": med,
