@@ -185,3 +185,22 @@ def test_full_frame_cones_are_found_and_measured_as_cones(true_calibration, esti
         assert b.shape == "cone", (half_angle, b.shape, b.shape_reason)
         assert b.half_angle_deg is not None and abs(b.half_angle_deg - half_angle) < tol.CONE_HALF_ANGLE_DEG
         assert abs(b.radius_mm - 60.0) < tol.CONE_MID_RADIUS_MM
+
+
+def test_a_reading_off_by_a_millimetre_is_flagged_in_a_cluttered_workshop(true_calibration) -> None:
+    """A workshop render where a box behind one side bends it, and the side's alternatives were a texture line
+    inside it and a colour fringe outside the other side: together they moved the left eye's outline 4 px,
+    which both eyes' radii agreed with (18 mm too near, 2.09 mm small, no flag). Every bobbin of the frame in
+    its patrol box is either within the workshop tolerance or carries a doubt flag."""
+    from app.core.vision.measure import BobbinMeasurement, measure_rois
+    from app.core.vocabulary import DISTRUSTED
+    from app.simulation.synth import bobbin_roi
+
+    scene, imaging = bench_scene("workshop", 77.50572799628002, 649.7213800969575, seed=90)  # bench.speed frame 2
+    render = render_stereo(true_calibration, scene, imaging)
+    target = scene.bobbins[0]
+    outcome = measure_rois(render.left, render.right, true_calibration, [Roi(*bobbin_roi(target, true_calibration))])[0]
+    assert isinstance(outcome, BobbinMeasurement), outcome
+    error = outcome.radius_mm - target.package_radius_mm
+    assert abs(error) < PIPELINE_WORKSHOP_MM or set(outcome.flags) & DISTRUSTED, (error, outcome.flags)
+    assert abs(error) < 1.0, error
