@@ -74,27 +74,41 @@ def tangent_generators(point: FloatArray, direction: FloatArray, radius_mm: floa
     """The two generator lines of a cylinder (axis ``point`` + t ``direction``) that the tangent planes
     from ``centre`` touch, as (n, 3) points each over +-``half_length_mm``; None when the centre is
     inside the cylinder."""
+    lines, valid = _generators(point, direction, np.array([radius_mm]), centre, half_length_mm, n)
+    return (lines[0, 0], lines[0, 1]) if valid[0] else None
+
+
+def _generators(point: FloatArray, direction: FloatArray, radii_mm: FloatArray, centre: FloatArray,
+                half_length_mm: float, n: int) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """``tangent_generators`` for every radius at once: (R, 2, n, 3) points and (R,) whether the centre is
+    outside the cylinder (where it is not, the points are meaningless). The tube search scores 40-50 radii
+    per bobbin; one array pass instead of one call per radius (issue 11)."""
     a = direction / np.linalg.norm(direction)
     v = centre - point
     v = v - (v @ a) * a
     dist = float(np.linalg.norm(v))
-    if dist <= radius_mm:
-        return None
     vh = v / dist
-    wh = np.cross(a, vh)
-    cos_phi = radius_mm / dist
-    sin_phi = float(np.sqrt(1.0 - cos_phi**2))
+    # a x vh, written out: np.cross costs more than the rest on 3-vectors.
+    wh = np.array([a[1] * vh[2] - a[2] * vh[1], a[2] * vh[0] - a[0] * vh[2], a[0] * vh[1] - a[1] * vh[0]])
+    valid = dist > radii_mm
+    cos_phi = np.where(valid, radii_mm / dist, 0.0)
+    sin_phi = np.sqrt(1.0 - cos_phi**2)
     t = np.linspace(-half_length_mm, half_length_mm, n)
-    lines = []
-    for sign in (-1.0, 1.0):
-        q = point + radius_mm * (cos_phi * vh + sign * sin_phi * wh)
-        lines.append(q[None, :] + t[:, None] * a[None, :])
-    return lines[0], lines[1]
+    lines = np.empty((len(radii_mm), 2, n, 3))
+    for k, sign in enumerate((-1.0, 1.0)):
+        q = point + radii_mm[:, None] * (cos_phi[:, None] * vh + sign * sin_phi[:, None] * wh)  # (R, 3)
+        lines[:, k] = q[:, None, :] + t[None, :, None] * a[None, None, :]
+    return lines, valid
 
 
 def columns_on_rows(pts: FloatArray, eye: Eye, rows: NDArray[np.int64]) -> FloatArray:
     """Raw column on each raw row of the curve that 3-D points (n, 3) project to in ``eye``."""
     uv = cv2.projectPoints(pts.reshape(-1, 1, 3), eye.rvec, eye.tvec, eye.M, eye.D)[0].reshape(-1, 2)
+    return _columns_of(uv, rows)
+
+
+def _columns_of(uv: FloatArray, rows: NDArray[np.int64]) -> FloatArray:
+    """Raw column on each raw row of a projected curve (n, 2)."""
     order = np.argsort(uv[:, 1])
     return np.interp(rows.astype(float), uv[order, 1], uv[order, 0])
 
@@ -103,11 +117,12 @@ def _gradient_band(planes: Sequence[NDArray[np.float32]], rows: NDArray[np.int64
     """(len(rows), x1 - x0) strongest absolute horizontal gradient over the planes, on ``rows`` (the
     [1, 2, 1] mean of three rows) and columns x0 .. x1 - 1."""
     h, w = planes[0].shape
-    cols = np.clip(np.arange(x0 - 1, x1 + 1), 0, w - 1)
+    assert x0 >= 1 and x1 <= w - 1, (x0, x1, w)  # the caller keeps a column either side inside the image
+    cols = slice(x0 - 1, x1 + 1)  # a slice, not an index array: only the band's columns are copied
     up, dn = np.clip(rows - 1, 0, h - 1), np.clip(rows + 1, 0, h - 1)
     best = np.zeros((len(rows), x1 - x0))
     for plane in planes:
-        prof = (plane[up][:, cols] + 2.0 * plane[rows][:, cols] + plane[dn][:, cols]).astype(np.float64) / 4.0
+        prof = (plane[up, cols] + 2.0 * plane[rows, cols] + plane[dn, cols]).astype(np.float64) / 4.0
         best = np.maximum(best, np.abs(0.5 * (prof[:, 2:] - prof[:, :-2])))
     return best
 
@@ -118,34 +133,51 @@ def _texture_level(grad: FloatArray) -> FloatArray:
     return np.asarray(cv2.blur(grad, (2 * TEXTURE_PX + 1, 1), borderType=cv2.BORDER_REPLICATE), np.float64)
 
 
-def _hits(grad: FloatArray, level: FloatArray, x0: int, cols: FloatArray) -> NDArray[np.bool_]:
-    """(len(cols),) rows of ``grad`` (band from column x0) where a step within 1 px of ``cols`` stands out of
-    the texture around it (``level``)."""
-    n, width = grad.shape
+def _step_map(grad: FloatArray, level: FloatArray) -> NDArray[np.bool_]:
+    """(rows, cols) where a step within 1 px of the column stands out of the texture around it (``level``);
+    the outermost columns are never steps (no neighbour on one side)."""
+    near = grad.copy()
+    near[:, 1:] = np.maximum(near[:, 1:], grad[:, :-1])
+    near[:, :-1] = np.maximum(near[:, :-1], grad[:, 1:])
+    steps = near >= np.maximum(MIN_STEP, STEP_RATIO * level)
+    steps[:, 0] = steps[:, -1] = False
+    return steps
+
+
+def _hits(steps: NDArray[np.bool_], x0: int, cols: FloatArray) -> NDArray[np.bool_]:
+    """(..., rows) where the step map (band from column x0) holds a step within 1 px of ``cols`` (..., rows)."""
+    n, width = steps.shape
     c = np.round(cols).astype(np.int64) - x0
-    idx = np.arange(n)
-    cc = np.clip(c, 1, width - 2)
-    near = np.maximum(np.maximum(grad[idx, cc - 1], grad[idx, cc]), grad[idx, cc + 1])
-    inside = (c - 1 >= 0) & (c + 1 < width)
-    return inside & (near >= np.maximum(MIN_STEP, STEP_RATIO * level[idx, cc]))
+    inside = (c >= 1) & (c < width - 1)
+    return inside & steps[np.arange(n), np.clip(c, 0, width - 1)]
 
 
 def _longest_run(hits: NDArray[np.bool_], start_within: int | None = None) -> tuple[int, int]:
     """(start, length) of the longest run of hits, gaps of up to GAP_ROWS bridged, among the runs that
-    start within ``start_within`` rows of index 0 (any, where None); (0, 0) where there is none."""
-    best, start, last, misses = (0, 0), None, -1, 0
-    for i, hit in enumerate(np.append(hits, [False] * (GAP_ROWS + 1))):
-        if hit:
-            if start is None:
-                start = i
-            last, misses = i, 0
-        elif start is not None:
-            misses += 1
-            if misses > GAP_ROWS:
-                if last - start + 1 > best[1] and (start_within is None or start <= start_within):
-                    best = (start, last - start + 1)
-                start, misses = None, 0
-    return best
+    start within ``start_within`` rows of index 0 (any, where None); (0, 0) where there is none. The
+    first of equally long runs."""
+    starts, lengths = _longest_runs(hits[None, :], start_within)
+    return int(starts[0]), int(lengths[0])
+
+
+def _longest_runs(hits: NDArray[np.bool_], start_within: int | None = None
+                  ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """``_longest_run`` of every row of ``hits`` (R, N) at once: (R,) starts and lengths."""
+    r, n = hits.shape
+    idx = np.broadcast_to(np.arange(n), (r, n))
+    # A miss is bridged where the hits before and after it lie at most GAP_ROWS + 1 apart.
+    before = np.maximum.accumulate(np.where(hits, idx, -n - GAP_ROWS - 2), axis=1)
+    after = np.minimum.accumulate(np.where(hits, idx, 2 * n + GAP_ROWS + 2)[:, ::-1], axis=1)[:, ::-1]
+    filled = hits | (after - before <= GAP_ROWS + 1)
+    begins = filled & ~np.pad(filled, ((0, 0), (1, 0)))[:, :-1]
+    ends = filled & ~np.pad(filled, ((0, 0), (0, 1)))[:, 1:]
+    start_of = np.maximum.accumulate(np.where(begins, idx, 0), axis=1)
+    length = np.where(ends, idx - start_of + 1, 0)
+    if start_within is not None:
+        length = np.where(start_of <= start_within, length, 0)
+    at = np.argmax(length, axis=1)  # the first of equally long runs
+    longest = length[np.arange(r), at]
+    return np.where(longest > 0, start_of[np.arange(r), at], 0), longest
 
 
 def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray[np.float32]]],
@@ -173,35 +205,47 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
     if not stubs:
         return TubeSearch(0.0, 0, None, "no rows above or below the package in either eye")
     half = 2.0 * package_radius_mm + distance * 0.25  # generator lines long enough to cover the stub rows
-    levels = [_texture_level(stub[3]) for stub in stubs]
-    def score(radius: float) -> tuple[int, list[tuple[int, NDArray[np.int64], FloatArray, FloatArray]]]:
-        """The weakest line's run at ``radius``, and per eye its best stub's rows and predicted columns.
-        A stub may be hidden (the creel, the next bobbin): per eye the better stub counts."""
-        per_eye: dict[int, tuple[int, tuple[int, NDArray[np.int64], FloatArray, FloatArray]]] = {}
-        for (e, rows, x0, grad, start_within), level in zip(stubs, levels, strict=True):
-            gens = tangent_generators(axis_point_mm, axis_dir, radius, eyes[e].centre_mm, half)
-            if gens is None:
-                continue
-            left_c, right_c = sorted((columns_on_rows(g, eyes[e], rows) for g in gens), key=lambda c: float(np.mean(c)))
-            runs = [_longest_run(_hits(grad, level, x0, c), start_within) for c in (left_c, right_c)]
-            first, last = max(r[0] for r in runs), min(r[0] + r[1] for r in runs)
-            if last - first > per_eye.get(e, (0,))[0]:
-                per_eye[e] = (last - first, (e, rows[first:last], left_c[first:last], right_c[first:last]))
-        if len(per_eye) < 2:
-            return 0, []
-        return min(per_eye[0][0], per_eye[1][0]), [per_eye[0][1], per_eye[1][1]]
+    step_maps = [_step_map(stub[3], _texture_level(stub[3])) for stub in stubs]
+    Picked = list[tuple[int, NDArray[np.int64], FloatArray, FloatArray]]
+
+    def scores(candidates: FloatArray) -> tuple[int, float, Picked]:
+        """The first of ``candidates`` (R,) whose weakest line has the longest run: (run, radius, per eye its
+        best stub's rows and predicted columns). A stub may be hidden (the creel, the next bobbin): per eye
+        the better stub counts. All radii in one array pass per stub."""
+        held = np.zeros((2, len(candidates)), np.int64)
+        chosen: list[list[tuple[NDArray[np.int64], FloatArray, FloatArray] | None]] = [[None] * len(candidates)
+                                                                                       for _ in range(2)]
+        projected: dict[int, tuple[FloatArray, NDArray[np.bool_]]] = {}  # per eye: (R, 2, n, 2) and valid
+        for (e, rows, x0, _, start_within), steps in zip(stubs, step_maps, strict=True):
+            if e not in projected:
+                gens, valid = _generators(axis_point_mm, axis_dir, candidates, eyes[e].centre_mm, half, 64)
+                uv = cv2.projectPoints(gens.reshape(-1, 1, 3), eyes[e].rvec, eyes[e].tvec, eyes[e].M,
+                                       eyes[e].D)[0].reshape(len(candidates), 2, -1, 2)
+                projected[e] = (uv, valid)
+            uv, valid = projected[e]
+            cols = np.array([[_columns_of(uv[i, g], rows) for g in (0, 1)] for i in range(len(candidates))])
+            swap = cols[:, 0].mean(axis=1) > cols[:, 1].mean(axis=1)  # the left line first
+            cols[swap] = cols[swap][:, ::-1]
+            starts, lengths = _longest_runs(_hits(steps, x0, cols.reshape(-1, len(rows))), start_within)
+            starts, ends = starts.reshape(-1, 2), (starts + lengths).reshape(-1, 2)
+            first, last = starts.max(axis=1), ends.min(axis=1)
+            better = valid & (last - first > held[e])
+            held[e] = np.where(better, last - first, held[e])
+            for i in np.flatnonzero(better):
+                chosen[e][i] = (rows[first[i]:last[i]], cols[i, 0, first[i]:last[i]], cols[i, 1, first[i]:last[i]])
+        both = [chosen[0][i] is not None and chosen[1][i] is not None for i in range(len(candidates))]
+        run = np.where(both, np.minimum(held[0], held[1]), 0)
+        k = int(np.argmax(run))
+        picks = chosen[0][k], chosen[1][k]
+        picked = [] if picks[0] is None or picks[1] is None else [(e, *p) for e, p in enumerate(picks) if p is not None]
+        return int(run[k]), float(candidates[k]), picked
 
     # Coarse to fine: every 2 px of radius, then every half pixel around the best.
-    best: tuple[int, float, list[tuple[int, NDArray[np.int64], FloatArray, FloatArray]]] | None = None
-    for radius in radii[::4]:
-        run, picked = score(float(radius))
-        if best is None or run > best[0]:
-            best = (run, float(radius), picked)
+    best: tuple[int, float, Picked] | None = scores(radii[::4]) if len(radii) else None
     if best is not None and best[0] > 0:
-        for radius in best[1] + step_mm * np.arange(-4, 5):
-            run, picked = score(float(radius))
-            if run > best[0]:
-                best = (run, float(radius), picked)
+        fine = scores(best[1] + step_mm * np.arange(-4, 5))
+        if fine[0] > best[0]:
+            best = fine
     if best is None or best[0] < MIN_RUN_ROWS:
         run = 0 if best is None else best[0]
         return TubeSearch(0.0 if best is None else best[1], run, None,
