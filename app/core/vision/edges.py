@@ -23,10 +23,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.core.vision.camera import Eye
+from app.core.vision.kernels import level_crossings, ransac_votes, row_profiles
 from app.core.vision.limb import dark_limb_shift
 from app.core.vision.separate import MIN_SEPARATION, separating_plane, separation
 from app.core.vision.solver import EdgeLine
-from app.core.vision.tone import linear_light
 
 FloatArray = NDArray[np.float64]
 
@@ -59,15 +59,12 @@ class RawEdge:
     contrast: FloatArray
 
 
-def _profiles(img: NDArray[np.float32], rows: NDArray[np.int64], starts: NDArray[np.int64], length: int
-              ) -> FloatArray:
-    """(len(rows), length) row profiles beginning at ``starts``, each the [1, 2, 1] mean of three rows."""
-    h, w = img.shape
-    cols = np.clip(starts[:, None] + np.arange(length)[None, :], 0, w - 1)
-    up = np.clip(rows - 1, 0, h - 1)[:, None]
-    dn = np.clip(rows + 1, 0, h - 1)[:, None]
-    r = rows[:, None]
-    return (img[up, cols] + 2.0 * img[r, cols] + img[dn, cols]).astype(np.float64) / 4.0
+def _profiles(img: NDArray[np.float32], rows: NDArray[np.int64], starts: NDArray[np.int64], length: int,
+              reverse: bool = False) -> FloatArray:
+    """(len(rows), length) row profiles beginning at ``starts``, each the [1, 2, 1] mean of three rows;
+    reversed along the window where ``reverse`` (compiled: ``kernels.row_profiles``)."""
+    return row_profiles(np.ascontiguousarray(img, np.float32), rows.astype(np.int64), starts.astype(np.int64),
+                        int(length), bool(reverse))
 
 
 def _level_crossings(prof: FloatArray, centre: NDArray[np.int64]) -> tuple[FloatArray, FloatArray]:
@@ -79,40 +76,15 @@ def _level_crossings(prof: FloatArray, centre: NDArray[np.int64]) -> tuple[Float
     towards the silhouette) as a step of the wrong height and put the edge up to half a pixel off.
     Returns (position, step height); position is NaN where no crossing lies within 2 px of the peak.
     """
-    n, length = prof.shape
-    idx = np.arange(n)
-    offs = np.asarray(LEVEL_OFFSETS, float)
-
-    def extrapolated(values: FloatArray, sign: int) -> FloatArray:
-        cols = np.clip(centre[:, None] + sign * offs[None, :].astype(np.int64), 0, length - 1)
-        vals = values[idx[:, None], cols]
-        slope = (vals[:, -1] - vals[:, 0]) / (offs[-1] - offs[0])
-        return vals.mean(axis=1) - slope * offs.mean()
-
     # The blur of the optics happens in linear light, before the camera's tone curve: the step's centre is
     # where the *linear* profile crosses the mean of its linear plateaus (issue 10: in encoded levels the
-    # crossing moves towards the darker side, 0.3-0.5 px on the foreign sample).
-    lin = linear_light(prof)
-    # The steepest point in encoded levels lies towards the darker side too: re-centre on the linear one.
-    near = np.clip(centre[:, None] + np.arange(-1, 2)[None, :], 1, length - 2)
-    slope_lin = np.abs(lin[idx[:, None], near + 1] - lin[idx[:, None], near - 1])
-    centre = near[idx, np.argmax(slope_lin, axis=1)]
-    lower, upper = extrapolated(lin, -1), extrapolated(lin, 1)
-    mid = 0.5 * (lower + upper)
-    pos = np.full(n, np.nan)
-    best = np.full(n, np.inf)
-    for k in range(-2, 2):
-        a = np.clip(centre + k, 0, length - 2)
-        pa, pb = lin[idx, a] - mid, lin[idx, a + 1] - mid
-        crosses = (pa * pb <= 0) & (pa != pb)
-        frac = np.where(crosses, pa / np.where(pa != pb, pa - pb, 1.0), 0.0)
-        p = a + frac
-        dist = np.abs(p - centre)
-        take = crosses & (dist < best)
-        pos[take] = p[take]
-        best[take] = dist[take]
-    # The step height stays in encoded levels: the contrast thresholds and weights are stated in them.
-    return pos, extrapolated(prof, 1) - extrapolated(prof, -1)
+    # crossing moves towards the darker side, 0.3-0.5 px on the foreign sample). The steepest point in
+    # encoded levels lies towards the darker side too: the kernel re-centres on the linear one first. The
+    # step height stays in encoded levels: the contrast thresholds and weights are stated in them.
+    return level_crossings(np.ascontiguousarray(prof, np.float64), centre.astype(np.int64), _LEVEL_OFFSETS)
+
+
+_LEVEL_OFFSETS = np.asarray(LEVEL_OFFSETS, np.int64)
 
 
 def _gradient(prof: FloatArray) -> FloatArray:
@@ -178,16 +150,9 @@ def _coherent_steps(grad: FloatArray, rows: NDArray[np.int64], origin: FloatArra
         upper = lower = np.arange(len(cx))
     a = rng.choice(upper, RANSAC_TRIALS)
     b = rng.choice(lower, RANSAC_TRIALS)
-    dy = cy[b] - cy[a]
-    ok = np.abs(dy) > 1.0
-    slope = np.where(ok, (cx[b] - cx[a]) / np.where(ok, dy, 1.0), 0.0)
-    pred = cx[a][:, None] + slope[:, None] * (cy[None, :] - cy[a][:, None])  # (trials, candidates)
-    near = np.abs(pred - cx[None, :]) <= RANSAC_INLIER_PX
-    # Count rows, not candidates: a row contributes once however many of its maxima are near.
-    votes = np.zeros((RANSAC_TRIALS, n), bool)
-    t_idx, c_idx = np.nonzero(near)
-    votes[t_idx, ci[c_idx]] = True
-    score = np.where(ok, votes.sum(axis=1), -1)
+    # Per trial the rows, not candidates, near its line: a row counts once however many of its maxima are near.
+    score, slope = ransac_votes(cx, cy, ci.astype(np.int64), a.astype(np.int64), b.astype(np.int64), n,
+                                RANSAC_INLIER_PX)
     best = int(np.argmax(score))
     line = cx[a[best]] + slope[best] * (rows.astype(float) - cy[a[best]])
     # Per row, the candidate nearest the winning line, if it is an inlier.
@@ -219,9 +184,7 @@ def find_edge_points(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_x
     # Window in scan order: index 0 is `near` px inside the guess, increasing outwards.
     length = near + far + 1 + 2 * pad
     start = guess - near - pad if outward > 0 else guess - far - pad
-    prof = _profiles(gray, rows, start, length)
-    if outward < 0:
-        prof = prof[:, ::-1]  # scan order: inside -> outside
+    prof = _profiles(gray, rows, start, length, reverse=outward < 0)  # scan order: inside -> outside
     grad = _gradient(prof)
     inner = grad[:, pad:length - pad]
     if scan_out_px is not None:

@@ -1,0 +1,131 @@
+"""Compiled inner loops of the silhouette edge search (issue 11): numba, ``cache=True``.
+
+Why compiled, and why these: a bobbin's edge search makes 30-40 calls of ``edges.find_edge_points``, each a
+few dozen numpy operations on arrays of a few hundred elements, so the time goes to call overhead, not
+arithmetic (docs/measurement.md, "Speed"). Three loops carry it and compile to plain loops one to one:
+
+- ``row_profiles``: the [1, 2, 1] row mean of three image rows over each row's window, in the image's
+  float32 as numpy computes it, then float64 (``edges._profiles``);
+- ``ransac_votes``: per RANSAC trial, how many rows hold a candidate within the inlier distance of the trial's
+  line (``edges._coherent_steps``; the trials' random pairs are drawn by numpy's generator outside, so the
+  choice is the one the numpy version made);
+- ``level_crossings``: the blurred-step model's sub-pixel crossing (``edges._level_crossings``).
+
+Each computes exactly what the numpy code it replaced did, in the same order of operations (the tests
+compare them on random input). The first call in a process compiles them (about 2 s, once per machine
+with the on-disk cache; docs/benchmarks.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@njit(cache=True)
+def row_profiles(img: NDArray[np.float32], rows: NDArray[np.int64], starts: NDArray[np.int64], length: int,
+                 reverse: bool) -> FloatArray:
+    """(len(rows), length) profiles from ``starts`` (columns clipped to the image), each the [1, 2, 1] mean
+    of the row and its neighbours (rows clipped too); reversed along the window where ``reverse``."""
+    h, w = img.shape
+    n = len(rows)
+    out = np.empty((n, length))
+    two = np.float32(2.0)
+    for k in range(n):
+        r = rows[k]
+        up, dn = min(max(r - 1, 0), h - 1), min(max(r + 1, 0), h - 1)
+        for i in range(length):
+            c = min(max(starts[k] + i, 0), w - 1)
+            s = img[up, c] + two * img[r, c] + img[dn, c]  # float32, as numpy adds float32 planes
+            out[k, length - 1 - i if reverse else i] = np.float64(s) / 4.0
+    return out
+
+
+@njit(cache=True)
+def ransac_votes(cx: FloatArray, cy: FloatArray, ci: NDArray[np.int64], a: NDArray[np.int64],
+                 b: NDArray[np.int64], n_rows: int, inlier_px: float) -> tuple[NDArray[np.int64], FloatArray]:
+    """Per trial (pairs ``a``, ``b`` of candidate indices): the rows (of ``n_rows``; candidate k on row
+    ``ci[k]``) with a candidate within ``inlier_px`` of the line through the pair, -1 where the pair is
+    not a line (rows less than a pixel apart); and each trial's slope."""
+    trials = len(a)
+    score = np.full(trials, -1, np.int64)
+    slope = np.zeros(trials)
+    seen = np.full(n_rows, -1, np.int64)  # the last trial that counted each row
+    for t in range(trials):
+        dy = cy[b[t]] - cy[a[t]]
+        if not abs(dy) > 1.0:
+            continue
+        s = (cx[b[t]] - cx[a[t]]) / dy
+        slope[t] = s
+        x0, y0 = cx[a[t]], cy[a[t]]
+        count = 0
+        for k in range(len(cx)):
+            if abs(x0 + s * (cy[k] - y0) - cx[k]) <= inlier_px and seen[ci[k]] != t:
+                seen[ci[k]] = t
+                count += 1
+        score[t] = count
+    return score, slope
+
+
+@njit(cache=True)
+def _linear(level: float) -> float:
+    """``tone.linear_light`` of one level."""
+    c = min(max(level / 255.0, 0.0), 1.0)
+    return c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4
+
+
+@njit(cache=True)
+def _extrapolated(values: FloatArray, k: int, centre: int, sign: int, offsets: NDArray[np.int64]) -> float:
+    """The plateau trend from samples ``offsets`` px to the ``sign`` side of ``centre``, at the centre."""
+    length = values.shape[1]
+    m = len(offsets)
+    total = 0.0
+    for j in range(m):
+        total += values[k, min(max(centre + sign * offsets[j], 0), length - 1)]
+    first = values[k, min(max(centre + sign * offsets[0], 0), length - 1)]
+    last = values[k, min(max(centre + sign * offsets[m - 1], 0), length - 1)]
+    span = float(offsets[m - 1] - offsets[0])
+    mean_off = 0.0
+    for j in range(m):
+        mean_off += offsets[j]
+    return total / m - (last - first) / span * (mean_off / m)
+
+
+@njit(cache=True)
+def level_crossings(prof: FloatArray, centre: NDArray[np.int64], offsets: NDArray[np.int64]
+                    ) -> tuple[FloatArray, FloatArray]:
+    """``edges._level_crossings``: per profile, the sub-pixel position of the blurred step nearest ``centre``
+    (NaN where no crossing lies within 2 px) and the step height in levels."""
+    n, length = prof.shape
+    # Linear light only where the model looks: within 6 px of each row's centre (re-centring moves it by 1,
+    # the plateau samples lie 2-4 px beyond that, the crossings within 2). The power is most of the cost.
+    lin = np.empty_like(prof)
+    for k in range(n):
+        for i in range(max(centre[k] - 6, 0), min(centre[k] + 7, length)):
+            lin[k, i] = _linear(prof[k, i])
+    pos = np.full(n, np.nan)
+    height = np.empty(n)
+    for k in range(n):
+        # Re-centre on the steepest point of the linear profile among the three around the given one.
+        best_c, best_s = 0, -1.0
+        for d in range(-1, 2):
+            c = min(max(centre[k] + d, 1), length - 2)
+            s = abs(lin[k, c + 1] - lin[k, c - 1])
+            if s > best_s:
+                best_c, best_s = c, s
+        c0 = best_c
+        mid = 0.5 * (_extrapolated(lin, k, c0, -1, offsets) + _extrapolated(lin, k, c0, 1, offsets))
+        best = np.inf
+        for d in range(-2, 2):
+            a = min(max(c0 + d, 0), length - 2)
+            pa, pb = lin[k, a] - mid, lin[k, a + 1] - mid
+            if pa * pb <= 0 and pa != pb:
+                p = a + pa / (pa - pb)
+                dist = abs(p - c0)
+                if dist < best:
+                    pos[k], best = p, dist
+        height[k] = _extrapolated(prof, k, c0, 1, offsets) - _extrapolated(prof, k, c0, -1, offsets)
+    return pos, height
