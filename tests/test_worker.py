@@ -275,7 +275,7 @@ def test_source_that_fails_then_recovers_and_bad_frames_are_skipped(recording: R
 
 
 def _folder_replay(tmp_path: Path, frames: list[np.ndarray | bytes], stations: list[str | None],
-                   loop: bool = True) -> Capture:
+                   loop: bool = True, shared_memory: bool = True) -> Capture:
     """A capture replaying a folder of frames (arrays as PNG, bytes as a JPEG file) with its manifest."""
     folder = tmp_path / "frames"
     folder.mkdir()
@@ -287,7 +287,7 @@ def _folder_replay(tmp_path: Path, frames: list[np.ndarray | bytes], stations: l
     write_manifest(folder / "stations.json", stations)
     plan_path = write_plan(tmp_path, folder, camera={"settle_frames": 0, "replay_loop": loop})
     return Capture(load_plan(plan_path), Policy(frame_timeout_s=5, startup_grace_s=5, backoff_base_s=0.2,
-                                                backoff_max_s=0.5))
+                                                backoff_max_s=0.5), shared_memory=shared_memory)
 
 
 def _kill_child(capture: Capture) -> None:
@@ -297,29 +297,39 @@ def _kill_child(capture: Capture) -> None:
     os.kill(proc.pid, signal.SIGKILL)
 
 
-def test_a_replay_hands_out_frames_by_station_never_by_position(recording: Recording, tmp_path: Path) -> None:
+@pytest.mark.parametrize("shared_memory", [True, False], ids=["ring", "queue"])
+def test_a_replay_hands_out_frames_by_station_never_by_position(recording: Recording, tmp_path: Path,
+                                                                shared_memory: bool) -> None:
     """Corrupt frames inside a station's frames, stations asked out of recorded order, and a capture killed
     and restarted: every frame handed over is one recorded at the station asked for (issue 13: handed out
-    by position, two corrupt frames among 18 put 79 of 90 stored readings under another spindle)."""
+    by position, two corrupt frames among 18 put 79 of 90 stored readings under another spindle). Frames
+    come through the shared-memory ring (issue 11), or through the queue where there is none; a restart
+    makes a new ring and the old one is removed."""
     a, b = recording.frames["M1-A"][1:4], recording.frames["M1-B"][1:4]
     _ok, jpeg = cv2.imencode(".jpg", a[0])
     corrupt = jpeg.tobytes()[: len(jpeg) // 3]
     capture = _folder_replay(tmp_path, [a[0], corrupt, a[1], a[2], b[0], corrupt, b[1], b[2]],
-                             ["M1-A"] * 4 + ["M1-B"] * 4)
+                             ["M1-A"] * 4 + ["M1-B"] * 4, shared_memory=shared_memory)
     capture.start()
+    rings: list[str] = []
     try:
         got = _take_all(capture, "M1-B", 3, 30)
         assert [f.station for f in got] == ["M1-B"] * 3
         assert all(np.array_equal(f.frame, e) for f, e in zip(got, b, strict=True))
         got = _take_all(capture, "M1-A", 3, 30)
         assert all(np.array_equal(f.frame, e) for f, e in zip(got, a, strict=True)) and len(got) == 3
+        assert (capture._ring is not None) == shared_memory
+        rings += [capture._ring.name] if capture._ring else []
         generation = capture._generation
         _kill_child(capture)  # the replay resumes after the last frame handed over: M1-B's first
         got = _take_all(capture, "M1-B", 2, 30)
         assert capture._generation > generation, "the capture was not restarted"
         assert all(np.array_equal(f.frame, e) for f, e in zip(got, b[:2], strict=True)) and len(got) == 2
+        rings += [capture._ring.name] if capture._ring else []
     finally:
         capture.stop()
+    assert len(set(rings)) == (2 if shared_memory else 0)  # a new ring for the restarted child
+    assert not [name for name in rings if (Path("/dev/shm") / name.lstrip("/")).exists()], "a ring was left behind"
 
 
 def test_a_replay_without_frames_of_the_station_gives_none(recording: Recording, tmp_path: Path) -> None:
@@ -546,6 +556,10 @@ def test_docker_files_name_real_entry_points() -> None:
         assert svc["restart"] == "unless-stopped" and "healthcheck" in svc
         assert any(v.startswith("yarn-data:") for v in svc["volumes"])
     assert "/dev/video0:/dev/video0" in services["worker"]["devices"]
+    # Issue 11: the frame ring (4 slots of 3840x1080x3) fits the worker's /dev/shm.
+    from worker.capture import RING_SLOTS
+    shm_mb = int(str(services["worker"]["shm_size"]).removesuffix("m"))
+    assert shm_mb * 2**20 >= RING_SLOTS * 3840 * 1080 * 3
     # Issue 14: the API had no calibration, ./config was missing, reads needed the worker's key, and the API's
     # health check failed with every stalled camera.
     api_env = services["api"]["environment"]

@@ -29,6 +29,7 @@ from worker.capture_child import (
     Ended,
     Failed,
     Opened,
+    RingSpec,
     Skipped,
     StatusMessage,
     Stop,
@@ -36,11 +37,13 @@ from worker.capture_child import (
     capture_main,
 )
 from worker.plan import PatrolPlan
+from worker.ring import FrameRing
 from worker.watchdog import Action, CaptureState, Policy, backoff_s, decide
 
 log = logging.getLogger("yarn_margin.capture")
 
 FRAME_QUEUE = 2  # frames in flight from the child: small, so a frame is never old when measured
+RING_SLOTS = FRAME_QUEUE + 2  # shared-memory slots (worker.ring): the queued ones, one being put, one being read
 
 
 FROZEN_WINDOW = 2  # a frame identical to one of the last this many handed over is frozen, across restarts
@@ -49,8 +52,11 @@ FROZEN_WINDOW = 2  # a frame identical to one of the last this many handed over 
 class Capture:
     """The parent side: start, supervise, restart and stop the capture process; take frames from it."""
 
-    def __init__(self, plan: PatrolPlan, policy: Policy | None = None) -> None:
+    def __init__(self, plan: PatrolPlan, policy: Policy | None = None, shared_memory: bool = True) -> None:
+        """``shared_memory``: hand frames over in a shared-memory ring (``worker.ring``); False, or where the
+        ring cannot be made, through the frame queue itself."""
         self.plan = plan
+        self._use_ring = shared_memory
         self.policy = policy or Policy()
         self._ctx = mp.get_context("spawn")  # no fork of a process with threads and OpenCV state
         self._lock = threading.Lock()
@@ -77,6 +83,8 @@ class Capture:
         self._recent: deque[bytes] = deque(maxlen=FROZEN_WINDOW)
         self._resume_at = 0
         self._handed_since_stall = True
+        self._ring: FrameRing | None = None
+        self._ring_warned = False
 
     # -- lifecycle --------------------------------------------------------------------------------
     def start(self) -> None:
@@ -98,9 +106,11 @@ class Capture:
         self._frames = self._ctx.Queue(maxsize=FRAME_QUEUE)
         self._status = self._ctx.Queue()
         self._clock.value = 0.0
+        self._ring = self._make_ring()
+        spec = None if self._ring is None else RingSpec(self._ring.name, self._ring.slots, self._ring.slot_bytes)
         proc = self._ctx.Process(target=capture_main, name="capture",
                                  args=(self.plan, self._control, self._frames, self._status, self._clock,
-                                       self._resume_at),
+                                       self._resume_at, spec),
                                  daemon=True)
         proc.start()
         self._proc = proc
@@ -108,6 +118,22 @@ class Capture:
         self._got_frame_since_start = False
         self._state = CaptureState(running=True, opened_at=now, last_frame_at=self._state.last_frame_at,
                                    failures=self._state.failures, last_attempt_at=now)
+
+    def _make_ring(self) -> FrameRing | None:
+        """The shared-memory ring for the next child's frames; None (frames through the queue, slower) where
+        shared memory cannot hold it, said once."""
+        cam = self.plan.camera
+        if not self._use_ring:
+            return None
+        try:
+            return FrameRing.create(RING_SLOTS, cam.width * cam.height * 3)
+        except OSError as exc:
+            if not self._ring_warned:
+                log.warning("camera %s: frames go through a pipe, not shared memory (%s MB in /dev/shm: %s); "
+                            "give the container more with --shm-size", cam.id,
+                            RING_SLOTS * cam.width * cam.height * 3 // 2**20, exc)
+                self._ring_warned = True
+            return None
 
     def _kill(self) -> None:
         proc = self._proc
@@ -126,6 +152,9 @@ class Capture:
         for q in (self._control, self._frames, self._status):
             q.cancel_join_thread()
             q.close()
+        if self._ring is not None:
+            self._ring.close()  # the child is gone: nobody writes to it, and a frame still queued is dropped
+            self._ring = None
         self._proc = None
 
     def _set_state(self, state: CameraState, problem: str | None = None) -> None:
@@ -241,6 +270,11 @@ class Capture:
                 continue
             if item.request != request:
                 continue  # a frame asked for by an earlier station
+            if item.slot is not None:
+                with self._lock:  # copied out before the ring can go with a restart
+                    if self._generation != generation or self._ring is None:
+                        continue  # its child was stopped meanwhile, and its ring with it
+                    item = replace(item, frame=self._ring.read(item.slot), slot=None)  # type: ignore[arg-type]
             self._resume_at = item.index + 1
             if item.station != station:  # the child checks this too; a reading under the wrong spindle is the worst
                 with self._lock:

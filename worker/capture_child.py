@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from app.lifeline import die_with_parent
 from worker.frames import frame_problem
 from worker.plan import PatrolPlan
+from worker.ring import FrameRing, Slot
 
 MAX_READ_FAILURES = 30  # consecutive failed reads: the device is gone, start again
 
@@ -67,19 +68,34 @@ class CapturedFrame:
     request: int
     station: str | None  # the source's station of this frame (``FrameSource.frame_station``)
     captured_at: float  # unix time
-    frame: NDArray[np.uint8]
+    frame: NDArray[np.uint8]  # empty while the frame is in the shared-memory ring (``slot``)
     index: int = 0  # the source's position of this frame (a replay resumes after it)
     digest: bytes = b""  # ``frames.digest`` of the frame, for the frozen check across restarts
+    slot: Slot | None = None  # where in the ring the frame is (``worker.ring``); None: it is ``frame`` itself
 
 
-def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock: Any, start_at: int = 0) -> None:
+@dataclass(frozen=True)
+class RingSpec:
+    """The shared-memory ring the parent made for this child's frames (``worker.ring.FrameRing``)."""
+
+    name: str
+    slots: int
+    slot_bytes: int
+
+
+def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock: Any, start_at: int = 0,
+                 ring_spec: RingSpec | None = None) -> None:
     """Entry point of the capture process. ``clock`` (shared double) gets the time of every good frame;
-    ``start_at``: the source position to resume at (a replay after a restart)."""
+    ``start_at``: the source position to resume at (a replay after a restart); ``ring_spec``: the
+    shared-memory ring to hand frames over in (without it, frames go through the queue themselves)."""
     die_with_parent()  # issue 13: an orphaned capture would keep the camera device open
     from worker.sources import EndOfRecording, SourceError, make_source
 
     cam = plan.camera
+    ring = None
     try:
+        if ring_spec is not None:
+            ring = FrameRing.attach(ring_spec.name, ring_spec.slots, ring_spec.slot_bytes)
         source = make_source(plan, start_at)
         source.open()
     except SourceError as exc:
@@ -144,8 +160,12 @@ def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock
                 if station is not None:
                     source.set_station(station)
                 continue
-            _put_fresh(frames, CapturedFrame(request, station, now, frame, source.position - 1,
-                                             previous_new or b""), clock)
+            if ring is not None and frame.nbytes <= ring.slot_bytes:
+                item = CapturedFrame(request, station, now, _IN_RING, source.position - 1, previous_new or b"",
+                                     ring.write(frame))
+            else:
+                item = CapturedFrame(request, station, now, frame, source.position - 1, previous_new or b"")
+            _put_fresh(frames, item, clock)
             wanted -= 1
     except EndOfRecording as exc:
         status.put(Ended(str(exc)))
@@ -153,6 +173,11 @@ def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock
         status.put(Failed(str(exc)))
     finally:
         source.close()
+        if ring is not None:
+            ring.close()
+
+
+_IN_RING = np.empty((0,), np.uint8)  # the frame field of a frame handed over in the ring
 
 
 def _put_fresh(frames: Any, item: CapturedFrame, clock: Any) -> None:
