@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.core.vision.camera import Eye
-from app.core.vision.kernels import level_crossings, ransac_votes, row_profiles
+from app.core.vision.kernels import level_crossings, median, ransac_votes, row_profiles
 from app.core.vision.limb import dark_limb_shift
 from app.core.vision.separate import MIN_SEPARATION, separating_plane, separation
 from app.core.vision.solver import EdgeLine
@@ -132,7 +132,7 @@ def _coherent_steps(grad: FloatArray, rows: NDArray[np.int64], origin: FloatArra
     n, _length = grad.shape
     if allowed is not None:
         grad = np.where(allowed, grad, 0.0)
-    threshold = max(MIN_GRADIENT, 0.25 * float(np.median(grad.max(axis=1))))
+    threshold = max(MIN_GRADIENT, 0.25 * median(grad.max(axis=1)))
     is_max = np.zeros_like(grad, dtype=bool)
     is_max[:, 1:-1] = (grad[:, 1:-1] >= grad[:, :-2]) & (grad[:, 1:-1] > grad[:, 2:]) & (grad[:, 1:-1] >= threshold)
     strength = np.where(is_max, grad, 0.0)
@@ -144,8 +144,9 @@ def _coherent_steps(grad: FloatArray, rows: NDArray[np.int64], origin: FloatArra
     if len(cx) < 2:
         return np.zeros(n, np.int64), np.zeros(n, bool)
     rng = np.random.default_rng(seed)
-    upper = np.flatnonzero(cy <= np.median(cy))
-    lower = np.flatnonzero(cy > np.median(cy))
+    mid_row = median(cy)
+    upper = np.flatnonzero(cy <= mid_row)
+    lower = np.flatnonzero(cy > mid_row)
     if len(upper) == 0 or len(lower) == 0:
         upper = lower = np.arange(len(cx))
     a = rng.choice(upper, RANSAC_TRIALS)
@@ -243,7 +244,7 @@ def fit_edge_line(x: FloatArray, y: FloatArray, min_points: int = MIN_ROWS, floo
         w_all = np.ones(len(x))
     else:
         c2 = np.asarray(contrast, float) ** 2
-        w_all = np.clip(c2 / max(float(np.median(c2[keep])) if keep.any() else 1.0, 1e-9), 0.01, 4.0)
+        w_all = np.clip(c2 / max(median(c2[keep]) if keep.any() else 1.0, 1e-9), 0.01, 4.0)
 
     def solve(mask: NDArray[np.bool_]) -> tuple[float, float, float, float, float]:
         """Weighted least squares in closed form: (slope, x_ref, y_ref, sum w, sum w (y - y_ref)^2).
@@ -264,7 +265,8 @@ def fit_edge_line(x: FloatArray, y: FloatArray, min_points: int = MIN_ROWS, floo
             return None
         slope, x0, yr, _, _ = solve(keep)
         res_all = x - (slope * (y - yr) + x0)
-        mad = float(np.median(np.abs(res_all[keep] - np.median(res_all[keep]))))
+        kept = res_all[keep]
+        mad = median(np.abs(kept - median(kept)))
         limit = max(3.0 * 1.4826 * mad, floor_px)
         new_keep = keep & (np.abs(res_all) <= limit)
         if np.array_equal(new_keep, keep):
@@ -360,7 +362,7 @@ def _aim(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess
         fit_raw = fit_edge_line(first.x, first.y, min_points, floor_px=1.5)
         if fit_raw is None:
             continue
-        score = fit_raw.n_points * float(np.median(np.abs(first.contrast)))
+        score = fit_raw.n_points * median(np.abs(first.contrast))
         if best is None or score > (2.0 if best[1] == 0 else 1.0) * best[0]:
             best = (score, k, fit_raw)
     return None if best is None else (channels[best[1]], best[2])
@@ -514,5 +516,5 @@ def bend_px(x: FloatArray, y: FloatArray, line: EdgeLine, parts: int = 4) -> flo
         return 0.0
     order = np.argsort(y)
     resid = (x - (line.slope * (y - line.y_ref) + line.x_ref))[order]
-    medians = [float(np.median(chunk)) for chunk in np.array_split(resid, parts)]
+    medians = [median(chunk) for chunk in np.array_split(resid, parts)]
     return max(medians) - min(medians)

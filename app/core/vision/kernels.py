@@ -11,6 +11,9 @@ arithmetic (docs/measurement.md, "Speed"). Three loops carry it and compile to p
   choice is the one the numpy version made);
 - ``level_crossings``: the blurred-step model's sub-pixel crossing (``edges._level_crossings``).
 
+And ``median``: ``np.median`` of a 1-D array costs 30-50 us of dispatch whatever its length, and a bobbin
+asks for about 250 of them (line fits, RANSAC thresholds, straightness probes).
+
 Each computes exactly what the numpy code it replaced did, in the same order of operations (the tests
 compare them on random input). The first call in a process compiles them (about 2 s, once per machine
 with the on-disk cache; docs/benchmarks.md).
@@ -129,3 +132,15 @@ def level_crossings(prof: FloatArray, centre: NDArray[np.int64], offsets: NDArra
                     pos[k], best = p, dist
         height[k] = _extrapolated(prof, k, c0, 1, offsets) - _extrapolated(prof, k, c0, -1, offsets)
     return pos, height
+
+
+@njit(cache=True)
+def _median(values: FloatArray) -> float:
+    return float(np.median(values))
+
+
+def median(values: NDArray[np.generic]) -> float:
+    """``np.median`` of an array's values, compiled (the middle value, or the mean of the two middle ones:
+    exactly numpy's). NaN where any value is NaN or there is none, as numpy (without its warning)."""
+    flat = np.ascontiguousarray(values, np.float64).ravel()
+    return float(_median(flat)) if len(flat) else float("nan")

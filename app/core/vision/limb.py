@@ -37,6 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from app.core.vision.kernels import median
+
 FloatArray = NDArray[np.float64]
 
 OFFSETS_PX = np.arange(-5.0, 5.0 + 1e-9, 0.25)  # across the edge, + outwards (towards the wall)
@@ -87,8 +89,8 @@ class Dip:
 def limb_dip(profile: FloatArray) -> Dip:
     """The dip of a profile from ``edge_spread`` just outside its located edge (offset 0)."""
     o = OFFSETS_PX
-    wall = float(np.median(profile[o >= WALL_FROM_PX]))
-    inner = float(np.median(profile[(o >= -3.5) & (o <= -2.5)]))
+    wall = median(profile[o >= WALL_FROM_PX])
+    inner = median(profile[(o >= -3.5) & (o <= -2.5)])
     polarity = 1.0 if inner >= wall else -1.0  # +1: the package is brighter than the wall
     window = (o >= DIP_WINDOW_PX[0]) & (o <= DIP_WINDOW_PX[1])
     beyond = -polarity * (profile[window] - wall)

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from app.core.vision.camera import Eye, StereoCalibration
 from app.core.vision.edges import Silhouette, bend_px, find_edge_points
+from app.core.vision.kernels import median
 from app.core.vision.localise import Region
 from app.core.vision.shape import ShapeRules
 from app.core.vision.solver import EdgeLine
@@ -108,7 +109,7 @@ def side_bend_px(plane: NDArray[np.float32], rows: NDArray[np.int64], guess: Flo
     # A package edge has the silhouette's polarity and about its contrast; a background edge that
     # won a row where the silhouette is faint has neither as a rule, and is not evidence of a step.
     on_line = np.abs(found.x - np.interp(found.y, rows.astype(float), guess)) < 1.0
-    typical = float(np.median(found.contrast[on_line])) if on_line.sum() >= 10 else float(np.median(found.contrast))
+    typical = median(found.contrast[on_line]) if on_line.sum() >= 10 else median(found.contrast)
     alike = (np.sign(found.contrast) == np.sign(typical)) & (np.abs(found.contrast) >= 0.5 * abs(typical))
     if alike.sum() < 20:
         return float("inf")
@@ -130,6 +131,6 @@ def profile_px(package: Region, parts: int = 4) -> float:
     worst = 0.0
     for side in (left[keep], right[keep]):
         resid = side - np.polyval(np.polyfit(y, side, 1), y)
-        medians = [float(np.median(chunk)) for chunk in np.array_split(resid, parts)]
+        medians = [median(chunk) for chunk in np.array_split(resid, parts)]
         worst = max(worst, max(medians) - min(medians))
     return worst
