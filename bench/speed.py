@@ -4,6 +4,8 @@
 
 Frames are the demo creel (two stacked bobbins and a neighbour) and Table 1 workshop scenes, rendered once;
 each method is timed ``--repeat`` times per frame and the median is reported. OpenCV runs on one thread.
+Patrol mode boxes every bobbin of the scene (``bobbin_roi``): the boxes it measures are timed together,
+per measured bobbin, and the boxes it cannot (a bobbin cut by the image border) apart, once.
 """
 
 from __future__ import annotations
@@ -66,18 +68,25 @@ def main() -> None:
         rois = [Roi(*bobbin_roi(b, calib)) for b in scene.bobbins]
         n = len(rois)
         outcomes = measure_rois(r.left, r.right, calib, rois)
-        measured = sum(isinstance(o, BobbinMeasurement) for o in outcomes)
+        # A box whose bobbin cannot be measured (cut by the image border, hidden by a neighbour) costs its
+        # whole side-pair budget: timed apart, so that the per-bobbin figure is the measured bobbins'.
+        ok = [roi for roi, o in zip(rois, outcomes, strict=True) if isinstance(o, BobbinMeasurement)]
+        failed = [roi for roi, o in zip(rois, outcomes, strict=True) if not isinstance(o, BobbinMeasurement)]
         t_full = _timed(lambda r=r: _whole_frame(r.left, r.right, calib), args.repeat)
-        t_roi = _timed(lambda r=r, rois=rois: measure_rois(r.left, r.right, calib, rois), args.repeat)
+        t_roi = _timed(lambda r=r, rois=ok: measure_rois(r.left, r.right, calib, rois), args.repeat) if ok else None
+        t_fail = _timed(lambda r=r, rois=failed: measure_rois(r.left, r.right, calib, rois), 1) if failed else None
         t_sgbm = _timed(lambda r=r: measure_stereo(r.left, r.right, calib, options=MeasureOptions(
             method="sgbm", core_radius_mm=19.0)), max(1, args.repeat // 2))
-        rows.append({"frame": k, "bobbins": n, "measured_in_roi": measured, "geometric_ms": t_full,
-                     "geometric_ms_per_bobbin": t_full / max(n, 1), "roi_ms_per_bobbin": t_roi / max(n, 1),
-                     "sgbm_ms": t_sgbm})
-        print(f"frame {k}: {n} bobbins ({measured} measured in their ROI)  geometric {t_full:6.1f} ms "
-              f"({t_full / max(n, 1):5.1f}/bobbin)  roi {t_roi / max(n, 1):5.1f} ms/bobbin  sgbm {t_sgbm:7.1f} ms",
-              flush=True)
-    med = {key: statistics.median(r[key] for r in rows) for key in rows[0] if key not in ("frame", "bobbins")}
+        per_ok = None if t_roi is None else t_roi / len(ok)
+        per_fail = None if t_fail is None else t_fail / len(failed)
+        rows.append({"frame": k, "bobbins": n, "measured_in_roi": len(ok), "geometric_ms": t_full,
+                     "geometric_ms_per_bobbin": t_full / max(n, 1), "roi_ms_per_measured_bobbin": per_ok,
+                     "roi_ms_per_unmeasured_box": per_fail, "sgbm_ms": t_sgbm})
+        print(f"frame {k}: {n} bobbins ({len(ok)} measured in their ROI)  geometric {t_full:6.1f} ms "
+              f"({t_full / max(n, 1):5.1f}/bobbin)  roi {per_ok or float('nan'):5.1f} ms per measured bobbin, "
+              f"{per_fail or float('nan'):6.1f} ms per unmeasured box  sgbm {t_sgbm:7.1f} ms", flush=True)
+    med = {key: statistics.median(v for r in rows if (v := r[key]) is not None)
+           for key in rows[0] if key not in ("frame", "bobbins")}
     summary = {"date": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()}, {os.cpu_count()} cores, "
                f"Python {platform.python_version()}, OpenCV {cv2.__version__}", "median": med,
                "sgbm_over_geometric": med["sgbm_ms"] / med["geometric_ms"], "rows": rows}

@@ -107,3 +107,21 @@ def test_ransac_votes_count_rows_not_candidates() -> None:
     assert np.array_equal(score, want_score)
     assert np.array_equal(slope, want_slope)
     assert score.max() > 0.9 * n and np.all(score[:5] == -1)
+
+
+def test_warm_up_compiles_the_signatures_the_edge_search_uses() -> None:
+    """The worker warms the kernels up while its camera opens; a variant compiled only at the first
+    measurement (another dtype or layout) would put the compile back on the first reading's time."""
+    from app.core.vision import kernels
+    from app.core.vision.edges import find_edge_points, fit_edge_line
+
+    kernels.warm_up()
+    image = np.full((120, 160), 60.0, np.float32)
+    image[:, 80:] = 200.0
+    rows = np.arange(10, 110, dtype=np.int64)
+    edge = find_edge_points(image, rows, np.full(len(rows), 78.0), "right", scan_out_px=24)  # RANSAC pass
+    assert abs(float(np.median(edge.x)) - 79.5) < 0.5
+    assert find_edge_points(image, rows, edge.x, "right").x.size > 90  # refine pass
+    assert fit_edge_line(edge.x, edge.y, contrast=edge.contrast) is not None  # the medians
+    for kernel in (kernels.row_profiles, kernels.ransac_votes, kernels.level_crossings, kernels._median):
+        assert len(kernel.signatures) == 1, (kernel, kernel.signatures)

@@ -25,6 +25,7 @@ from typing import Any, Protocol
 from pydantic import ValidationError
 
 from app.contract import MeasurementCreate, WorkerHeartbeatCreate, iso_utc, reading_fields
+from app.core.vision import kernels
 from app.core.vision.camera import StereoCalibration, split_side_by_side
 from app.core.vision.errors import VisionError
 from app.core.vision.measure import BobbinMeasurement, MeasureOptions, measure_rois
@@ -152,6 +153,8 @@ class Worker:
                  self.queue_path, len(self.queue))
         self.sender.start()
         if self.patrols != 0:
+            # The edge kernels compile on a machine's first run (about 3 s): meanwhile the camera opens.
+            threading.Thread(target=kernels.warm_up, name="kernels-warm-up", daemon=True).start()
             self.capture.start()
         try:
             if self.patrols == 0:

@@ -15,8 +15,8 @@ And ``median``: ``np.median`` of a 1-D array costs 30-50 us of dispatch whatever
 asks for about 250 of them (line fits, RANSAC thresholds, straightness probes).
 
 Each computes exactly what the numpy code it replaced did, in the same order of operations (the tests
-compare them on random input). The first call in a process compiles them (about 2 s, once per machine
-with the on-disk cache; docs/benchmarks.md).
+compare them on random input). The first call on a machine compiles them (about 3-4 s; ``warm_up``), and
+the on-disk cache makes it a load of 0.1 s after that (docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -144,3 +144,15 @@ def median(values: NDArray[np.generic]) -> float:
     exactly numpy's). NaN where any value is NaN or there is none, as numpy (without its warning)."""
     flat = np.ascontiguousarray(values, np.float64).ravel()
     return float(_median(flat)) if len(flat) else float("nan")
+
+
+def warm_up() -> None:
+    """Compile (or load from the on-disk cache) every kernel with the argument types the measurement passes,
+    so that the first measurement does not wait for it: about 3 s on a machine that never ran them, 0.1 s
+    after. The worker calls it in a thread as it starts, while its camera opens."""
+    img = np.zeros((8, 8), np.float32)
+    idx = np.arange(4, dtype=np.int64)
+    row_profiles(img, idx, idx, 8, False)
+    level_crossings(np.linspace(0.0, 255.0, 32).reshape(2, 16), np.full(2, 8, np.int64), np.array([2, 3, 4], np.int64))
+    ransac_votes(np.zeros(4), np.arange(4.0), idx, idx[:2], idx[2:], 4, 2.0)
+    median(np.arange(5.0))
