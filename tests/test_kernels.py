@@ -123,5 +123,113 @@ def test_warm_up_compiles_the_signatures_the_edge_search_uses() -> None:
     assert abs(float(np.median(edge.x)) - 79.5) < 0.5
     assert find_edge_points(image, rows, edge.x, "right").x.size > 90  # refine pass
     assert fit_edge_line(edge.x, edge.y, contrast=edge.contrast) is not None  # the medians
-    for kernel in (kernels.row_profiles, kernels.ransac_votes, kernels.level_crossings, kernels._median):
+    from app.core.vision.side_pairs import locate_pairs
+
+    pattern = np.zeros((240, 320, 3), np.uint8)
+    pattern[40:200, 100:220] = 200  # a box: its sides and end faces
+    locate_pairs(pattern)
+    for kernel in (kernels.row_profiles, kernels.ransac_votes, kernels.level_crossings, kernels._median,
+                   kernels.end_closure, kernels.kept_sides):
         assert len(kernel.signatures) == 1, (kernel, kernel.signatures)
+
+
+def _numpy_end_closure(along: np.ndarray, xl: float, xr: float, y_end: int, factor: float, reach: float) -> float:
+    import cv2
+
+    h, w = along.shape
+    width = xr - xl
+    if width < 4:
+        return 0.0
+    cols = np.arange(int(np.ceil(xl + 0.1 * width)), int(np.floor(xr - 0.1 * width)) + 1)
+    cols = cols[(cols >= 0) & (cols < w)]
+    if len(cols) < 3:
+        return 0.0
+    t = (cols - 0.5 * (xl + xr)) / (0.5 * width)
+    bulge = np.sqrt(np.clip(1.0 - t * t, 0.0, 1.0))
+    hits = along[:, cols] >= factor
+    density = float(hits[max(int(y_end - reach * width), 0):int(y_end + reach * width) + 1].mean())
+    hits = cv2.dilate(hits.astype(np.uint8), np.ones((3, 1), np.uint8)).astype(bool)
+    b = np.arange(0.0, reach * width + 1.0, 1.0)
+    rows = np.round(y_end + np.concatenate([b, -b])[:, None] * bulge[None, :]).astype(np.int64)
+    ok = (rows >= 0) & (rows < h)
+    on = hits[np.clip(rows, 0, h - 1), np.arange(len(cols))[None, :]] & ok
+    best = float(on.sum(axis=1).max()) / len(cols)
+    density = min(3.0 * density, 0.9)
+    return max(0.0, (best - density) / (1.0 - density))
+
+
+def test_end_closure_is_the_numpy_curve_search() -> None:
+    """Random step maps with an end face drawn in, ends near the map's top and bottom and pairs running
+    past its sides."""
+    from app.core.vision.kernels import end_closure
+
+    rng = np.random.default_rng(4)
+    for _ in range(60):
+        h, w = 90, 70
+        along = (rng.random((h, w)) < rng.uniform(0.02, 0.2)).astype(np.float32) * 3.0
+        xl, xr = rng.uniform(-10, 40), rng.uniform(20, 80)
+        y_end = int(rng.integers(0, h))
+        cols = np.arange(max(int(xl), 0), min(int(xr), w - 1))
+        if len(cols):  # an end face: the curve y_end - 0.2 width sqrt(1 - t^2)
+            t = (cols - 0.5 * (xl + xr)) / max(0.5 * (xr - xl), 1e-3)
+            rows = np.round(y_end - 0.2 * (xr - xl) * np.sqrt(np.clip(1 - t * t, 0, 1))).astype(int)
+            ok = (rows >= 0) & (rows < h)
+            along[rows[ok], cols[ok]] = 4.0
+        want = _numpy_end_closure(along, xl, xr, y_end, 2.5, 0.45)
+        assert end_closure(along, xl, xr, y_end, 2.5, 0.45) == want
+
+
+def _numpy_kept_sides(wide, cand, yc, min_length, max_sides):  # type: ignore[no-untyped-def]
+    """The loop ``sides.find_sides`` ran before issue 11, on candidates (slope, x at yc, y0, y1)."""
+    w = wide.shape[1]
+    out, kept = [], []
+    for slope, x_c, y0, y1 in cand:
+        y0, y1 = int(y0), int(y1)
+        if len(out) >= max_sides:
+            break
+        rows = np.arange(y0, y1 + 1)
+        xi = np.round(x_c + slope * (rows - yc)).astype(np.int64)
+        inside = (xi >= 0) & (xi < w)
+        if inside.sum() < min_length:
+            continue
+        support = float(wide[rows[inside], xi[inside]].mean())
+        if support < 0.6:
+            continue
+        if kept:
+            k = np.array(kept)
+            k_slope, k_x, k_ymid, k_y0, k_y1 = k.T
+            lo, hi = np.maximum(k_y0, y0), np.minimum(k_y1, y1)
+            shared = hi - lo >= 0.5 * np.minimum(k_y1 - k_y0 + 1, y1 - y0 + 1)
+            near_lo = np.abs(k_x + k_slope * (lo - k_ymid) - (x_c + slope * (lo - yc))) <= 2.0
+            near_hi = np.abs(k_x + k_slope * (hi - k_ymid) - (x_c + slope * (hi - yc))) <= 2.0
+            if np.any(shared & near_lo & near_hi):
+                continue
+        x_mid = float(x_c + slope * (0.5 * (y0 + y1) - yc))
+        out.append((slope, x_mid, y0, y1, support))
+        kept.append((slope, x_mid, 0.5 * (y0 + y1), y0, y1))
+    return out
+
+
+def test_kept_sides_are_the_numpy_choice() -> None:
+    """Candidate lines over a map of a few true sides and scattered points: the same lines kept, in order,
+    with the same support, the cap on the count included."""
+    from app.core.vision.kernels import kept_sides
+
+    rng = np.random.default_rng(5)
+    h, w = 120, 90
+    wide = rng.random((h, w)) < 0.15
+    for x0, slope in ((20.0, 0.05), (60.0, -0.03), (75.0, 0.0)):
+        rows = np.arange(10, 110)
+        wide[rows, np.round(x0 + slope * (rows - 59.5)).astype(int)] = True
+    n = 400
+    cand = np.stack([np.round(rng.uniform(-0.2, 0.2, n), 2), rng.uniform(-5, 95, n),
+                     rng.integers(0, 60, n).astype(float), rng.integers(60, 120, n).astype(float)], axis=1)
+    cand[:6] = [[0.05, 20.0, 10, 109], [0.05, 20.4, 12, 100], [-0.03, 60.0, 10, 109], [0.0, 75.0, 10, 109],
+                [0.0, 76.0, 30, 90], [0.0, 150.0, 0, 119]]  # true sides, near-duplicates, one outside
+    for max_sides in (60, 3):
+        want = _numpy_kept_sides(wide, cand, 59.5, 40, max_sides)
+        keep, support, x_mid = kept_sides(wide, cand[:, 0].copy(), cand[:, 1].copy(), cand[:, 2].astype(np.int64),
+                                          cand[:, 3].astype(np.int64), 59.5, 40, max_sides)
+        got = [(cand[k, 0], m, int(cand[k, 2]), int(cand[k, 3]), s)
+               for k, s, m in zip(keep, support, x_mid, strict=True)]
+        assert got == want and len(want) >= 3

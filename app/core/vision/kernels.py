@@ -12,7 +12,10 @@ arithmetic (docs/measurement.md, "Speed"). Three loops carry it and compile to p
 - ``level_crossings``: the blurred-step model's sub-pixel crossing (``edges._level_crossings``).
 
 And ``median``: ``np.median`` of a 1-D array costs 30-50 us of dispatch whatever its length, and a bobbin
-asks for about 250 of them (line fits, RANSAC thresholds, straightness probes).
+asks for about 250 of them (line fits, RANSAC thresholds, straightness probes). For the side-pair localiser
+(``sides``, ``side_pairs``), which runs once per try of a box where no closed cell stands: ``end_closure``
+(the end-face curve search, thousands of calls per box) and ``kept_sides`` (the choice among a map's
+candidate lines, with the near-coincidence test against every side kept).
 
 Each computes exactly what the numpy code it replaced did, in the same order of operations (the tests
 compare them on random input). The first call on a machine compiles them (about 3-4 s; ``warm_up``), and
@@ -156,3 +159,97 @@ def warm_up() -> None:
     level_crossings(np.linspace(0.0, 255.0, 32).reshape(2, 16), np.full(2, 8, np.int64), np.array([2, 3, 4], np.int64))
     ransac_votes(np.zeros(4), np.arange(4.0), idx, idx[:2], idx[2:], 4, 2.0)
     median(np.arange(5.0))
+    end_closure(img, 1.0, 7.0, 4, 2.5, 0.45)
+    kept_sides(img > 0, np.zeros(2), np.ones(2), np.zeros(2, np.int64), np.full(2, 7, np.int64), 3.5, 4, 60)
+
+
+@njit(cache=True)
+def end_closure(along: NDArray[np.float32], xl: float, xr: float, y_end: int, factor: float, reach: float) -> float:
+    """``side_pairs._end_closure`` of the pair whose sides stand at columns ``xl`` and ``xr`` on row ``y_end``:
+    the best end-face curve's share of columns with a step within a row of it (the steps: ``along`` at
+    least ``factor``), against the steps' own density around the end."""
+    h, w = along.shape
+    width = xr - xl
+    if width < 4:
+        return 0.0
+    lo, hi = max(int(np.ceil(xl + 0.1 * width)), 0), min(int(np.floor(xr - 0.1 * width)), w - 1)
+    n = hi - lo + 1
+    if n < 3:
+        return 0.0
+    r0, r1 = max(int(y_end - reach * width), 0), min(int(y_end + reach * width) + 1, h)
+    seen, steps = 0, 0
+    for r in range(r0, r1):
+        for j in range(n):
+            seen += 1
+            steps += along[r, lo + j] >= factor
+    if seen == 0:
+        return 0.0
+    density = steps / seen
+    centre, half = 0.5 * (xl + xr), 0.5 * width
+    bulge = np.empty(n)
+    for j in range(n):
+        t = (lo + j - centre) / half
+        bulge[j] = np.sqrt(min(max(1.0 - t * t, 0.0), 1.0))
+    best = 0
+    for k in range(len(np.arange(0.0, reach * width + 1.0, 1.0))):
+        for sign in (1.0, -1.0):
+            count = 0
+            for j in range(n):
+                r = np.rint(y_end + (sign * k) * bulge[j])
+                if 0 <= r < h:
+                    i = int(r)
+                    c = lo + j
+                    # The curve meets a step within a row of it (the column's steps dilated by one row).
+                    if along[i, c] >= factor or (i > 0 and along[i - 1, c] >= factor) or \
+                            (i + 1 < h and along[i + 1, c] >= factor):
+                        count += 1
+            best = max(best, count)
+    density = min(3.0 * density, 0.9)  # a dilated curve meets about three times the point density
+    return max(0.0, (best / n - density) / (1.0 - density))
+
+
+@njit(cache=True)
+def kept_sides(wide: NDArray[np.bool_], slopes: FloatArray, x_c: FloatArray, y0s: NDArray[np.int64],
+               y1s: NDArray[np.int64], yc: float, min_length: int, max_sides: int
+               ) -> tuple[NDArray[np.int64], FloatArray, FloatArray]:
+    """``sides.find_sides``'s choice among its candidate lines (longest first): the indices of the lines kept,
+    their support and their x at their middle row. A line is kept where at least ``min_length`` of its rows
+    lie in the image, 60 % of those hold a step point, and it does not nearly coincide with a kept one
+    (within 2 px at both ends of their common rows, which cover half of the shorter)."""
+    w = wide.shape[1]
+    keep = np.empty(max_sides, np.int64)
+    support = np.empty(max_sides)
+    x_mid = np.empty(max_sides)
+    k_mid = np.empty(max_sides)
+    count = 0
+    for c in range(len(slopes)):
+        if count >= max_sides:
+            break
+        inside, on = 0, 0
+        for y in range(y0s[c], y1s[c] + 1):
+            xi = np.rint(x_c[c] + slopes[c] * (y - yc))
+            if 0 <= xi < w:
+                inside += 1
+                on += wide[y, int(xi)]
+        if inside < min_length:
+            continue
+        s = on / inside
+        if s < 0.6:
+            continue
+        coincides = False
+        for k in range(count):
+            i = keep[k]
+            lo, hi = max(float(y0s[i]), y0s[c]), min(float(y1s[i]), y1s[c])
+            if hi - lo < 0.5 * min(float(y1s[i] - y0s[i] + 1), y1s[c] - y0s[c] + 1):
+                continue
+            if abs(x_mid[k] + slopes[i] * (lo - k_mid[k]) - (x_c[c] + slopes[c] * (lo - yc))) <= 2.0 and \
+                    abs(x_mid[k] + slopes[i] * (hi - k_mid[k]) - (x_c[c] + slopes[c] * (hi - yc))) <= 2.0:
+                coincides = True
+                break
+        if coincides:
+            continue
+        keep[count], support[count] = c, s
+        k_mid[count] = 0.5 * (y0s[c] + y1s[c])
+        x_mid[count] = x_c[c] + slopes[c] * (0.5 * (y0s[c] + y1s[c]) - yc)
+        count += 1
+    return keep[:count], support[:count], x_mid[:count]

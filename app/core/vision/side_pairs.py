@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from app.core.vision.kernels import end_closure
 from app.core.vision.localise import WORK_SCALE, Candidate, Region, Roi
 from app.core.vision.sides import TEXTURE_FACTOR, Side, find_sides, step_ratio, step_response
 
@@ -80,27 +81,8 @@ def _end_closure(maps: SideMaps, pair_left: Side, pair_right: Side, y_end: int, 
     pixel of it; the best curve is then compared with the texture's own density of such steps around
     the end, so that busy texture does not close a pair by chance: (best - density) / (1 - density).
     """
-    h, w = maps.along.shape
     xl, xr = float(pair_left.x_at(y_end)), float(pair_right.x_at(y_end))
-    width = xr - xl
-    if width < 4:
-        return 0.0
-    cols = np.arange(int(np.ceil(xl + 0.1 * width)), int(np.floor(xr - 0.1 * width)) + 1)
-    cols = cols[(cols >= 0) & (cols < w)]
-    if len(cols) < 3:
-        return 0.0
-    t = (cols - 0.5 * (xl + xr)) / (0.5 * width)
-    bulge = np.sqrt(np.clip(1.0 - t * t, 0.0, 1.0))
-    hits = maps.along[:, cols] >= TEXTURE_FACTOR
-    density = float(hits[max(int(y_end - END_REACH * width), 0):int(y_end + END_REACH * width) + 1].mean())
-    hits = cv2.dilate(hits.astype(np.uint8), np.ones((3, 1), np.uint8)).astype(bool)
-    b = np.arange(0.0, END_REACH * width + 1.0, 1.0)
-    rows = np.round(y_end + np.concatenate([b, -b])[:, None] * bulge[None, :]).astype(np.int64)  # (2 nb, cols)
-    ok = (rows >= 0) & (rows < h)
-    on = hits[np.clip(rows, 0, h - 1), np.arange(len(cols))[None, :]] & ok
-    best = float(on.sum(axis=1).max()) / len(cols)
-    density = min(3.0 * density, 0.9)  # a dilated curve meets about three times the point density
-    return max(0.0, (best - density) / (1.0 - density))
+    return float(end_closure(maps.along, xl, xr, int(y_end), TEXTURE_FACTOR, END_REACH))  # compiled (issue 11)
 
 
 def _pairs(sides: list[Side], maps: SideMaps, min_rows: int) -> list[_Pair]:

@@ -26,6 +26,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from app.core.vision.kernels import kept_sides
+
 FloatArray = NDArray[np.float64]
 
 SLOPES = np.round(np.arange(-0.20, 0.2001, 0.01), 3)  # dx/dy: roll up to 3 deg plus a 9 deg cone's side
@@ -59,6 +61,8 @@ class Side:
         return self.y1 - self.y0 + 1
 
     def x_at(self, y: FloatArray | float) -> FloatArray:
+        if isinstance(y, int | float):  # one row: plain floats (the pairing asks ~3000 times per box, issue 11)
+            return np.float64(self.x_mid + self.slope * (float(y) - 0.5 * (self.y0 + self.y1)))  # type: ignore[return-value]
         return np.asarray(self.x_mid + self.slope * (np.asarray(y, float) - self.y_mid), float)
 
 
@@ -150,37 +154,13 @@ def find_sides(ratio: NDArray[np.float32], min_length: int, max_sides: int = 60)
             for x in ridge:
                 y1 = int(end[x])
                 found.append((int(length[x]), float(slope), float(x), y1 - int(length[x]) + 1, y1))
-    found.sort(key=lambda f: -f[0])
-    sides: list[Side] = []
-    kept: list[tuple[float, float, float, int, int]] = []  # the sides' (slope, x_mid, y_mid, y0, y1)
-    for _length, slope, x_c, y0, y1 in found:
-        if len(sides) >= max_sides:
-            break
-        rows = np.arange(y0, y1 + 1)
-        x_line = x_c + slope * (rows - yc)
-        xi = np.round(x_line).astype(np.int64)
-        inside = (xi >= 0) & (xi < w)
-        if inside.sum() < min_length:
-            continue
-        on = wide[rows[inside], xi[inside]]
-        support = float(on.mean())
-        if support < 0.6:
-            continue
-        if kept and _coincides_any(np.array(kept), slope, x_c, yc, y0, y1):
-            continue
-        x_mid = float(x_c + slope * (0.5 * (y0 + y1) - yc))
-        sides.append(Side(slope, x_mid, y0, y1, support))
-        kept.append((slope, x_mid, 0.5 * (y0 + y1), y0, y1))
-    return sides
-
-
-def _coincides_any(kept: FloatArray, slope: float, x_c: float, yc: float, y0: int, y1: int) -> bool:
-    """Whether the line ``x = x_c + slope (y - yc)`` on rows y0 .. y1 nearly coincides with one of the kept
-    sides (rows of (slope, x_mid, y_mid, y0, y1)): within 2 px at both ends of their common rows, which
-    cover at least half of the shorter."""
-    k_slope, k_x, k_ymid, k_y0, k_y1 = kept.T
-    lo, hi = np.maximum(k_y0, y0), np.minimum(k_y1, y1)
-    shared = hi - lo >= 0.5 * np.minimum(k_y1 - k_y0 + 1, y1 - y0 + 1)
-    near_lo = np.abs(k_x + k_slope * (lo - k_ymid) - (x_c + slope * (lo - yc))) <= 2.0
-    near_hi = np.abs(k_x + k_slope * (hi - k_ymid) - (x_c + slope * (hi - yc))) <= 2.0
-    return bool(np.any(shared & near_lo & near_hi))
+    if not found:
+        return []
+    lengths = np.array([f[0] for f in found])
+    order = np.argsort(-lengths, kind="stable")  # longest first; as found among equally long ones
+    cand = np.array([f[1:] for f in found], np.float64)[order]
+    keep, support, x_mid = kept_sides(np.ascontiguousarray(wide), cand[:, 0].copy(), cand[:, 1].copy(),
+                                      cand[:, 2].astype(np.int64), cand[:, 3].astype(np.int64), float(yc),
+                                      int(min_length), int(max_sides))
+    return [Side(float(cand[k, 0]), float(m), int(cand[k, 2]), int(cand[k, 3]), float(sup))
+            for k, sup, m in zip(keep, support, x_mid, strict=True)]
