@@ -204,3 +204,22 @@ def test_a_reading_off_by_a_millimetre_is_flagged_in_a_cluttered_workshop(true_c
     error = outcome.radius_mm - target.package_radius_mm
     assert abs(error) < PIPELINE_WORKSHOP_MM or set(outcome.flags) & DISTRUSTED, (error, outcome.flags)
     assert abs(error) < 1.0, error
+
+
+def test_a_patrol_box_reports_only_what_the_whole_frame_would_call_a_bobbin(true_calibration) -> None:
+    """A workshop render with a bobbin cut by the image border (bench.speed frame 5): in its box a cell of the
+    wall solved at 142 mm with a radius of 149 mm and was reported, flagged. An ROI's cells are now held to
+    the distances and radii at which anything counts as a bobbin, as the whole frame's are."""
+    from app.core.vision.measure import BobbinMeasurement, measure_rois
+    from app.simulation.synth import bobbin_roi
+
+    scene, imaging = bench_scene("workshop", 86.5411414147116, 582.5207189990592, seed=91)
+    render = render_stereo(true_calibration, scene, imaging)
+    options = MeasureOptions()
+    rois = [Roi(*bobbin_roi(b, true_calibration)) for b in scene.bobbins]
+    outcomes = measure_rois(render.left, render.right, true_calibration, rois, options)
+    readings = [o for o in outcomes if isinstance(o, BobbinMeasurement)]
+    assert len(readings) >= 3
+    for m in readings:
+        assert options.search_range_mm[0] <= m.distance_mm <= options.search_range_mm[1], m
+        assert options.plausible_radius_mm[0] <= m.radius_mm <= options.plausible_radius_mm[1], m

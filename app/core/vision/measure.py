@@ -642,7 +642,9 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     where = ','.join(map(str, roi.as_list()))
     errors: list[str] = []
     for cand in cands[:3]:  # best score first; fall back when the best cannot be measured
-        m = _roi_candidate("cell", cand, right_cands, cands, prep, options, roi, trace, errors)
+        # Held to a bobbin's distance and radius, as in the whole frame: a cell of the wall beside a bobbin cut by
+        # the image border solved at 142 mm with a radius of 149 mm and was reported, flagged (bench.speed frame 5).
+        m = _roi_candidate("cell", cand, right_cands, cands, prep, options, roi, trace, errors, _plausible_stands)
         if m is not None:
             return m
     if not cands:
