@@ -135,25 +135,32 @@ def find_sides(ratio: NDArray[np.float32], min_length: int, max_sides: int = 60)
     yc = (h - 1) / 2.0
     ys = np.arange(h)
     found: list[tuple[int, float, float, int, int]] = []  # (length, slope, x at yc, y0, y1)
-    for slope in SLOPES:
-        shift = np.round(slope * (ys - yc)).astype(np.int64)
-        cols = np.arange(w)[None, :] + shift[:, None]
-        valid = (cols >= 0) & (cols < w)
-        sheared = np.where(valid, wide_ratio[ys[:, None], np.clip(cols, 0, w - 1)], 0.0).astype(np.float32)
-        # A row is on the line where the ratio, averaged over a few rows along it, stands out.
-        along = cv2.blur(sheared, (1, 2 * ALONG_ROWS + 1), borderType=cv2.BORDER_REPLICATE)
-        on_line = along >= ON_LINE_RATIO
-        # Twice: with short gaps bridged, and with the longer gaps where the background behind a side
-        # changes (a shadow ending, a texture patch as bright as the yarn); the support test below
-        # keeps a bridged run honest.
-        for gap in (GAP_ROWS, LONG_GAP_ROWS):
-            length, end = _longest_runs(_bridge(on_line, gap))
-            # Local maxima of the run length across columns: one side per ridge.
-            ridge = np.flatnonzero((length >= min_length)
-                                   & (length >= np.roll(length, 1)) & (length >= np.roll(length, -1)))
-            for x in ridge:
-                y1 = int(end[x])
-                found.append((int(length[x]), float(slope), float(x), y1 - int(length[x]) + 1, y1))
+    # Every slope's sheared map side by side in one (H, slopes x W) image: the filters below work on each
+    # column alone (a vertical box, a vertical closing, runs down a column), so one call for all slopes gives
+    # what one call per slope gave, without 80 rounds of small calls (issue 11).
+    n = len(SLOPES)
+    shift = np.round(SLOPES[:, None] * (ys - yc)[None, :]).astype(np.int64)  # (slopes, H)
+    cols = np.arange(w)[None, None, :] + shift[:, :, None]
+    valid = (cols >= 0) & (cols < w)
+    sheared = np.where(valid, wide_ratio[ys[None, :, None], np.clip(cols, 0, w - 1)], 0.0).astype(np.float32)
+    side_by_side = np.ascontiguousarray(sheared.transpose(1, 0, 2).reshape(h, n * w))
+    # A row is on the line where the ratio, averaged over a few rows along it, stands out.
+    along = cv2.blur(side_by_side, (1, 2 * ALONG_ROWS + 1), borderType=cv2.BORDER_REPLICATE)
+    on_line = along >= ON_LINE_RATIO
+    # Twice: with short gaps bridged, and with the longer gaps where the background behind a side changes (a
+    # shadow ending, a texture patch as bright as the yarn); the support test below keeps a bridged run honest.
+    runs = []
+    for gap in (GAP_ROWS, LONG_GAP_ROWS):
+        length, end = (a.reshape(n, w) for a in _longest_runs(_bridge(on_line, gap)))
+        # Local maxima of the run length across each slope's columns: one side per ridge.
+        ridge = ((length >= min_length) & (length >= np.roll(length, 1, axis=1))
+                 & (length >= np.roll(length, -1, axis=1)))
+        runs.append((length, end, ridge))
+    for k, slope in enumerate(SLOPES):
+        for length, end, ridge in runs:
+            for x in np.flatnonzero(ridge[k]):
+                y1 = int(end[k, x])
+                found.append((int(length[k, x]), float(slope), float(x), y1 - int(length[k, x]) + 1, y1))
     if not found:
         return []
     lengths = np.array([f[0] for f in found])
