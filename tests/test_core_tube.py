@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.core.vision.core_tube import _longest_run, tangent_generators
+from app.core.vision.core_tube import _longest_runs, tangent_generators
 
 
 @pytest.mark.parametrize("centre", [(0.0, 0.0, 0.0), (60.0, 0.0, 0.0), (-30.0, 40.0, -10.0)])
@@ -38,4 +38,5 @@ def test_no_generators_from_inside_the_cylinder() -> None:
     ("......", (0, 0)),
 ])
 def test_longest_run_bridges_short_gaps(hits: str, expected: tuple[int, int]) -> None:
-    assert _longest_run(np.array([c == "#" for c in hits])) == expected
+    starts, lengths = _longest_runs(np.array([[c == "#" for c in hits]]))
+    assert (int(starts[0]), int(lengths[0])) == expected

@@ -15,7 +15,7 @@ import pytest
 from app.core.vision.edges import SideFit, Silhouette
 from app.core.vision.silhouettes import consistent_sides
 from app.core.vision.solver import EdgeLine
-from app.core.vision.straightness import SideBends
+from app.core.vision.straightness import Picks, SideBends
 from app.simulation.synth import hbvcam_truth
 from tests.geometry_truth import exact_edges
 
@@ -52,16 +52,22 @@ def _silhouette(eye: str, moves_px: tuple[tuple[float, ...], tuple[float, ...]])
     return Silhouette.of(sides[0], sides[1])
 
 
-def test_a_bent_side_is_replaced_by_the_alternative_that_makes_the_eyes_agree() -> None:
-    """The left eye's left side bends (something behind it) and sits on a stripe 5 px inside; its alternative
-    is the silhouette."""
-    left = _silhouette("left", ((5.0, 0.0), (0.0,)))
+def _chosen(left_moves_px: tuple[tuple[float, ...], tuple[float, ...]]) -> tuple[Picks, float]:
+    """The picks and radius ``consistent_sides`` takes where the left eye's sides and their alternatives are
+    moved by ``left_moves_px``, the right eye's sides are exact, and the left eye's located left side bends."""
+    left = _silhouette("left", left_moves_px)
     right = _silhouette("right", ((0.0,), (0.0,)))
     chosen = consistent_sides(CALIB, left, right, "bisector", GivenBends({(0, 0, 0)}))
     assert chosen is not None
-    _, _, _, solved, picks = chosen
+    return chosen[4], chosen[3].fit.radius_mm
+
+
+def test_a_bent_side_is_replaced_by_the_alternative_that_makes_the_eyes_agree() -> None:
+    """The left eye's left side bends (something behind it) and sits on a stripe 5 px inside; its alternative
+    is the silhouette."""
+    picks, radius = _chosen(((5.0, 0.0), (0.0,)))
     assert picks == ((1, 0), (0, 0))
-    assert solved.fit.radius_mm == pytest.approx(RADIUS_MM, abs=0.01)
+    assert radius == pytest.approx(RADIUS_MM, abs=0.01)
 
 
 def test_both_sides_of_one_eye_are_not_moved_the_same_way() -> None:
@@ -69,10 +75,6 @@ def test_both_sides_of_one_eye_are_not_moved_the_same_way() -> None:
     inside, and the right side's is a line 4.5 px outside: together they move the left eye's outline 4 px
     to the right, which both eyes' radii agree with (the depth changes, not the width), 2 mm small. No such
     pair is taken: the located sides come back, for the bend to be flagged."""
-    left = _silhouette("left", ((0.0, 4.0), (0.0, 4.5)))
-    right = _silhouette("right", ((0.0,), (0.0,)))
-    chosen = consistent_sides(CALIB, left, right, "bisector", GivenBends({(0, 0, 0)}))
-    assert chosen is not None
-    _, _, _, solved, picks = chosen
+    picks, radius = _chosen(((0.0, 4.0), (0.0, 4.5)))
     assert picks == ((0, 0), (0, 0))
-    assert solved.fit.radius_mm == pytest.approx(RADIUS_MM, abs=0.01)
+    assert radius == pytest.approx(RADIUS_MM, abs=0.01)

@@ -125,13 +125,13 @@ class Capture:
         cam = self.plan.camera
         if not self._use_ring:
             return None
+        slot_bytes = cam.width * cam.height * 3  # a decoded BGR frame
         try:
-            return FrameRing.create(RING_SLOTS, cam.width * cam.height * 3)
+            return FrameRing.create(RING_SLOTS, slot_bytes)
         except OSError as exc:
             if not self._ring_warned:
                 log.warning("camera %s: frames go through a pipe, not shared memory (%s MB in /dev/shm: %s); "
-                            "give the container more with --shm-size", cam.id,
-                            RING_SLOTS * cam.width * cam.height * 3 // 2**20, exc)
+                            "give the container more with --shm-size", cam.id, RING_SLOTS * slot_bytes // 2**20, exc)
                 self._ring_warned = True
             return None
 

@@ -153,7 +153,7 @@ class Worker:
                  self.queue_path, len(self.queue))
         self.sender.start()
         if self.patrols != 0:
-            # The edge kernels compile on a machine's first run (about 3 s): meanwhile the camera opens.
+            # The edge kernels compile on a machine's first run (5-7 s): meanwhile the camera opens.
             threading.Thread(target=kernels.warm_up, name="kernels-warm-up", daemon=True).start()
             self.capture.start()
         try:

@@ -204,7 +204,7 @@ def _drawn_from(f: Filter, at: str, pz: float, pvar: float, t: datetime, z: floa
     a gap (the robot charging) in which the loom, at its well-known rate, would have emptied the old bobbin,
     and with the next reading exactly where the risen one is after the loom drew at that rate. (Without the
     gap condition this caught a few more late-read swaps but doubled the false changes.)"""
-    if f.t is None or f.learned < 1 or f.v >= 0 or math.sqrt(f.p_vv) > RAN_OUT_RATE_REL * -f.v:
+    if f.t is None or not _rate_known(f):
         return False
     pending_at = datetime.fromisoformat(at)
     gap = max((pending_at - f.t).total_seconds() / 3600.0, 0.0)
@@ -213,13 +213,24 @@ def _drawn_from(f: Filter, at: str, pz: float, pvar: float, t: datetime, z: floa
     dt = max((t - pending_at).total_seconds() / 3600.0, 0.0)
     tol = 3.0 * math.sqrt(pvar + var_z + (dt * RAN_OUT_RATE_REL * f.v) ** 2)
     drawn_to = abs(z - (pz + f.v * dt)) < tol  # where the risen one is after the loom drew at its rate
-    if z < max(CHANGE_SIGMA * math.sqrt(var_z), DRAWN_FROM_MIN_FULL * full):
+    if not _holds_yarn(z, var_z, full):
         # A bare core reads like anything drawn down to nothing, an upward outlier on an empty spindle too. It
         # confirms only a rise that was a new bobbin beyond doubt: the gap before it was long enough to draw a
         # full package down to it (at the fast end of the rate), and the loom has drawn it to the core since.
         emptied = pz + (1.0 - RAN_OUT_RATE_REL) * f.v * dt < 0
         return (drawn_to or emptied) and full + (1.0 + RAN_OUT_RATE_REL) * f.v * _running_h(f, pending_at) < pz
     return drawn_to
+
+
+def _rate_known(f: Filter) -> bool:
+    """A series with a running rate learned from at least one interval and known within ``RAN_OUT_RATE_REL``."""
+    return f.learned >= 1 and f.v < 0 and math.sqrt(f.p_vv) <= RAN_OUT_RATE_REL * -f.v
+
+
+def _holds_yarn(z: float, var_z: float, full: float) -> bool:
+    """Whether a reading (``z = R^2 - r^2``) stands clearly above a bare core: by 6 sigma and a tenth of a full
+    package. A bare core (an empty spindle standing) reads like anything drawn down to nothing."""
+    return z >= max(CHANGE_SIGMA * math.sqrt(var_z), DRAWN_FROM_MIN_FULL * full)
 
 
 def _running_h(f: Filter, t: datetime) -> float:
@@ -240,10 +251,8 @@ def _ran_out_unseen(f: Filter, t: datetime, z: float, var_z: float, full: float)
     A stop hidden in the gap explains the same level, and the next reading too; the MES's word on the loom's
     stops takes that out (``_running_h``). Without it this trades a few false changes for half the missed
     ones (the forecasting benchmark, seed 5: 23 -> 16 missed, 31 -> 34 false; seed 6: 14 -> 8, 36 -> 43)."""
-    if f.t is None or f.learned < 1 or f.v >= 0 or math.sqrt(f.p_vv) > RAN_OUT_RATE_REL * -f.v:
-        return False
-    if z < max(CHANGE_SIGMA * math.sqrt(var_z), DRAWN_FROM_MIN_FULL * full):
-        return False  # a bare core, or a reading too noisy to say it holds yarn
+    if f.t is None or not _rate_known(f) or not _holds_yarn(z, var_z, full):
+        return False  # no rate to say the old bobbin ran out, or a bare core (or too noisy to say it is not)
     # Even at the slow end of the rate (speeds drift by up to 8 %), the old bobbin ran empty in the interval.
     return f.s + (1.0 - RAN_OUT_RATE_REL) * f.v * _running_h(f, t) < 0
 

@@ -152,17 +152,11 @@ def _hits(steps: NDArray[np.bool_], x0: int, cols: FloatArray) -> NDArray[np.boo
     return inside & steps[np.arange(n), np.clip(c, 0, width - 1)]
 
 
-def _longest_run(hits: NDArray[np.bool_], start_within: int | None = None) -> tuple[int, int]:
-    """(start, length) of the longest run of hits, gaps of up to GAP_ROWS bridged, among the runs that
-    start within ``start_within`` rows of index 0 (any, where None); (0, 0) where there is none. The
-    first of equally long runs."""
-    starts, lengths = _longest_runs(hits[None, :], start_within)
-    return int(starts[0]), int(lengths[0])
-
-
 def _longest_runs(hits: NDArray[np.bool_], start_within: int | None = None
                   ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """``_longest_run`` of every row of ``hits`` (R, N) at once: (R,) starts and lengths."""
+    """Per row of ``hits`` (R, N): (start, length) of its longest run of hits, gaps of up to GAP_ROWS bridged,
+    among the runs that start within ``start_within`` columns of index 0 (any, where None); (0, 0) where
+    there is none; the first of equally long runs. (R,) starts and (R,) lengths."""
     r, n = hits.shape
     idx = np.broadcast_to(np.arange(n), (r, n))
     # A miss is bridged where the hits before and after it lie at most GAP_ROWS + 1 apart.
@@ -237,7 +231,7 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
         run = np.where(both, np.minimum(held[0], held[1]), 0)
         k = int(np.argmax(run))
         picks = chosen[0][k], chosen[1][k]
-        picked = [] if picks[0] is None or picks[1] is None else [(e, *p) for e, p in enumerate(picks) if p is not None]
+        picked = [] if picks[0] is None or picks[1] is None else [(0, *picks[0]), (1, *picks[1])]
         return int(run[k]), float(candidates[k]), picked
 
     # Coarse to fine: every 2 px of radius, then every half pixel around the best.

@@ -62,7 +62,7 @@ class Side:
 
     def x_at(self, y: FloatArray | float) -> FloatArray:
         if isinstance(y, int | float):  # one row: plain floats (the pairing asks ~3000 times per box, issue 11)
-            return np.float64(self.x_mid + self.slope * (float(y) - 0.5 * (self.y0 + self.y1)))  # type: ignore[return-value]
+            return np.float64(self.x_mid + self.slope * (float(y) - self.y_mid))  # type: ignore[return-value]
         return np.asarray(self.x_mid + self.slope * (np.asarray(y, float) - self.y_mid), float)
 
 
