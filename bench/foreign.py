@@ -35,6 +35,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from app.core import vocabulary
 from app.core.vision.calibrate import calibrate_stereo
 from app.core.vision.camera import StereoCalibration, load_calibration
 from app.core.vision.errors import VisionError
@@ -47,7 +48,7 @@ IN_RANGE = (540.0, 680.0)  # the sample's in_working_range flag
 # Flags that put the reading itself in doubt; a reading with none of them is trusted downstream.
 DOUBT = frozenset({"shape_inconsistent", "left_right_disagree", "low_match_score"})
 # Flags that say the geometry itself failed; a reading without them is "sound" (tests/test_foreign.py).
-UNSOUND = frozenset({"shape_inconsistent", "left_right_disagree"})
+UNSOUND = frozenset(str(f) for f in vocabulary.UNSOUND)
 
 
 def grown(roi: list[int], fraction: float, size: tuple[int, int]) -> Roi:
@@ -87,6 +88,12 @@ def whole_frame(case: dict[str, Any], left: NDArray[np.uint8], right: NDArray[np
     else:
         row = reading(case, near[0])
     row["reported"] = len(result.bobbins)
+    # A reported bobbin that is none of the frame's (its axis more than half a radius from every true one): the
+    # whole frame has no spindle to hold a reading to, so such a reading is what a false find costs.
+    row["false_reports"] = [
+        {"radius_mm": round(b.radius_mm, 2), "flags": b.flags} for b in result.bobbins
+        if all(np.linalg.norm(np.array(b.center_mm) - np.array(t["axis_center_left_cam_mm"])) >= 0.5 * t["radius_mm"]
+               for t in case["bobbins"])]
     return row
 
 
@@ -111,6 +118,8 @@ def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "sound_max_mm": round(max(abs(r["err_mm"]) for r in sound), 4) if sound else None,
         "sound_wrong_by_1mm": sum(abs(r["err_mm"]) > 1.0 for r in sound),
         "core_measured": len(cores),
+        "false_reports": sum(len(r.get("false_reports", ())) for r in rows),
+        "false_reports_sound": sum(not UNSOUND & set(f["flags"]) for r in rows for f in r.get("false_reports", ())),
         "core_mae_mm": round(statistics.fmean(abs(r["core_mm"] - r["core_true_mm"]) for r in cores), 4)
         if cores else None,
     }
@@ -153,14 +162,17 @@ def run(data: Path, grows: list[float], chessboard: bool) -> dict[str, Any]:
 
 def table(result: dict[str, Any]) -> str:
     lines = ["| calibration | mode | measured | sound | sound MAE | sound max | sound wrong > 1 mm | trusted | "
-             "MAE all | MAE in range | <= 3 sigma | wrong > 1 mm, no doubt flag | core measured |", "|" + "---|" * 13]
+             "MAE all | MAE in range | <= 3 sigma | wrong > 1 mm, no doubt flag | core measured | "
+             "false finds (sound) |",
+             "|" + "---|" * 14]
     for cal_name, modes in result["runs"].items():
         for mode, block in modes.items():
             s = block["summary"]
             lines.append(f"| {cal_name} | {mode} | {s['measured']}/{s['n']} | {s['sound']} | {s['sound_mae_mm']} | "
                          f"{s['sound_max_mm']} | {s['sound_wrong_by_1mm']} | {s['trusted']} | {s['mae_mm']} | "
                          f"{s['mae_in_range_mm']} | {s['within_3_sigma']} | {s['wrong_by_1mm_unflagged']} | "
-                         f"{s['core_measured']} |")
+                         f"{s['core_measured']} | {s.get('false_reports', '-')} "
+                         f"({s.get('false_reports_sound', '-')}) |")
     return "\n".join(lines)
 
 

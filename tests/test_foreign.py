@@ -1,5 +1,5 @@
 """The foreign stereo sample as a test set (issue 10): frames from an independent renderer, with its rig's
-true calibration, measured through the real JPEG files with a tight and a patrol ROI.
+true calibration, measured through the real JPEG files with a tight and a patrol ROI, and as a whole frame.
 
 What is pinned (tolerances in ``tests/tolerances.py``, chosen from ``bench/foreign.py``'s run):
 - how many of the 16 frames give a reading, and how many of those readings are sound (no
@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 import pytest
 
+from app.core import vocabulary
 from tests.conftest import SHARED
 from tests.tolerances import (
     FOREIGN_CORE_MEDIAN_MM,
@@ -30,6 +31,7 @@ from tests.tolerances import (
     FOREIGN_MIN_CORES_TIGHT,
     FOREIGN_MIN_MEASURED_PATROL,
     FOREIGN_MIN_MEASURED_TIGHT,
+    FOREIGN_MIN_MEASURED_WHOLE,
     FOREIGN_MIN_SOUND_PATROL,
     FOREIGN_MIN_SOUND_TIGHT,
     FOREIGN_MIN_WITHIN_3_SIGMA,
@@ -38,7 +40,7 @@ from tests.tolerances import (
 )
 
 FOREIGN = SHARED / "data" / "foreign-stereo"
-UNSOUND = {"shape_inconsistent", "left_right_disagree"}
+UNSOUND = {str(f) for f in vocabulary.UNSOUND}
 
 
 def _cases() -> list[dict[str, Any]]:
@@ -116,6 +118,41 @@ def test_foreign_sample_cores_tight_roi(tight: dict[str, Any]) -> None:
 
 def test_foreign_sample_patrol_roi(patrol: dict[str, Any]) -> None:
     _check(patrol, FOREIGN_MIN_MEASURED_PATROL, FOREIGN_MIN_SOUND_PATROL)
+
+
+@pytest.fixture(scope="module")
+def whole(foreign_calibration) -> dict[str, Any]:
+    """Per frame: the whole frame's reading of the target (or the error), and the bobbins it reported that are
+    none of the frame's."""
+    from app.core.vision.errors import NoBobbinError, VisionError
+    from app.core.vision.measure import measure_stereo
+
+    out = {}
+    for case in _cases():
+        left = cv2.imread(str(FOREIGN / case["left"]))
+        right = cv2.imread(str(FOREIGN / case["right"]))
+        try:
+            found = measure_stereo(left, right, foreign_calibration).bobbins
+        except VisionError as exc:
+            out[case["id"]] = (exc, [])
+            continue
+
+        def near(m: Any, b: dict[str, Any]) -> bool:
+            return bool(np.linalg.norm(np.array(m.center_mm) - np.array(b["axis_center_left_cam_mm"]))
+                        < 0.5 * b["radius_mm"])
+
+        target = [m for m in found if near(m, case["bobbins"][0])]
+        false = [m for m in found if not any(near(m, b) for b in case["bobbins"])]
+        out[case["id"]] = (target[0] if target else NoBobbinError("target not among the bobbins reported"), false)
+    return out
+
+
+def test_foreign_sample_whole_frame(whole: dict[str, Any]) -> None:
+    """Without a box: the target is found in most frames, within the same tolerances; a bobbin that is none of
+    the frame's is never reported sound."""
+    _check({k: v[0] for k, v in whole.items()}, FOREIGN_MIN_MEASURED_WHOLE, FOREIGN_MIN_MEASURED_WHOLE)
+    false_sound = {k: [round(m.radius_mm, 1) for m in v[1] if not UNSOUND & set(m.flags)] for k, v in whole.items()}
+    assert not any(false_sound.values()), f"sound readings of no bobbin in the frame: {false_sound}"
 
 
 def test_foreign_failure_names_the_stage(foreign_calibration) -> None:

@@ -78,3 +78,19 @@ def test_locate_on_render(demo_render) -> None:
 def test_roi_parse_errors(text: str) -> None:
     with pytest.raises(InputError):
         Roi.parse(text)
+
+
+@pytest.mark.parametrize("width", [640, 800, 1500, 1920, 3000])
+def test_frame_windows_cover_the_frame_and_hold_every_narrow_package(width: int) -> None:
+    """The whole-frame windows span the image, stay inside it, and any column span up to half a window wide
+    lies wholly inside one of them (``measure.frame_windows``)."""
+    from app.core.vision.measure import WINDOW_PX, frame_windows
+
+    windows = frame_windows(width, 1080)
+    assert windows[0].x == 0 and windows[-1].x + windows[-1].w == width
+    for roi in windows:
+        roi.check_inside(width, 1080)
+        assert roi.y == 0 and roi.h == 1080 and roi.w == min(WINDOW_PX, width)
+    half = min(WINDOW_PX, width) // 2
+    for x0 in range(0, width - half + 1, 7):
+        assert any(r.x <= x0 and x0 + half <= r.x + r.w for r in windows), x0

@@ -50,6 +50,9 @@ SIDE_ALTERNATIVE_PX = 0.05
 FOREIGN_MIN_MEASURED_TIGHT = 13
 FOREIGN_MIN_MEASURED_PATROL = 11
 FOREIGN_MIN_SOUND_TIGHT = 13
+# Whole frames (no box): the target found, sound, in 12 of 16 (bench/foreign.py, 2026-12-20: 8 before the window
+# search, measure.frame_windows); pinned at the count, so that losing one frame fails.
+FOREIGN_MIN_MEASURED_WHOLE = 12
 FOREIGN_MIN_SOUND_PATROL = 11
 # |error| <= 3 sigma, of the readings: measured 12 of 13 (tight) and 10 of 11 (patrol) with the eyes' excess
 # disagreement in sigma (measure.side_bias_mm); c015 stays out (5.2 sigma). Pinned at 0.9, so that one more

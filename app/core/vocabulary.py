@@ -45,6 +45,10 @@ class Flag(StrEnum):
     SHAPE_MISMATCH = "shape_mismatch"  # a cone where the layout says cylinder, or the reverse
 
 
+# Readings whose geometry does not hold together: the two eyes' outlines are not one package, or the outline is no
+# clean cylinder or cone. Such a reading is more often of the wrong outline than of a damaged package.
+UNSOUND = frozenset({Flag.SHAPE_INCONSISTENT, Flag.LEFT_RIGHT_DISAGREE})
+
 # Readings used with a larger noise by the run-out model (app.core.forecast): they say roughly where the package
 # is, but not well enough to move the rate.
 DISTRUSTED = frozenset({Flag.LEFT_RIGHT_DISAGREE, Flag.SHAPE_INCONSISTENT, Flag.LOW_MATCH_SCORE,

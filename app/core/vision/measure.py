@@ -58,7 +58,7 @@ from app.core.vision.solver import (
 )
 from app.core.vision.straightness import SideBends, line_in_raw, profile_px
 from app.core.vision.trace import Trace
-from app.core.vocabulary import CoreSource, Flag, Method, Shape
+from app.core.vocabulary import UNSOUND, CoreSource, Flag, Method, Shape
 
 FloatArray = NDArray[np.float64]
 
@@ -537,6 +537,12 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
             band, span = rectified_band(cand.bbox, prep.calib, options.search_range_mm)
             right_pairs = locate_pairs(right, roi=band, distinct=False, span=span)
             attempt("side pair", cand, right_pairs, pairs, _side_pair_stands)
+    results = _dedupe(results)
+    if not unmeasured and all(UNSOUND & set(m.flags) for m in results):
+        # Nothing found, or only readings whose geometry does not hold together (often not the bobbin at
+        # all: a core stub between stacked packages, a pair spanning two objects): search the frame in
+        # windows. A window's reading of an axis already reported does not replace that reading.
+        results = _dedupe(_window_search(left, right, prep, options, trace, reasons), keep=results)
     if not results and unmeasured:
         raise MethodError(f"{len(unmeasured)} bobbin(s) found, none measurable by {options.method}: "
                           f"{unmeasured[0][1]}")
@@ -545,11 +551,49 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
         if trace is not None:
             trace.note(f"FAILED: no bobbin found in the image{detail}")
         raise NoBobbinError(f"no bobbin found in the image{detail}")
-    results = _dedupe(results)
     results.sort(key=lambda m: (m.roi[1], m.roi[0]))
     if trace is not None:
         trace.notes.extend(_outcome_note(m) for m in results)
     return MeasureResult(results, options.method, (time.perf_counter() - t0) * 1000.0, unmeasured)
+
+
+WINDOW_PX = 800  # a window of the whole-frame search: holds the widest package of the working range (120 mm at
+# 540 mm is ~670 px at the rig's 1500 px focal length), and a few neighbours' parts, as a patrol box grown by 50 %
+# does; windows overlap by half, so that a package up to 400 px wide lies wholly inside one
+
+
+def frame_windows(width: int, height: int) -> list[Roi]:
+    """Full-height windows across a (width x height) image, ``WINDOW_PX`` wide, overlapping by half."""
+    if width <= WINDOW_PX:
+        return [Roi(0, 0, width, height)]
+    step = WINDOW_PX // 2
+    xs = [*range(0, width - WINDOW_PX, step), width - WINDOW_PX]
+    return [Roi(x, 0, WINDOW_PX, height) for x in xs]
+
+
+def _window_search(left: NDArray[np.uint8], right: NDArray[np.uint8], prep: _Prepared, options: MeasureOptions,
+                   trace: Trace | None, reasons: list[str]) -> list[BobbinMeasurement]:
+    """The whole frame as a row of patrol boxes (``frame_windows``), each searched as an ROI is.
+
+    Issue 10: in a whole frame a side runs on past its package along collinear wall and shadow edges, so the
+    true pair scores low against the frame's other pairs (c008's 0.36 whole, 0.87 in its box) and the whole
+    frame's score bar drops it; inside a box it ranks by its size among fewer competitors and is tried on the
+    box's budget. A box is a hint a patrol plan gives; here none was given, so every reading must hold as a
+    side pair's does and show its core tube (``_window_stands``), a closed cell's included. It
+    costs seconds a frame (each window may try ``ROI_PAIR_TRIES`` pairs), so it runs only where the frame's own
+    search found nothing; the patrol worker always measures in boxes and never gets here."""
+    found: list[BobbinMeasurement] = []
+    for roi in frame_windows(left.shape[1], left.shape[0]):
+        if trace is not None:
+            trace.box("left", (roi.x, roi.y, roi.w, roi.h), "window", "roi")
+        try:
+            found.append(_measure_roi(roi, left, right, prep, options, trace, cell_stands=_window_stands,
+                                      pair_stands=_window_stands))
+        except MethodError:
+            continue  # no baseline reading in that window; the geometric search above already reported none
+        except NoBobbinError as exc:
+            reasons.append(f"window {','.join(map(str, roi.as_list()))}: {str(exc)[:200]}")
+    return found
 
 
 def _plausible_stands(m: BobbinMeasurement, options: MeasureOptions) -> None:
@@ -570,6 +614,18 @@ def _side_pair_stands(m: BobbinMeasurement, options: MeasureOptions) -> None:
                             "left_right_disagree)")
     if m.shape == Shape.UNKNOWN:
         raise NoBobbinError(f"the outline is not a clean package ({m.shape_reason})")
+
+
+def _window_stands(m: BobbinMeasurement, options: MeasureOptions) -> None:
+    """A window's reading (``_window_search``) stands as a side pair's does and where its core tube was
+    measured: the core stubs on the package's axis are the paper's bobbin signature, and without a patrol box
+    a pair of straight sides alone can be anything (on the foreign sample, c003's moon-textured wall gave a
+    13.4 mm "package" at 817 mm whose eyes agreed and whose sides were straight). ``_measure_one`` asks before
+    the core tube is looked for, when no reading carries ``core_not_visible`` yet; the final reading is asked
+    again."""
+    _side_pair_stands(m, options)
+    if Flag.CORE_NOT_VISIBLE in m.flags:
+        raise NoBobbinError("no core tube on the package's axis (a window's find must show one)")
 
 
 WHOLE_FRAME_PAIRS = 12  # side pairs measured at most in a whole frame, best score first
@@ -634,7 +690,12 @@ def _prepare(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCal
 
 
 def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], prep: _Prepared,
-                 options: MeasureOptions, trace: Trace | None = None) -> BobbinMeasurement:
+                 options: MeasureOptions, trace: Trace | None = None,
+                 cell_stands: Callable[[BobbinMeasurement, MeasureOptions], None] = _plausible_stands,
+                 pair_stands: Callable[[BobbinMeasurement, MeasureOptions], None] = _side_pair_stands
+                 ) -> BobbinMeasurement:
+    """The best bobbin in ``roi``: cells first, each held to ``cell_stands``, then side pairs, held to
+    ``pair_stands``; ``NoBobbinError`` with every candidate's reason where none stands."""
     # The same bobbin in the right eye lies along the same rows, shifted left by its disparity.
     right_cands = locate_bobbins(right, prep.template, roi=epipolar_band(roi, prep.calib, options.search_range_mm),
                                  min_score=0.5 * options.min_match_score)
@@ -644,7 +705,8 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     for cand in cands[:3]:  # best score first; fall back when the best cannot be measured
         # Held to a bobbin's distance and radius, as in the whole frame: a cell of the wall beside a bobbin cut by
         # the image border solved at 142 mm with a radius of 149 mm and was reported, flagged (bench.speed frame 5).
-        m = _roi_candidate("cell", cand, right_cands, cands, prep, options, roi, trace, errors, _plausible_stands)
+        m = _roi_candidate("cell", cand, right_cands, cands, prep, options, roi, trace, errors,
+                           cell_stands)
         if m is not None:
             return m
     if not cands:
@@ -657,8 +719,7 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
         if trace is not None:
             trace.box("right", (band.x, band.y, band.w, band.h), "search band", "band")
         right_pairs = locate_pairs(right, roi=band, distinct=False, span=span)
-        m = _roi_candidate("side pair", cand, right_pairs, pairs, prep, options, roi, trace, errors,
-                           _side_pair_stands)
+        m = _roi_candidate("side pair", cand, right_pairs, pairs, prep, options, roi, trace, errors, pair_stands)
         if m is not None:
             return m
     if not pairs:
@@ -703,9 +764,10 @@ def _try_candidate(what: str, cand: Candidate, right_cands: list[Candidate], can
     return m
 
 
-def _dedupe(results: list[BobbinMeasurement]) -> list[BobbinMeasurement]:
-    """Two cells of one bobbin (a split package) give the same axis: keep the better-scoring one."""
-    kept: list[BobbinMeasurement] = []
+def _dedupe(results: list[BobbinMeasurement], keep: Sequence[BobbinMeasurement] = ()) -> list[BobbinMeasurement]:
+    """Two cells of one bobbin (a split package) give the same axis: keep the better-scoring one. ``keep``:
+    readings kept already, whose axes ``results`` may only add to."""
+    kept: list[BobbinMeasurement] = list(keep)
     for m in sorted(results, key=lambda m: -m.match_score):
         c = np.array(m.center_mm)
         if all(np.linalg.norm(c - np.array(k.center_mm)) > 0.5 * k.radius_mm for k in kept):
