@@ -223,3 +223,25 @@ def test_a_patrol_box_reports_only_what_the_whole_frame_would_call_a_bobbin(true
     for m in readings:
         assert options.search_range_mm[0] <= m.distance_mm <= options.search_range_mm[1], m
         assert options.plausible_radius_mm[0] <= m.radius_mm <= options.plausible_radius_mm[1], m
+
+
+@pytest.mark.parametrize(("radius", "distance", "seed"), [
+    (55.29217525924747, 604.5076305882646, 96),  # bench.speed frame 8: the stacked bobbin cut by the top border
+    (70.2728955374772, 615.3497352074493, 97),  # frame 9: the one cut by the bottom border
+])
+def test_a_core_stub_is_not_the_package_of_a_bobbin_cut_by_the_border(true_calibration, radius: float,
+                                                                      distance: float, seed: int) -> None:
+    """A stacked bobbin cut by the image's top or bottom border: in its patrol box the package shows only in part and
+    its core stub in full. The stub, a narrow pair on the package's axis at its end, was measured as the package
+    (21.8 mm for 107.7 mm, 19.4 mm for 63.0 mm; flagged only low_match_score and core_not_visible), because its
+    sides held on 77-79 % of their rows and only a cleaner stub was taken for a core. Now no reading, or the
+    package's."""
+    from app.core.vision.measure import BobbinMeasurement, measure_rois
+    from app.simulation.synth import bobbin_roi
+
+    scene, imaging = bench_scene("workshop", radius, distance, seed=seed)
+    render = render_stereo(true_calibration, scene, imaging)
+    cut = scene.bobbins[1]
+    outcome = measure_rois(render.left, render.right, true_calibration, [Roi(*bobbin_roi(cut, true_calibration))])[0]
+    if isinstance(outcome, BobbinMeasurement):
+        assert abs(outcome.radius_mm - cut.package_radius_mm) < 1.0, (outcome.radius_mm, cut.package_radius_mm)

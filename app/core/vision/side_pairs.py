@@ -167,17 +167,32 @@ def _with_cores(pairs: list[_Pair]) -> list[_Pair]:
     is_stub = np.zeros(len(pairs), bool)
     for i, j in zip(*np.nonzero(maybe), strict=True):
         if _is_core_of(pairs[j], pairs[i]):
-            has_core[i] = True
-            is_stub[j] = True
+            # Only a stub with clean sides is evidence of a core; any stub is no package candidate (a stub whose
+            # sides hold on 77-79 % of their rows was measured as the package of a bobbin cut by the image's top
+            # border: 21.8 mm for 107.7 mm, issue 10).
+            clean_stub = pairs[j].evidence.sides >= CLEAN_STUB_SIDES
+            has_core[i] = has_core[i] or clean_stub
+            is_stub[j] = is_stub[j] or clean_stub or _closed_package(pairs[i])
     return [replace(p, evidence=replace(p.evidence, core=1.0)) if has_core[k] else p
             for k, p in enumerate(pairs) if not is_stub[k]]
+
+
+CLEAN_STUB_SIDES = 0.8  # a stub whose sides hold on this share of its rows is evidence of a core (``Evidence.core``)
+CLOSED_PACKAGE_ENDS = 0.5  # an end face closes a pair this well (``_end_closure``): the pair is one object's outline
+
+
+def _closed_package(pair: _Pair) -> bool:
+    """Whether ``pair`` is clearly one package: clean sides and an end face that closes them. Next to such a pair a
+    narrower one on its axis at its end is its core stub even where the stub's own sides are not clean; next to a
+    pair that spans two objects (a package and a neighbour) it may be the package itself."""
+    return pair.evidence.sides >= CLEAN_STUB_SIDES and pair.evidence.ends >= CLOSED_PACKAGE_ENDS
 
 
 def _is_core_of(stub: _Pair, pair: _Pair) -> bool:
     """Whether ``stub`` is ``pair``'s core tube: narrower, on the same axis, just above or below it."""
     width = pair.width_at(0.5 * (pair.y0 + pair.y1))
     w_stub = stub.width_at(0.5 * (stub.y0 + stub.y1))
-    if not 0.12 * width <= w_stub <= 0.7 * width or stub.evidence.sides < 0.8:
+    if not 0.12 * width <= w_stub <= 0.7 * width:
         return False
     reach = 0.5 * END_REACH * width  # the end face may hide the stub's first rows
     above = stub.y0 < pair.y0 and pair.y0 - reach <= stub.y1 <= pair.y0 + reach
