@@ -245,3 +245,22 @@ def test_a_core_stub_is_not_the_package_of_a_bobbin_cut_by_the_border(true_calib
     outcome = measure_rois(render.left, render.right, true_calibration, [Roi(*bobbin_roi(cut, true_calibration))])[0]
     if isinstance(outcome, BobbinMeasurement):
         assert abs(outcome.radius_mm - cut.package_radius_mm) < 1.0, (outcome.radius_mm, cut.package_radius_mm)
+
+
+def test_a_core_stub_is_not_the_package_of_a_bobbin_cut_by_a_side_border(true_calibration) -> None:
+    """A bobbin cut by the image's right border (bench.speed frame 3): the cell localiser outlines its package, but
+    no pair of sides makes it (its right side is out of view), and its whole bottom stub was measured as the
+    package (23.3 mm for 73.1 mm, flagged only low_match_score, near_image_border, outside_working_range and
+    core_not_visible). A side pair that is a bobbin-like cell's core stub is no candidate: no reading, or the
+    package's."""
+    from app.core.vision.measure import BobbinMeasurement, measure_rois
+    from app.simulation.synth import bobbin_roi
+
+    scene, imaging = bench_scene("workshop", 40.315918273934486, 642.1228418382766, seed=93)
+    render = render_stereo(true_calibration, scene, imaging)
+    cut = scene.bobbins[3]
+    outcome = measure_rois(render.left, render.right, true_calibration, [Roi(*bobbin_roi(cut, true_calibration))])[0]
+    if isinstance(outcome, BobbinMeasurement):
+        assert abs(outcome.radius_mm - cut.package_radius_mm) < 1.0, (outcome.radius_mm, cut.package_radius_mm)
+    else:
+        assert "core stub" in str(outcome), outcome

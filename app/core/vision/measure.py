@@ -532,7 +532,8 @@ def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Ste
     if not results:
         # Issue 10: no cell gave a bobbin; look for packages as pairs of straight sides. Such a candidate is
         # weaker evidence than a closed cell, so its reading is held to ``_side_pair_stands``.
-        pairs = locate_pairs(left, min_score=WHOLE_FRAME_PAIR_SCORE)[:WHOLE_FRAME_PAIRS]
+        pairs = _not_stubs(locate_pairs(left, min_score=WHOLE_FRAME_PAIR_SCORE), cands, reasons, trace)
+        pairs = pairs[:WHOLE_FRAME_PAIRS]
         for cand in pairs:
             band, span = rectified_band(cand.bbox, prep.calib, options.search_range_mm)
             right_pairs = locate_pairs(right, roi=band, distinct=False, span=span)
@@ -713,7 +714,7 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
         errors.append("no closed bobbin outline")
     # Issue 10: where no closed cell can be measured (photographed backgrounds, shadows, a neighbour in the
     # box), the package is looked for as a pair of straight sides, and the right eye along its rectified rows.
-    pairs = locate_pairs(left, roi=roi)
+    pairs = _not_stubs(locate_pairs(left, roi=roi), cands, errors, trace)
     for cand in pairs[:ROI_PAIR_TRIES]:
         band, span = rectified_band(cand.bbox, prep.calib, options.search_range_mm)
         if trace is not None:
@@ -725,6 +726,42 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     if not pairs:
         errors.append("no pair of straight package sides")
     raise NoBobbinError(f"no measurable bobbin in ROI {where}: {'; '.join(errors)}")
+
+
+STUB_CELL_SCORE = 0.9  # a cell this like the bobbin template is one package's outline
+STUB_END_REACH = 0.12  # ... and a stub begins within this share of its width of where the cell ends
+
+
+def _stub_of(pair: Candidate, cell: Candidate) -> bool:
+    """Whether side pair ``pair`` is the core stub of the package that ``cell`` outlines (raw left boxes): at
+    most 0.7 of the cell's width, within its columns, and beginning or ending where the cell ends. The cell may
+    be cut by the image border (its far side out of view): then no pair of sides makes the package, and its
+    stub, whole, was measured as the package (bench.speed frame 3: 23.3 mm for 73.1 mm). The reach is tight,
+    a tenth of the cell's width: a stub emerges right at its package's end face, which the cell includes, while
+    a stacked package is two core stubs (40 mm and more, a fifth of a full package's width) away."""
+    x, y, w, h = pair.bbox
+    cx, cy, cw, ch = cell.bbox
+    if cell.score < STUB_CELL_SCORE or w > 0.7 * cw or x < cx or x + w > cx + cw:
+        return False
+    reach = STUB_END_REACH * cw
+    return abs(y - (cy + ch)) <= reach or abs(y + h - cy) <= reach
+
+
+def _not_stubs(pairs: list[Candidate], cells: list[Candidate], errors: list[str], trace: Trace | None
+               ) -> list[Candidate]:
+    """The side pairs that are no cell's core stub (``_stub_of``); each dropped one's reason in ``errors``."""
+    kept = []
+    for pair in pairs:
+        cell = next((c for c in cells if _stub_of(pair, c)), None)
+        if cell is None:
+            kept.append(pair)
+            continue
+        reason = (f"side pair {','.join(map(str, pair.bbox))} (score {pair.score:.2f}): the core stub of the "
+                  f"package outlined by cell {','.join(map(str, cell.bbox))}")
+        errors.append(reason)
+        if trace is not None:
+            trace.note(reason)
+    return kept
 
 
 def _roi_candidate(what: str, cand: Candidate, right_cands: list[Candidate], cands: list[Candidate],
