@@ -150,7 +150,18 @@ def whole(foreign_calibration) -> dict[str, Any]:
 def test_foreign_sample_whole_frame(whole: dict[str, Any]) -> None:
     """Without a box: the target is found in most frames, within the same tolerances; a bobbin that is none of
     the frame's is never reported sound."""
+    from app.core.vision.errors import VisionError
+
     _check({k: v[0] for k, v in whole.items()}, FOREIGN_MIN_MEASURED_WHOLE, FOREIGN_MIN_MEASURED_WHOLE)
+    # Each reading names its package's box (not the window that found it): most of it is the target's package.
+    truth = {c["id"]: c for c in _cases()}
+    for k, (m, _) in whole.items():
+        if isinstance(m, VisionError):
+            continue
+        x, y, w, h = m.roi
+        tx, ty, tw, th = truth[k]["package_roi"]
+        inter = max(0, min(x + w, tx + tw) - max(x, tx)) * max(0, min(y + h, ty + th) - max(y, ty))
+        assert inter >= 0.6 * w * h, (k, m.roi, truth[k]["package_roi"])
     false_sound = {k: [round(m.radius_mm, 1) for m in v[1] if not UNSOUND & set(m.flags)] for k, v in whole.items()}
     assert not any(false_sound.values()), f"sound readings of no bobbin in the frame: {false_sound}"
 

@@ -589,7 +589,7 @@ def _window_search(left: NDArray[np.uint8], right: NDArray[np.uint8], prep: _Pre
             trace.box("left", (roi.x, roi.y, roi.w, roi.h), "window", "roi")
         try:
             found.append(_measure_roi(roi, left, right, prep, options, trace, cell_stands=_window_stands,
-                                      pair_stands=_window_stands))
+                                      pair_stands=_window_stands, report_roi=False))
         except MethodError:
             continue  # no baseline reading in that window; the geometric search above already reported none
         except NoBobbinError as exc:
@@ -693,10 +693,12 @@ def _prepare(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCal
 def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], prep: _Prepared,
                  options: MeasureOptions, trace: Trace | None = None,
                  cell_stands: Callable[[BobbinMeasurement, MeasureOptions], None] = _plausible_stands,
-                 pair_stands: Callable[[BobbinMeasurement, MeasureOptions], None] = _side_pair_stands
-                 ) -> BobbinMeasurement:
+                 pair_stands: Callable[[BobbinMeasurement, MeasureOptions], None] = _side_pair_stands,
+                 report_roi: bool = True) -> BobbinMeasurement:
     """The best bobbin in ``roi``: cells first, each held to ``cell_stands``, then side pairs, held to
-    ``pair_stands``; ``NoBobbinError`` with every candidate's reason where none stands."""
+    ``pair_stands``; ``NoBobbinError`` with every candidate's reason where none stands. The reading's ``roi`` is
+    the box given (a spindle's), or with ``report_roi`` False the package's own box (a whole frame's window)."""
+    given = roi if report_roi else None
     # The same bobbin in the right eye lies along the same rows, shifted left by its disparity.
     right_cands = locate_bobbins(right, prep.template, roi=epipolar_band(roi, prep.calib, options.search_range_mm),
                                  min_score=0.5 * options.min_match_score)
@@ -706,8 +708,7 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     for cand in cands[:3]:  # best score first; fall back when the best cannot be measured
         # Held to a bobbin's distance and radius, as in the whole frame: a cell of the wall beside a bobbin cut by
         # the image border solved at 142 mm with a radius of 149 mm and was reported, flagged (bench.speed frame 5).
-        m = _roi_candidate("cell", cand, right_cands, cands, prep, options, roi, trace, errors,
-                           cell_stands)
+        m = _roi_candidate("cell", cand, right_cands, cands, prep, options, given, trace, errors, cell_stands)
         if m is not None:
             return m
     if not cands:
@@ -720,7 +721,7 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
         if trace is not None:
             trace.box("right", (band.x, band.y, band.w, band.h), "search band", "band")
         right_pairs = locate_pairs(right, roi=band, distinct=False, span=span)
-        m = _roi_candidate("side pair", cand, right_pairs, pairs, prep, options, roi, trace, errors, pair_stands)
+        m = _roi_candidate("side pair", cand, right_pairs, pairs, prep, options, given, trace, errors, pair_stands)
         if m is not None:
             return m
     if not pairs:
