@@ -582,7 +582,7 @@ def _window_search(left: NDArray[np.uint8], right: NDArray[np.uint8], prep: _Pre
     box's budget. A box is a hint a patrol plan gives; here none was given, so every reading must hold as a
     side pair's does and show its core tube (``_window_stands``), a closed cell's included. It
     costs seconds a frame (each window may try ``ROI_PAIR_TRIES`` pairs), so it runs only where the frame's own
-    search found nothing; the patrol worker always measures in boxes and never gets here."""
+    search found nothing sound; the patrol worker always measures in boxes and never gets here."""
     found: list[BobbinMeasurement] = []
     for roi in frame_windows(left.shape[1], left.shape[0]):
         if trace is not None:
@@ -730,7 +730,7 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
 
 
 STUB_CELL_SCORE = 0.9  # a cell this like the bobbin template is one package's outline
-STUB_END_REACH = 0.12  # ... and a stub begins within this share of its width of where the cell ends
+STUB_END_REACH = 0.12  # ... and its stub begins within this share of the cell's width of where the cell ends
 
 
 def _stub_of(pair: Candidate, cell: Candidate) -> bool:
@@ -738,8 +738,8 @@ def _stub_of(pair: Candidate, cell: Candidate) -> bool:
     most 0.7 of the cell's width, within its columns, and beginning or ending where the cell ends. The cell may
     be cut by the image border (its far side out of view): then no pair of sides makes the package, and its
     stub, whole, was measured as the package (bench.speed frame 3: 23.3 mm for 73.1 mm). The reach is tight,
-    a tenth of the cell's width: a stub emerges right at its package's end face, which the cell includes, while
-    a stacked package is two core stubs (40 mm and more, a fifth of a full package's width) away."""
+    ``STUB_END_REACH`` of the cell's width: a stub emerges right at its package's end face, which the cell
+    includes, while a stacked package is two core stubs (40 mm and more, a fifth of a full package's width) away."""
     x, y, w, h = pair.bbox
     cx, cy, cw, ch = cell.bbox
     if cell.score < STUB_CELL_SCORE or w > 0.7 * cw or x < cx or x + w > cx + cw:
