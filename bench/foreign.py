@@ -74,15 +74,20 @@ def reading(case: dict[str, Any], m: BobbinMeasurement | VisionError) -> dict[st
     return row
 
 
+def is_of(m: BobbinMeasurement, bobbin: dict[str, Any]) -> bool:
+    """Whether reading ``m`` is of the true ``bobbin`` (a case's target or one of its ``bobbins[]``): its axis
+    point within half the bobbin's radius of the true one."""
+    return bool(np.linalg.norm(np.array(m.center_mm) - np.array(bobbin["axis_center_left_cam_mm"]))
+                < 0.5 * bobbin["radius_mm"])
+
+
 def whole_frame(case: dict[str, Any], left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCalibration
                 ) -> dict[str, Any]:
-    truth = np.array(case["axis_center_left_cam_mm"])
     try:
         result = measure_stereo(left, right, calib)
     except VisionError as exc:
         return reading(case, exc)
-    near = [b for b in result.bobbins
-            if np.linalg.norm(np.array(b.center_mm) - truth) < 0.5 * case["radius_mm"]]
+    near = [b for b in result.bobbins if is_of(b, case)]
     if not near:
         row = reading(case, VisionError(f"target not among the {len(result.bobbins)} bobbins reported"))
     else:
@@ -90,10 +95,8 @@ def whole_frame(case: dict[str, Any], left: NDArray[np.uint8], right: NDArray[np
     row["reported"] = len(result.bobbins)
     # A reported bobbin that is none of the frame's (its axis more than half a radius from every true one): the
     # whole frame has no spindle to hold a reading to, so such a reading is what a false find costs.
-    row["false_reports"] = [
-        {"radius_mm": round(b.radius_mm, 2), "flags": b.flags} for b in result.bobbins
-        if all(np.linalg.norm(np.array(b.center_mm) - np.array(t["axis_center_left_cam_mm"])) >= 0.5 * t["radius_mm"]
-               for t in case["bobbins"])]
+    row["false_reports"] = [{"radius_mm": round(b.radius_mm, 2), "flags": b.flags} for b in result.bobbins
+                            if not any(is_of(b, t) for t in case["bobbins"])]
     return row
 
 

@@ -126,6 +126,7 @@ def whole(foreign_calibration) -> dict[str, Any]:
     none of the frame's."""
     from app.core.vision.errors import NoBobbinError, VisionError
     from app.core.vision.measure import measure_stereo
+    from bench.foreign import is_of
 
     out = {}
     for case in _cases():
@@ -136,13 +137,8 @@ def whole(foreign_calibration) -> dict[str, Any]:
         except VisionError as exc:
             out[case["id"]] = (exc, [])
             continue
-
-        def near(m: Any, b: dict[str, Any]) -> bool:
-            return bool(np.linalg.norm(np.array(m.center_mm) - np.array(b["axis_center_left_cam_mm"]))
-                        < 0.5 * b["radius_mm"])
-
-        target = [m for m in found if near(m, case["bobbins"][0])]
-        false = [m for m in found if not any(near(m, b) for b in case["bobbins"])]
+        target = [m for m in found if is_of(m, case["bobbins"][0])]
+        false = [m for m in found if not any(is_of(m, b) for b in case["bobbins"])]
         out[case["id"]] = (target[0] if target else NoBobbinError("target not among the bobbins reported"), false)
     return out
 

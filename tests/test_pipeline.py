@@ -3,6 +3,8 @@ rendered chessboards (so calibration error is part of every figure)."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -187,19 +189,28 @@ def test_full_frame_cones_are_found_and_measured_as_cones(true_calibration, esti
         assert abs(b.radius_mm - 60.0) < tol.CONE_MID_RADIUS_MM
 
 
+def _in_its_box(calib: Any, radius: float, distance: float, seed: int, index: int) -> tuple[Any, Any]:
+    """Bobbin ``index`` of a workshop render (``bench_scene``, as bench.speed draws them) and the outcome of
+    measuring it in its patrol box."""
+    from app.core.vision.measure import measure_rois
+    from app.simulation.synth import bobbin_roi
+
+    scene, imaging = bench_scene("workshop", radius, distance, seed=seed)
+    render = render_stereo(calib, scene, imaging)
+    bobbin = scene.bobbins[index]
+    return bobbin, measure_rois(render.left, render.right, calib, [Roi(*bobbin_roi(bobbin, calib))])[0]
+
+
 def test_a_reading_off_by_a_millimetre_is_flagged_in_a_cluttered_workshop(true_calibration) -> None:
     """A workshop render where a box behind one side bends it, and the side's alternatives were a texture line
     inside it and a colour fringe outside the other side: together they moved the left eye's outline 4 px,
     which both eyes' radii agreed with (18 mm too near, 2.09 mm small, no flag). Every bobbin of the frame in
     its patrol box is either within the workshop tolerance or carries a doubt flag."""
-    from app.core.vision.measure import BobbinMeasurement, measure_rois
+    from app.core.vision.measure import BobbinMeasurement
     from app.core.vocabulary import DISTRUSTED
-    from app.simulation.synth import bobbin_roi
 
-    scene, imaging = bench_scene("workshop", 77.50572799628002, 649.7213800969575, seed=90)  # bench.speed frame 2
-    render = render_stereo(true_calibration, scene, imaging)
-    target = scene.bobbins[0]
-    outcome = measure_rois(render.left, render.right, true_calibration, [Roi(*bobbin_roi(target, true_calibration))])[0]
+    # bench.speed frame 2
+    target, outcome = _in_its_box(true_calibration, 77.50572799628002, 649.7213800969575, seed=90, index=0)
     assert isinstance(outcome, BobbinMeasurement), outcome
     error = outcome.radius_mm - target.package_radius_mm
     assert abs(error) < PIPELINE_WORKSHOP_MM or set(outcome.flags) & DISTRUSTED, (error, outcome.flags)
@@ -236,13 +247,9 @@ def test_a_core_stub_is_not_the_package_of_a_bobbin_cut_by_the_border(true_calib
     (21.8 mm for 107.7 mm, 19.4 mm for 63.0 mm; flagged only low_match_score and core_not_visible), because its
     sides held on 77-79 % of their rows and only a cleaner stub was taken for a core. Now no reading, or the
     package's."""
-    from app.core.vision.measure import BobbinMeasurement, measure_rois
-    from app.simulation.synth import bobbin_roi
+    from app.core.vision.measure import BobbinMeasurement
 
-    scene, imaging = bench_scene("workshop", radius, distance, seed=seed)
-    render = render_stereo(true_calibration, scene, imaging)
-    cut = scene.bobbins[1]
-    outcome = measure_rois(render.left, render.right, true_calibration, [Roi(*bobbin_roi(cut, true_calibration))])[0]
+    cut, outcome = _in_its_box(true_calibration, radius, distance, seed=seed, index=1)
     if isinstance(outcome, BobbinMeasurement):
         assert abs(outcome.radius_mm - cut.package_radius_mm) < 1.0, (outcome.radius_mm, cut.package_radius_mm)
 
@@ -253,13 +260,9 @@ def test_a_core_stub_is_not_the_package_of_a_bobbin_cut_by_a_side_border(true_ca
     package (23.3 mm for 73.1 mm, flagged only low_match_score, near_image_border, outside_working_range and
     core_not_visible). A side pair that is a bobbin-like cell's core stub is no candidate: no reading, or the
     package's."""
-    from app.core.vision.measure import BobbinMeasurement, measure_rois
-    from app.simulation.synth import bobbin_roi
+    from app.core.vision.measure import BobbinMeasurement
 
-    scene, imaging = bench_scene("workshop", 40.315918273934486, 642.1228418382766, seed=93)
-    render = render_stereo(true_calibration, scene, imaging)
-    cut = scene.bobbins[3]
-    outcome = measure_rois(render.left, render.right, true_calibration, [Roi(*bobbin_roi(cut, true_calibration))])[0]
+    cut, outcome = _in_its_box(true_calibration, 40.315918273934486, 642.1228418382766, seed=93, index=3)
     if isinstance(outcome, BobbinMeasurement):
         assert abs(outcome.radius_mm - cut.package_radius_mm) < 1.0, (outcome.radius_mm, cut.package_radius_mm)
     else:

@@ -191,7 +191,7 @@ def end_closure(along: NDArray[np.float32], xl: float, xr: float, y_end: int, fa
         t = (lo + j - centre) / half
         bulge[j] = np.sqrt(min(max(1.0 - t * t, 0.0), 1.0))
     best = 0
-    for k in range(len(np.arange(0.0, reach * width + 1.0, 1.0))):
+    for k in range(int(np.ceil(reach * width + 1.0))):  # heights 0, 1, ... below reach x width + 1 (np.arange's)
         for sign in (1.0, -1.0):
             count = 0
             for j in range(n):
