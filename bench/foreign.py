@@ -115,7 +115,9 @@ def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "mae_mm": mae(measured), "mae_in_range_mm": mae([r for r in measured if r["in_range"]]),
         "trusted_mae_mm": mae(trusted), "trusted_mae_in_range_mm": mae([r for r in trusted if r["in_range"]]),
         "trusted_max_mm": round(max(abs(r["err_mm"]) for r in trusted), 4) if trusted else None,
+        "within_1_sigma": round(sum(v <= 1.0 for v in z) / len(z), 3) if z else None,
         "within_3_sigma": round(sum(v <= 3.0 for v in z) / len(z), 3) if z else None,
+        "median_z": round(statistics.median(z), 2) if z else None,  # 0.67 for errors that are normal in sigma
         "wrong_by_1mm_unflagged": sum(abs(r["err_mm"]) > 1.0 for r in trusted),
         "sound": len(sound), "sound_mae_mm": mae(sound),
         "sound_max_mm": round(max(abs(r["err_mm"]) for r in sound), 4) if sound else None,
@@ -165,15 +167,16 @@ def run(data: Path, grows: list[float], chessboard: bool) -> dict[str, Any]:
 
 def table(result: dict[str, Any]) -> str:
     lines = ["| calibration | mode | measured | sound | sound MAE | sound max | sound wrong > 1 mm | trusted | "
-             "MAE all | MAE in range | <= 3 sigma | wrong > 1 mm, no doubt flag | core measured | "
-             "false finds (sound) |",
-             "|" + "---|" * 14]
+             "MAE all | MAE in range | <= 1 sigma | <= 3 sigma | median z | wrong > 1 mm, no doubt flag | "
+             "core measured | false finds (sound) |",
+             "|" + "---|" * 16]
     for cal_name, modes in result["runs"].items():
         for mode, block in modes.items():
             s = block["summary"]
             lines.append(f"| {cal_name} | {mode} | {s['measured']}/{s['n']} | {s['sound']} | {s['sound_mae_mm']} | "
                          f"{s['sound_max_mm']} | {s['sound_wrong_by_1mm']} | {s['trusted']} | {s['mae_mm']} | "
-                         f"{s['mae_in_range_mm']} | {s['within_3_sigma']} | {s['wrong_by_1mm_unflagged']} | "
+                         f"{s['mae_in_range_mm']} | {s.get('within_1_sigma', '-')} | {s['within_3_sigma']} | "
+                         f"{s.get('median_z', '-')} | {s['wrong_by_1mm_unflagged']} | "
                          f"{s['core_measured']} | {s.get('false_reports', '-')} "
                          f"({s.get('false_reports_sound', '-')}) |")
     return "\n".join(lines)

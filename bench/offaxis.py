@@ -71,6 +71,10 @@ def summary(cases: list[dict[str, object]]) -> dict[str, object]:
         "max_mm": round(max(errs), 4) if errs else None,
         "over_0_1_mm": sum(e > 0.1 for e in errs),
         "over_3_sigma": sum(v > 3.0 for v in z),
+        "within_1_sigma": round(sum(v <= 1.0 for v in z) / len(z), 3) if z else None,
+        "within_3_sigma": round(sum(v <= 3.0 for v in z) / len(z), 3) if z else None,
+        "median_sigma_mm": round(statistics.median(float(c["sigma_mm"]) for c in trusted), 4)  # type: ignore[arg-type]
+        if trusted else None,
     }
 
 

@@ -9,7 +9,7 @@ What is pinned (tolerances in ``tests/tolerances.py``, chosen from ``bench/forei
 - the median error of the sound readings is within ``FOREIGN_SOUND_MEDIAN_MM``: adding 0.1 mm to every
   radius fails this;
 - the reported sigma covers the error (|error| <= 3 sigma) for at least ``FOREIGN_MIN_WITHIN_3_SIGMA`` of
-  the readings;
+  the readings, and is not merely wide (the median |error| / sigma at least ``FOREIGN_MIN_MEDIAN_Z``);
 - the core tube, with the tight box: how many readings measure it, each within ``FOREIGN_CORE_MM``, the
   median within ``FOREIGN_CORE_MEDIAN_MM``.
 """
@@ -32,6 +32,7 @@ from tests.tolerances import (
     FOREIGN_MIN_MEASURED_PATROL,
     FOREIGN_MIN_MEASURED_TIGHT,
     FOREIGN_MIN_MEASURED_WHOLE,
+    FOREIGN_MIN_MEDIAN_Z,
     FOREIGN_MIN_SOUND_PATROL,
     FOREIGN_MIN_SOUND_TIGHT,
     FOREIGN_MIN_WITHIN_3_SIGMA,
@@ -93,6 +94,7 @@ def _check(outcomes: dict[str, Any], minimum: int, minimum_sound: int) -> None:
     z = {k: round(abs(m.radius_mm - truth[k]["radius_mm"]) / m.uncertainty_mm, 1) for k, m in measured.items()}
     within = sum(v <= 3.0 for v in z.values()) / len(z)
     assert within >= FOREIGN_MIN_WITHIN_3_SIGMA, f"|error| <= 3 sigma for {within:.0%} of readings: {z}"
+    assert float(np.median(list(z.values()))) >= FOREIGN_MIN_MEDIAN_Z, f"sigma wider than the errors: {z}"
     for k, m in outcomes.items():
         if isinstance(m, VisionError):
             assert str(m), f"{k}: a failure must say why"

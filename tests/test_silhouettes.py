@@ -12,8 +12,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from app.core.vision.edges import SideFit, Silhouette
-from app.core.vision.silhouettes import consistent_sides
+from app.core.vision.edges import CONTRAST_BIAS_PX_LEVELS, SCATTER_BIAS_SHARE, SideFit, Silhouette, located_bias_px
+from app.core.vision.silhouettes import consistent_sides, located_bias_mm, solve_tangents
 from app.core.vision.solver import EdgeLine
 from app.core.vision.straightness import Picks, SideBends
 from app.simulation.synth import hbvcam_truth
@@ -78,3 +78,50 @@ def test_both_sides_of_one_eye_are_not_moved_the_same_way() -> None:
     picks, radius = _chosen(((0.0, 4.0), (0.0, 4.5)))
     assert picks == ((0, 0), (0, 0))
     assert radius == pytest.approx(RADIUS_MM, abs=0.01)
+
+
+def _biased(eye: str, bias_px: tuple[float, float], moves_px: tuple[float, float] = (0.0, 0.0)) -> Silhouette:
+    """An eye's exact sides, each moved by ``moves_px`` and declaring ``bias_px`` of systematic offset."""
+    plane = np.zeros((4, 4), np.float32)
+    y = np.arange(300.0, 700.0)
+    sides = [SideFit(replace(e, x_ref=e.x_ref + m, bias_px=b), np.full(len(y), e.x_ref + m), y, plane)
+             for e, b, m in zip(_exact(eye), bias_px, moves_px, strict=True)]
+    return Silhouette.of([sides[0]], [sides[1]])
+
+
+def test_the_sides_declared_bias_reaches_the_radius_as_moving_them_by_it_does() -> None:
+    """``located_bias_mm`` against the radius the solver gives with each side moved by its declared bias in
+    turn (outwards: the radius grows): the quadrature sum of those four changes."""
+    bias = {"left": (0.3, 0.1), "right": (0.2, 0.5)}
+    left, right = _biased("left", bias["left"]), _biased("right", bias["right"])
+    sigma = located_bias_mm(CALIB, left, right, "bisector")
+    base = solve_tangents(CALIB, left, right, "bisector").fit.radius_mm
+    changes = []
+    for eye in ("left", "right"):
+        for k, outward in ((0, -1.0), (1, 1.0)):
+            moves = [0.0, 0.0]
+            moves[k] = outward * bias[eye][k]
+            moved = _biased(eye, bias[eye], (moves[0], moves[1]))
+            pair = (moved, right) if eye == "left" else (left, moved)
+            changes.append(solve_tangents(CALIB, *pair, "bisector").fit.radius_mm - base)
+    assert base == pytest.approx(RADIUS_MM, abs=1e-6)
+    assert sigma == pytest.approx(float(np.sqrt(np.sum(np.square(changes)))), rel=0.02)
+    assert sigma > 0.1  # a few tenths of a pixel at 650 mm: tenths of a millimetre, mostly through the depth
+
+
+def test_sides_without_declared_bias_add_nothing() -> None:
+    assert located_bias_mm(CALIB, _biased("left", (0.0, 0.0)), _biased("right", (0.0, 0.0)), "bisector") == 0.0
+
+
+@pytest.mark.parametrize(("residual_px", "step_levels"), [(0.0, 3.5), (0.0, 100.0), (1.0, 1e12), (0.6, 20.0)])
+def test_a_located_sides_bias_grows_with_its_scatter_and_a_weak_step(residual_px: float, step_levels: float) -> None:
+    expected = np.hypot(SCATTER_BIAS_SHARE * residual_px, CONTRAST_BIAS_PX_LEVELS / step_levels)
+    assert located_bias_px(residual_px, step_levels) == pytest.approx(expected, rel=1e-9)
+
+
+def test_a_weak_step_with_scattered_rows_is_worth_tenths_of_a_pixel_and_no_step_is_bounded() -> None:
+    """The scale, as chosen on the off-axis renders: a clear step on clean rows carries a few hundredths of a
+    pixel; a 15-level step whose rows scatter by 0.6 px, over a third; no step at all is bounded."""
+    assert located_bias_px(0.1, 120.0) < 0.06
+    assert 0.3 < located_bias_px(0.6, 15.0) < 0.5
+    assert located_bias_px(0.0, 0.0) == pytest.approx(CONTRAST_BIAS_PX_LEVELS)

@@ -54,10 +54,13 @@ FOREIGN_MIN_SOUND_TIGHT = 13
 # search, measure.frame_windows); pinned at the count, so that losing one frame fails.
 FOREIGN_MIN_MEASURED_WHOLE = 12
 FOREIGN_MIN_SOUND_PATROL = 11
-# |error| <= 3 sigma, of the readings: measured 12 of 13 (tight) and 10 of 11 (patrol) with the eyes' excess
-# disagreement in sigma (measure.side_bias_mm); c015 stays out (5.2 sigma). Pinned at 0.9, so that one more
-# reading out fails either mode.
-FOREIGN_MIN_WITHIN_3_SIGMA = 0.9
+# |error| <= 3 sigma, of the readings: measured 13 of 13 (tight) and 11 of 11 (patrol) since the located sides'
+# bias enters the sigma (edges.located_bias_px; 12 of 13 and 10 of 11 before: c015 at 5.2 sigma). Pinned at 0.95,
+# so that one reading out fails either mode.
+FOREIGN_MIN_WITHIN_3_SIGMA = 0.95
+# ... and the sigma must not be merely wide: the median |error| / sigma measured 0.23 in both modes (0.5 before the
+# located bias). Pinned at 0.15, so that doubling every sigma fails.
+FOREIGN_MIN_MEDIAN_Z = 0.15
 # Every sound reading: worst |error| measured 0.36 mm (c004: a side 0.7 px inside where the bobbin's shadow meets
 # it; c015: 0.35 mm, two sides 0.2-0.3 px out), pinned at 2.5x that.
 FOREIGN_SOUND_MM = 0.9

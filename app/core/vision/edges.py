@@ -16,6 +16,7 @@ Why this design (shared/reference/geometry.md Sec. 5):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
@@ -48,6 +49,22 @@ MIN_ROWS = 12
 EDGE_BIAS_PX = 0.08
 # The same for a side located by the dark-limb model (``limb``): its scatter on the renders (0.2 px at most).
 LIMB_MODEL_PX = 0.15
+# What lies beside a silhouette moves the located step: a texture stripe, a gravel stone, a limb's shading
+# that continues the step inwards. Rows do not average it away, because the disturbance runs along the edge.
+# A side's offset from the analytic silhouette grew with two things that can be measured without truth
+# (bench/offaxis.py renders, where it reached 2 px; docs/measurement.md section 5): the scatter of its rows
+# about the line, and a weak step (a disturbance of a given size moves a step in proportion to 1/height).
+# One sigma of that offset, in px: SCATTER_BIAS_SHARE of the rows' RMS residual and CONTRAST_BIAS_PX_LEVELS
+# over the median step height (encoded grey levels), in quadrature. Chosen on the off-axis renders,
+# checked on the foreign sample (docs/measurement.md).
+SCATTER_BIAS_SHARE = 0.5
+CONTRAST_BIAS_PX_LEVELS = 3.5
+
+
+def located_bias_px(residual_px: float, step_levels: float) -> float:
+    """One sigma of a located side's systematic offset (px) from its rows' RMS scatter about the fitted line
+    (px) and its median step height (grey levels): see ``SCATTER_BIAS_SHARE``."""
+    return math.hypot(SCATTER_BIAS_SHARE * residual_px, CONTRAST_BIAS_PX_LEVELS / max(step_levels, 1.0))
 
 
 @dataclass(frozen=True)
@@ -429,7 +446,8 @@ def _locate_side(plane: NDArray[np.float32], refine_on: Sequence[NDArray[np.floa
         return None
     cov = line.cov.copy()
     cov[1, 1] += EDGE_BIAS_PX**2 + (LIMB_MODEL_PX**2 if shift else 0.0)
-    return SideFit(replace(line, cov=cov), x, second.y, plane)
+    bias = located_bias_px(line.residual_px, median(np.abs(second.contrast)))
+    return SideFit(replace(line, cov=cov, bias_px=bias), x, second.y, plane)
 
 
 def _side_fits(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess: FloatArray, side: str,

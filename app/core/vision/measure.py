@@ -47,6 +47,7 @@ from app.core.vision.silhouettes import (
     Picks,
     Solved,
     consistent_sides,
+    located_bias_mm,
     package_silhouette,
     solve_tangents,
 )
@@ -266,7 +267,10 @@ def _measure_one(cand: Candidate, right_cands: list[Candidate], gray_l: Planes,
     if shape.verdict.shape != Shape.CYLINDER:
         radius, sigma = shape.cone.radius_mm, shape.sigma_radius_mm
         diff = shape.cone.radius_left_mm - shape.cone.radius_right_mm
-    sigma = math.hypot(sigma, side_bias_mm(diff, pkg.sigma_lr_mm))
+    # Two estimates of the sides' systematic offsets: the one each side's own evidence predicts, and the one
+    # the eyes' disagreement shows. They estimate one thing, so the larger counts, not both.
+    located = located_bias_mm(calib, sil_l, sil_r, solver)
+    sigma = math.hypot(sigma, max(located, side_bias_mm(diff, pkg.sigma_lr_mm)))
 
     # Geometry of the axis, in the left camera frame (rectified frame rotated back by R1^T).
     a_rect, p_rect = axis_fit.axis_dir, axis_fit.axis_point_mm  # a cone's: at the visible mid-height

@@ -10,7 +10,7 @@
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -88,6 +88,18 @@ def solve_tangents(calib: StereoCalibration, left: Silhouette, right: Silhouette
     ref_y = 0.5 * (left.left.y_ref + left.right.y_ref)
     fit, cov = fit_circle_with_covariance(rect.P1, rect.P2, edges, ref_y, solver=solver, axis=axis)
     return Solved(fit, float(np.sqrt(cov[0, 0])), float(np.sqrt(cov[1, 1])))
+
+
+def located_bias_mm(calib: StereoCalibration, left: Silhouette, right: Silhouette, solver: str) -> float:
+    """One sigma of the radius from the four sides' systematic offsets (``EdgeLine.bias_px``), each side's
+    independent of the others': the same propagation as the noise, through offsets alone."""
+    edges = [replace(e, cov=np.diag([0.0, e.bias_px**2]))
+             for e in (left.left, left.right, right.left, right.right)]
+    if not any(e.bias_px > 0 for e in edges):
+        return 0.0
+    ref_y = 0.5 * (left.left.y_ref + left.right.y_ref)
+    _, cov = fit_circle_with_covariance(calib.rect.P1, calib.rect.P2, edges, ref_y, solver=solver)
+    return float(np.sqrt(cov[0, 0]))
 
 
 LR_AGREE_SIGMA = 4.0  # the two eyes' radii agree within this many sigmas of their difference

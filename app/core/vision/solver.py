@@ -29,7 +29,7 @@ edges); points are ``(2,)`` or ``(3,)``.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -44,7 +44,10 @@ class EdgeLine:
     """A silhouette edge in a rectified image: ``x = slope * (y - y_ref) + x_ref`` in pixels.
 
     Parametrised about ``y_ref`` (the mean row of its points) so that slope and offset are uncorrelated.
-    ``cov``: (2, 2) covariance of (slope, x_ref) from the fit residuals.
+    ``cov``: (2, 2) covariance of (slope, x_ref) from the fit residuals. ``bias_px``: the one-sigma offset
+    the line may carry beyond ``cov`` from what lies beside the edge (texture, shading, a weak step), which
+    averaging over rows does not remove; it enters the reported uncertainty, not the decisions
+    (``edges.side_bias_px``).
     """
 
     slope: float
@@ -54,6 +57,7 @@ class EdgeLine:
     y_span: tuple[float, float]  # first and last row of the points that made it
     n_points: int
     residual_px: float  # RMS residual of the fit
+    bias_px: float = 0.0
 
     def homogeneous(self, slope: float | None = None, x_ref: float | None = None) -> FloatArray:
         """(3,) image line l with l . (x, y, 1) = 0."""
@@ -361,7 +365,7 @@ def propagate(fn: Callable[[list[EdgeLine]], FloatArray], edges: list[EdgeLine])
             h = 1e-3 * sigma
             ds, dx = h * V[:, k]
             moved = list(edges)
-            moved[i] = EdgeLine(e.slope + ds, e.x_ref + dx, e.y_ref, e.cov, e.y_span, e.n_points, e.residual_px)
+            moved[i] = replace(e, slope=e.slope + ds, x_ref=e.x_ref + dx)
             deriv = (np.asarray(fn(moved), float) - base) / h  # per unit along the eigenvector
             cov += np.outer(deriv, deriv) * sigma**2
     return cov
