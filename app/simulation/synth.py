@@ -196,6 +196,10 @@ class Imaging:
     # The camera's tone curve, applied after the optical blur (which happens in linear light): "srgb", as
     # UVC cameras deliver, or "linear". Issue 10: rendering without one tied the edge model to this renderer.
     tone_curve: str = "srgb"
+    # Conditions of a patrol that the defaults leave out (issue 10's harder set); all off by default.
+    motion_blur_px: float = 0.0  # horizontal smear during the exposure (the robot moving along the aisle), px
+    sharpen: float = 0.0  # a camera's unsharp mask on the encoded levels (sigma 1.5 px): its amount
+    exposure: tuple[float, float] = (1.0, 1.0)  # linear gain of the left and the right eye (auto-exposure apart)
 
 
 @dataclass
@@ -453,16 +457,30 @@ def _render_eye(eye: _Eye, scene: Scene, imaging: Imaging, size: tuple[int, int]
     return img
 
 
-def _finish(img: FloatArray, imaging: Imaging, rng: np.random.Generator) -> NDArray[np.uint8]:
+def _finish(img: FloatArray, imaging: Imaging, rng: np.random.Generator, eye: int = 0) -> NDArray[np.uint8]:
+    """Optics and sensor in linear light (blur, motion smear, the eye's exposure), then the tone curve, the
+    camera's sharpening on the encoded levels, noise and JPEG."""
     out = img
     if imaging.blur_sigma_px > 0:
         out = cv2.GaussianBlur(out, (0, 0), imaging.blur_sigma_px)
+    if imaging.motion_blur_px > 0:
+        # A box ``motion_blur_px`` long centred on the mid-exposure position: an odd number of taps, so that the
+        # kernel has a centre (an odd length L: L taps; an even one: L + 1 taps with half weight at the ends).
+        length = max(round(imaging.motion_blur_px), 1)
+        kernel = np.ones((1, length if length % 2 else length + 1))
+        if length % 2 == 0:
+            kernel[0, [0, -1]] = 0.5
+        out = cv2.filter2D(out, -1, kernel / length, borderType=cv2.BORDER_REFLECT)
+    if imaging.exposure[eye] != 1.0:
+        out = out * imaging.exposure[eye]
     if imaging.tone_curve == "srgb":
         out = srgb_levels(out)
     elif imaging.tone_curve == "linear":
         out = np.clip(out, 0.0, 1.0) * 255.0
     else:
         raise ValueError(f"unknown tone curve {imaging.tone_curve!r}; expected 'srgb' or 'linear'")
+    if imaging.sharpen > 0:
+        out = np.clip(out + imaging.sharpen * (out - cv2.GaussianBlur(out, (0, 0), 1.5)), 0.0, 255.0)
     if imaging.noise_sigma > 0:
         out = out + rng.normal(0.0, imaging.noise_sigma, out.shape)
     bgr = np.clip(out[..., ::-1], 0, 255).round().astype(np.uint8)
@@ -494,7 +512,7 @@ def render_stereo(cal: StereoCalibration, scene: Scene, imaging: Imaging | None 
     rng = np.random.default_rng(scene.seed)
     left_eye, right_eye = _eyes(cal)
     left = _finish(_render_eye(left_eye, scene, imaging, size, tex, rng), imaging, rng)
-    right = _finish(_render_eye(right_eye, scene, imaging, size, tex, rng), imaging, rng)
+    right = _finish(_render_eye(right_eye, scene, imaging, size, tex, rng), imaging, rng, eye=1)
     return StereoRender(left, right, list(scene.bobbins))
 
 
