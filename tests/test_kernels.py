@@ -24,10 +24,11 @@ def _numpy_profiles(img: np.ndarray, rows: np.ndarray, starts: np.ndarray, lengt
     return (img[up, cols] + 2.0 * img[r, cols] + img[dn, cols]).astype(np.float64) / 4.0
 
 
-def _numpy_crossings(prof: np.ndarray, centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _numpy_crossings(prof: np.ndarray, centre: np.ndarray, offsets: np.ndarray = OFFSETS, reach: int = 2
+                     ) -> tuple[np.ndarray, np.ndarray]:
     n, length = prof.shape
     idx = np.arange(n)
-    offs = OFFSETS.astype(float)
+    offs = offsets.astype(float)
 
     def extrapolated(values: np.ndarray, sign: int) -> np.ndarray:
         cols = np.clip(centre[:, None] + sign * offs[None, :].astype(np.int64), 0, length - 1)
@@ -41,7 +42,7 @@ def _numpy_crossings(prof: np.ndarray, centre: np.ndarray) -> tuple[np.ndarray, 
     centre = near[idx, np.argmax(slope_lin, axis=1)]
     mid = 0.5 * (extrapolated(lin, -1) + extrapolated(lin, 1))
     pos, best = np.full(n, np.nan), np.full(n, np.inf)
-    for k in range(-2, 2):
+    for k in range(-reach, reach):
         a = np.clip(centre + k, 0, length - 2)
         pa, pb = lin[idx, a] - mid, lin[idx, a + 1] - mid
         crosses = (pa * pb <= 0) & (pa != pb)
@@ -85,10 +86,29 @@ def test_level_crossings_are_the_numpy_step_model() -> None:
     prof = low + (high - low) / (1 + np.exp(-(x - edge) / blur)) + rng.normal(0, 2.0, (n, length))
     centre = np.clip(np.round(edge[:, 0]).astype(np.int64) + rng.integers(-2, 3, n), 0, length - 1)
     centre[:3] = (0, length - 1, 1)  # at the window's ends
-    pos, height = level_crossings(prof, centre, OFFSETS)
+    pos, height = level_crossings(prof, centre, OFFSETS, 2, 1)
     want_pos, want_height = _numpy_crossings(prof, centre)
     assert np.array_equal(np.isnan(pos), np.isnan(want_pos))
     assert np.isfinite(pos).sum() > 150  # most rows hold a crossing: the comparison is not of NaNs
+    np.testing.assert_allclose(pos[np.isfinite(pos)], want_pos[np.isfinite(want_pos)], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(height, want_height, rtol=0, atol=1e-9)
+
+
+def test_level_crossings_of_wide_steps_are_the_numpy_step_model() -> None:
+    """The samples moved out for a smeared step (``edges.wide_offsets``) and the crossing searched as far; one
+    pass, as the numpy model has (the passes about the crossing found: tests/test_edges.py)."""
+    rng = np.random.default_rng(4)
+    n, length = 200, 48
+    x = np.arange(length)[None, :]
+    edge = rng.uniform(12, 36, (n, 1))
+    low, high = rng.uniform(10, 120, (n, 1)), rng.uniform(130, 250, (n, 1))
+    prof = low + (high - low) * np.clip((x - edge) / 6.0 + 0.5, 0, 1) + rng.normal(0, 1.0, (n, length))
+    centre = np.clip(np.round(edge[:, 0]).astype(np.int64) + rng.integers(-2, 3, n), 0, length - 1)
+    offsets = np.array([5, 6, 7], np.int64)
+    pos, height = level_crossings(prof, centre, offsets, 5, 1)
+    want_pos, want_height = _numpy_crossings(prof, centre, offsets, 5)
+    assert np.array_equal(np.isnan(pos), np.isnan(want_pos))
+    assert np.isfinite(pos).sum() > 150
     np.testing.assert_allclose(pos[np.isfinite(pos)], want_pos[np.isfinite(want_pos)], rtol=0, atol=1e-9)
     np.testing.assert_allclose(height, want_height, rtol=0, atol=1e-9)
 

@@ -73,3 +73,10 @@ FOREIGN_CORE_MEDIAN_MM = 0.05
 # The median error of the sound readings: measured +0.006 mm (tight) and +0.007 mm (patrol), pinned at 0.05 mm,
 # so that adding 0.1 mm to every radius fails (checked by doing it).
 FOREIGN_SOUND_MEDIAN_MM = 0.05
+# The step model on analytic steps (tests/test_edges.py: flat plateaus 0.08 / 0.40 linear, noise 1.5 levels). Sharp
+# (optics only): mean offset 0.001-0.002 px, scatter 0.055 px; pinned at 0.02 / 0.12. Smeared by 6-8 px, sampled
+# beyond the ramp (edges.wide_offsets): mean -0.046 ... +0.037 px, scatter 0.25-0.37 px; pinned at 0.1 / 0.6.
+STEP_SHARP_MEAN_PX = 0.02
+STEP_SHARP_SCATTER_PX = 0.12
+STEP_SMEARED_MEAN_PX = 0.1
+STEP_SMEARED_SCATTER_PX = 0.6

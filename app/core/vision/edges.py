@@ -28,6 +28,7 @@ from app.core.vision.kernels import level_crossings, median, ransac_votes, row_p
 from app.core.vision.limb import dark_limb_shift
 from app.core.vision.separate import MIN_SEPARATION, separating_plane, separation
 from app.core.vision.solver import EdgeLine
+from app.core.vision.tone import linear_light
 
 FloatArray = NDArray[np.float64]
 
@@ -69,11 +70,13 @@ def located_bias_px(residual_px: float, step_levels: float) -> float:
 
 @dataclass(frozen=True)
 class RawEdge:
-    """Edge points of one silhouette in raw pixel coordinates: x (N,), y (N,), contrast (N,)."""
+    """Edge points of one silhouette in raw pixel coordinates: x (N,), y (N,), contrast (N,); ``width_px``: the
+    steps' median width at half their gradient's height where they are smeared, else 0 (``smear_width_px``)."""
 
     x: FloatArray
     y: FloatArray
     contrast: FloatArray
+    width_px: int = 0
 
 
 def _profiles(img: NDArray[np.float32], rows: NDArray[np.int64], starts: NDArray[np.int64], length: int,
@@ -84,7 +87,8 @@ def _profiles(img: NDArray[np.float32], rows: NDArray[np.int64], starts: NDArray
                         int(length), bool(reverse))
 
 
-def _level_crossings(prof: FloatArray, centre: NDArray[np.int64]) -> tuple[FloatArray, FloatArray]:
+def _level_crossings(prof: FloatArray, centre: NDArray[np.int64], offsets: NDArray[np.int64] | None = None
+                     ) -> tuple[FloatArray, FloatArray]:
     """Sub-pixel positions (index units) of the blurred step nearest ``centre`` in each profile.
 
     The step is modelled as a blur of two sloping plateaus. Each plateau's trend is fitted to the samples
@@ -98,10 +102,75 @@ def _level_crossings(prof: FloatArray, centre: NDArray[np.int64]) -> tuple[Float
     # crossing moves towards the darker side, 0.3-0.5 px on the foreign sample). The steepest point in
     # encoded levels lies towards the darker side too: the kernel re-centres on the linear one first. The
     # step height stays in encoded levels: the contrast thresholds and weights are stated in them.
-    return level_crossings(np.ascontiguousarray(prof, np.float64), centre.astype(np.int64), _LEVEL_OFFSETS)
+    offsets = _LEVEL_OFFSETS if offsets is None else offsets
+    # A smeared step's flat-topped gradient peaks anywhere on its ramp: its plateaus are sampled again about the
+    # crossing found (WIDE_PASSES), so that both lie as far from the step. Sharp steps keep the one pass.
+    wide = offsets[0] > _LEVEL_OFFSETS[0]
+    return level_crossings(np.ascontiguousarray(prof, np.float64), centre.astype(np.int64), offsets,
+                           int(offsets[0]), WIDE_PASSES if wide else 1)
 
 
 _LEVEL_OFFSETS = np.asarray(LEVEL_OFFSETS, np.int64)
+# A silhouette smeared along the rows (the robot moving along the aisle during the exposure) or out of focus:
+# its steps are wider than the plateau samples allow for. The samples 2-4 px from the peak then lie on the ramp,
+# the plateaus' trends extrapolated from them are the ramp itself, and the crossing falls wherever the row's
+# flat-topped gradient peaked (6 px of smear on renders: rows scattered by 1-1.4 px, sides "bending" by over a
+# pixel, readings flagged `shape_inconsistent`). Where both sides of an eye's silhouette are at least
+# WIDE_STEP_PX wide at half their gradient's height (``measure_silhouette``), both are located again with the
+# plateaus sampled about as far out as the steps are wide (``wide_offsets``). Sharp steps are 2-4 px wide (the
+# foreign sample 2-4, the project's renders 2-3). Both sides, because a smear is the image's: a limb's shading
+# widens one side's step too, inwards only, and sampling further inside moves that side further in (the off-axis
+# renders, where a per-side rule moved four readings 0.1 mm the wrong way and one 0.57 mm off unflagged).
+WIDE_STEP_PX = 5
+WIDE_PASSES = 3
+
+
+def wide_offsets(width_px: int) -> NDArray[np.int64]:
+    """Plateau sample offsets for steps ``width_px`` wide at half height: as many as ``LEVEL_OFFSETS``, from one
+    pixel short of the width (6 px: 5-7); the default ones below ``WIDE_STEP_PX``. A smeared step's gradient is
+    flat along its ramp, so the peak the samples are taken from may lie half the width off the step's centre:
+    from half the width out one side's samples still touch the ramp (an analytic 6-px smear: 0.2 px off,
+    scattered by 0.3 px); from the full width, 0.05 px (tests/test_edges.py)."""
+    if width_px < WIDE_STEP_PX:
+        return _LEVEL_OFFSETS
+    first = width_px - 1
+    return np.arange(first, first + len(LEVEL_OFFSETS), dtype=np.int64)
+
+
+SMEAR_OUTER_SHARE = 0.2
+
+
+def _half_max_runs(grad: FloatArray, peak: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Per row of ``grad`` (rows, window), the first column on each side of ``peak`` below half its gradient."""
+    n, length = grad.shape
+    idx = np.arange(length)[None, :]
+    low = grad < 0.5 * grad[np.arange(n), peak][:, None]
+    left = np.where(low & (idx < peak[:, None]), idx, -1).max(axis=1)
+    right = np.where(low & (idx > peak[:, None]), idx, length).min(axis=1)
+    return left, right
+
+
+def smear_width_px(prof: FloatArray, grad: FloatArray, peak: NDArray[np.int64], pos: FloatArray) -> int:
+    """The steps' median width at half their gradient's height (px) where they are smeared, else 0.
+
+    ``prof``: (rows, window) encoded profiles in scan order (inside -> outside), ``grad``: their gradients,
+    ``peak``: each row's step, ``pos``: its located crossing in linear light (window units). A smear or a
+    defocus widens a step on both sides of the silhouette alike; a limb's shading widens it inwards only (the
+    dark-limb model's case). So each row's run of gradients of at least half the peak's is measured, in linear
+    light (where a smear's ramp is straight: in encoded levels it is steepest at its dark end), whole and from
+    the crossing outwards: wide (``WIDE_STEP_PX``) with at least ``SMEAR_OUTER_SHARE`` of it outside is a smear.
+    Chosen on renders and an analytic step: a 6-px smear put 0.28-0.6 of its run outside the crossing (the
+    analytic step 0.28, the renders' 0.29-0.6), the limbs of a bobbin lit from the camera at most 0.12."""
+    if len(prof) == 0:
+        return 0
+    every = slice(None, None, 4)  # the cheap test first, on a quarter of the rows: nearly every side is sharp
+    left, right = _half_max_runs(grad[every], peak[every])
+    if int(np.median(right - left - 1)) < WIDE_STEP_PX:
+        return 0
+    left, right = _half_max_runs(_gradient(linear_light(prof)), peak)
+    width = int(np.median(right - left - 1))
+    outer = float(np.median(right - 1 - pos))
+    return width if width >= WIDE_STEP_PX and outer >= SMEAR_OUTER_SHARE * width else 0
 
 
 def _gradient(prof: FloatArray) -> FloatArray:
@@ -182,7 +251,8 @@ def _coherent_steps(grad: FloatArray, rows: NDArray[np.int64], origin: FloatArra
 
 def find_edge_points(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_x: FloatArray, side: str,
                      scan_out_px: int | None = None, refine_px: int = 0, scan_in_px: int = SCAN_IN_PX,
-                     beyond_x: FloatArray | None = None) -> RawEdge:
+                     beyond_x: FloatArray | None = None, offsets: NDArray[np.int64] | None = None,
+                     smear: bool = False) -> RawEdge:
     """Sub-pixel silhouette positions on each row, searched from ``guess_x``.
 
     ``side``: "left" (background at smaller x) or "right".
@@ -190,11 +260,14 @@ def find_edge_points(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_x
     ``scan_out_px`` outside it, and the step on the line through most rows wins (``_coherent_steps``).
     Without it (second pass, aimed by the first) the clear step nearest the guess within ``REFINE_PX``
     (or ``refine_px``, when given) wins. ``beyond_x`` (first pass only): per row, a column the step must
-    lie more than ``BEYOND_PX`` outside of (the search for a line outside one already found).
+    lie more than ``BEYOND_PX`` outside of (the search for a line outside one already found). ``offsets``: the
+    plateau samples (``wide_offsets``; ``LEVEL_OFFSETS`` unless given). ``smear``: also measure whether the
+    steps are smeared (``RawEdge.width_px``; the second pass asks, once per side).
     """
+    offsets = _LEVEL_OFFSETS if offsets is None else offsets
     outward = -1 if side == "left" else 1
     guess = np.round(guess_x).astype(np.int64)
-    pad = LEVEL_OFFSETS[-1] + 2
+    pad = int(offsets[-1]) + 2
     if scan_out_px is not None:
         near, far = scan_in_px, scan_out_px
     else:
@@ -215,15 +288,16 @@ def find_edge_points(gray: NDArray[np.float32], rows: NDArray[np.int64], guess_x
         peak, found = _coherent_steps(inner, rows, origin, outward, allowed=allowed)
     else:
         peak, found = _nearest_step(inner)
-    pos, contrast = _level_crossings(prof, peak + pad)
+    pos, contrast = _level_crossings(prof, peak + pad, offsets)
     # Back from scan order to image columns.
     x = start + pos if outward > 0 else start + (length - 1 - pos)
     # Windows may run past the image border (the profile repeats the border pixel there); an edge is
     # kept only where its level samples lie inside the image.
     w = gray.shape[1]
-    margin = LEVEL_OFFSETS[-1] + 1
+    margin = int(offsets[-1]) + 1
     ok = found & np.isfinite(x) & (x >= margin) & (x <= w - 1 - margin)
-    return RawEdge(x[ok], rows[ok].astype(np.float64), contrast[ok])
+    width = smear_width_px(prof[ok], grad[ok], (peak + pad)[ok], pos[ok]) if smear else 0
+    return RawEdge(x[ok], rows[ok].astype(np.float64), contrast[ok], width)
 
 
 def _effective_count(res: FloatArray) -> float:
@@ -421,17 +495,20 @@ class SideFit:
     x: FloatArray
     y: FloatArray
     plane: NDArray[np.float32] = field(compare=False)
+    width_px: int = 0  # the located steps' median width at half height where smeared, else 0 (``smear_width_px``)
 
 
 def _locate_side(plane: NDArray[np.float32], refine_on: Sequence[NDArray[np.float32]], fit_raw: EdgeLine,
-                 rows: NDArray[np.int64], side: str, eye: Eye, min_points: int) -> SideFit | None:
+                 rows: NDArray[np.int64], side: str, eye: Eye, min_points: int, smear_px: int = 0) -> SideFit | None:
     """Second pass around the aimed line ``fit_raw``: the clear step nearest it on every row, on the first
     plane of ``refine_on`` that shows it on most rows (grey's full resolution before a colour plane's 4:2:0
-    chroma), then the dark-limb correction and the rectified line fit."""
+    chroma), then the dark-limb correction and the rectified line fit. ``smear_px``: the width of the eye's
+    smeared steps (``measure_silhouette``), whose plateaus are sampled beyond them (``wide_offsets``)."""
     predicted = np.asarray(fit_raw.slope * (rows - fit_raw.y_ref) + fit_raw.x_ref, np.float64)
+    offsets = wide_offsets(smear_px) if smear_px >= WIDE_STEP_PX else None
     second, refined = None, plane
     for candidate in refine_on:
-        second = find_edge_points(candidate, rows, predicted, side)
+        second = find_edge_points(candidate, rows, predicted, side, offsets=offsets, smear=offsets is None)
         refined = candidate
         if len(second.x) >= 0.6 * len(rows):
             break
@@ -447,11 +524,13 @@ def _locate_side(plane: NDArray[np.float32], refine_on: Sequence[NDArray[np.floa
     cov = line.cov.copy()
     cov[1, 1] += EDGE_BIAS_PX**2 + (LIMB_MODEL_PX**2 if shift else 0.0)
     bias = located_bias_px(line.residual_px, median(np.abs(second.contrast)))
-    return SideFit(replace(line, cov=cov, bias_px=bias), x, second.y, plane)
+    line = replace(line, cov=cov, bias_px=bias, step_width_px=smear_px if offsets is not None else 0)
+    return SideFit(line, x, second.y, plane, second.width_px)
 
 
 def _side_fits(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess: FloatArray, side: str,
-               scan: tuple[int, int], eye: Eye, min_points: int) -> tuple[list[SideFit], Callable[[], list[SideFit]]]:
+               scan: tuple[int, int], eye: Eye, min_points: int, smear_px: int = 0
+               ) -> tuple[list[SideFit], Callable[[], list[SideFit]]]:
     """The located line of one side (in a list: empty where none), and a function that adds every other line
     the side may be and returns them all, the located one first (``measure_silhouette``)."""
     aim = slice(None, None, AIM_ROW_STEP)  # the first pass only aims the second: every third row is enough
@@ -461,7 +540,7 @@ def _side_fits(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64],
     def add(aimed: tuple[NDArray[np.float32], EdgeLine] | None, refine_on: Sequence[NDArray[np.float32]]) -> None:
         if aimed is None:
             return
-        fit = _locate_side(aimed[0], refine_on or [aimed[0]], aimed[1], rows, side, eye, min_points)
+        fit = _locate_side(aimed[0], refine_on or [aimed[0]], aimed[1], rows, side, eye, min_points, smear_px)
         if fit is not None and all(_apart_px(fit.line, other.line) > ALTERNATIVE_APART_PX for other in fits):
             fits.append(fit)
 
@@ -506,11 +585,29 @@ def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np
     alternatives (``Silhouette.alternatives``), found only when first asked for; which line is the
     silhouette only the other eye can tell (``silhouettes.consistent_sides``).
     """
+    scan = (SCAN_IN_PX, SCAN_OUT_PX) if outline_px is None else (outline_px, outline_px + 4)
+    sides = _both_sides(channels, rows, (guess_left, guess_right), scan, eye, min_points, 0)
+    if sides is None:
+        return None
+    # Both sides smeared: the eye's image is smeared or out of focus (WIDE_STEP_PX), not a limb shaded.
+    smear = min(sides[0][0][0].width_px, sides[0][1][0].width_px)
+    if smear >= WIDE_STEP_PX:
+        sides = _both_sides(channels, rows, (guess_left, guess_right), scan, eye, min_points, smear) or sides
+    found, extend = sides
+    # The alternatives cost as much as the located sides again; they are found only when asked for.
+    lazy = _Alternatives(lambda: (tuple(extend[0]()), tuple(extend[1]())))
+    return Silhouette.of(found[0][:1], found[1][:1], more=lazy)
+
+
+def _both_sides(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64],
+                guesses: tuple[FloatArray, FloatArray], scan: tuple[int, int], eye: Eye, min_points: int,
+                smear_px: int) -> tuple[list[list[SideFit]], list[Callable[[], list[SideFit]]]] | None:
+    """Per side (left, right): its located lines and the function that adds its alternatives; None where a side
+    has no line at all."""
     found: list[list[SideFit]] = []
     extend: list[Callable[[], list[SideFit]]] = []
-    scan = (SCAN_IN_PX, SCAN_OUT_PX) if outline_px is None else (outline_px, outline_px + 4)
-    for side, guess in (("left", guess_left), ("right", guess_right)):
-        fits, more = _side_fits(channels, rows, guess, side, scan, eye, min_points)
+    for side, guess in zip(("left", "right"), guesses, strict=True):
+        fits, more = _side_fits(channels, rows, guess, side, scan, eye, min_points, smear_px)
         if not fits:  # nothing located on grey and colour: the alternatives are all there is
             fits = more()
             if not fits:
@@ -518,9 +615,7 @@ def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np
             more = fits.copy  # found already: not again when asked
         found.append(fits)
         extend.append(more)
-    # The alternatives cost as much as the located sides again; they are found only when asked for.
-    lazy = _Alternatives(lambda: (tuple(extend[0]()), tuple(extend[1]())))
-    return Silhouette.of(found[0][:1], found[1][:1], more=lazy)
+    return found, extend
 
 
 def bend_px(x: FloatArray, y: FloatArray, line: EdgeLine, parts: int = 4) -> float:

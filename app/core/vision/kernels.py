@@ -101,16 +101,19 @@ def _extrapolated(values: FloatArray, k: int, centre: int, sign: int, offsets: N
 
 
 @njit(cache=True)
-def level_crossings(prof: FloatArray, centre: NDArray[np.int64], offsets: NDArray[np.int64]
-                    ) -> tuple[FloatArray, FloatArray]:
+def level_crossings(prof: FloatArray, centre: NDArray[np.int64], offsets: NDArray[np.int64], reach: int,
+                    passes: int) -> tuple[FloatArray, FloatArray]:
     """``edges._level_crossings``: per profile, the sub-pixel position of the blurred step nearest ``centre``
-    (NaN where no crossing lies within 2 px) and the step height in levels."""
+    (NaN where no crossing lies within ``reach`` px) and the step height in levels. With ``passes`` > 1 the
+    plateaus are sampled again about the crossing found, until it stays on the same pixel."""
     n, length = prof.shape
-    # Linear light only where the model looks: within 6 px of each row's centre (re-centring moves it by 1,
-    # the plateau samples lie 2-4 px beyond that, the crossings within 2). The power is most of the cost.
+    # Linear light only where the model looks: within offsets[-1] + reach px of each row's centre (re-centring
+    # moves it by 1, the plateau samples lie ``offsets`` beyond that, the crossings within ``reach``; 6 px for
+    # the default 2-4, 2 and one pass), further where later passes may move it. The power is most of the cost.
+    window = offsets[len(offsets) - 1] + reach * passes
     lin = np.empty_like(prof)
     for k in range(n):
-        for i in range(max(centre[k] - 6, 0), min(centre[k] + 7, length)):
+        for i in range(max(centre[k] - window, 0), min(centre[k] + window + 1, length)):
             lin[k, i] = _linear(prof[k, i])
     pos = np.full(n, np.nan)
     height = np.empty(n)
@@ -123,17 +126,39 @@ def level_crossings(prof: FloatArray, centre: NDArray[np.int64], offsets: NDArra
             if s > best_s:
                 best_c, best_s = c, s
         c0 = best_c
-        mid = 0.5 * (_extrapolated(lin, k, c0, -1, offsets) + _extrapolated(lin, k, c0, 1, offsets))
-        best = np.inf
-        for d in range(-2, 2):
-            a = min(max(c0 + d, 0), length - 2)
-            pa, pb = lin[k, a] - mid, lin[k, a + 1] - mid
-            if pa * pb <= 0 and pa != pb:
-                p = a + pa / (pa - pb)
-                dist = abs(p - c0)
-                if dist < best:
-                    pos[k], best = p, dist
-        height[k] = _extrapolated(prof, k, c0, 1, offsets) - _extrapolated(prof, k, c0, -1, offsets)
+        if passes == 1:  # the sharp steps' one pass, kept as simple as it was: it is most of the edge search
+            mid = 0.5 * (_extrapolated(lin, k, c0, -1, offsets) + _extrapolated(lin, k, c0, 1, offsets))
+            best = np.inf
+            for d in range(-reach, reach):
+                a = min(max(c0 + d, 0), length - 2)
+                pa, pb = lin[k, a] - mid, lin[k, a + 1] - mid
+                if pa * pb <= 0 and pa != pb:
+                    p = a + pa / (pa - pb)
+                    dist = abs(p - c0)
+                    if dist < best:
+                        pos[k], best = p, dist
+            height[k] = _extrapolated(prof, k, c0, 1, offsets) - _extrapolated(prof, k, c0, -1, offsets)
+            continue
+        for it in range(passes):
+            mid = 0.5 * (_extrapolated(lin, k, c0, -1, offsets) + _extrapolated(lin, k, c0, 1, offsets))
+            best = np.inf
+            found = np.nan
+            for d in range(-reach, reach):
+                a = min(max(c0 + d, 0), length - 2)
+                pa, pb = lin[k, a] - mid, lin[k, a + 1] - mid
+                if pa * pb <= 0 and pa != pb:
+                    p = a + pa / (pa - pb)
+                    dist = abs(p - c0)
+                    if dist < best:
+                        found, best = p, dist
+            pos[k] = found
+            height[k] = _extrapolated(prof, k, c0, 1, offsets) - _extrapolated(prof, k, c0, -1, offsets)
+            if it + 1 == passes or not np.isfinite(found):
+                break
+            moved = min(max(int(np.floor(found + 0.5)), 1), length - 2)
+            if moved == c0 or abs(moved - centre[k]) > reach * passes:
+                break
+            c0 = moved
     return pos, height
 
 
@@ -156,7 +181,8 @@ def warm_up() -> None:
     img = np.zeros((8, 8), np.float32)
     idx = np.arange(4, dtype=np.int64)
     row_profiles(img, idx, idx, 8, False)
-    level_crossings(np.linspace(0.0, 255.0, 32).reshape(2, 16), np.full(2, 8, np.int64), np.array([2, 3, 4], np.int64))
+    level_crossings(np.linspace(0.0, 255.0, 32).reshape(2, 16), np.full(2, 8, np.int64), np.array([2, 3, 4], np.int64),
+                    2, 1)
     ransac_votes(np.zeros(4), np.arange(4.0), idx, idx[:2], idx[2:], 4, 2.0)
     median(np.arange(5.0))
     end_closure(img, 1.0, 7.0, 4, 2.5, 0.45)

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.core.vision.camera import Eye, StereoCalibration
-from app.core.vision.edges import Silhouette, bend_px, find_edge_points
+from app.core.vision.edges import Silhouette, bend_px, find_edge_points, wide_offsets
 from app.core.vision.kernels import median
 from app.core.vision.localise import Region
 from app.core.vision.shape import ShapeRules
@@ -103,7 +103,8 @@ class SideBends:
 def side_bend_px(plane: NDArray[np.float32], rows: NDArray[np.int64], guess: FloatArray, side: str, line: EdgeLine,
                  eye: Eye) -> float:
     """``SideBends.bend`` of one side on one plane: inf where most rows show no edge near the line."""
-    found = find_edge_points(plane, rows, guess, side, refine_px=STRAIGHTNESS_SEARCH_PX)
+    found = find_edge_points(plane, rows, guess, side, refine_px=STRAIGHTNESS_SEARCH_PX,
+                             offsets=wide_offsets(line.step_width_px))
     if len(found.x) < 20:
         return float("inf")  # most rows show no edge near the line: not a clean silhouette
     # A package edge has the silhouette's polarity and about its contrast; a background edge that
