@@ -101,6 +101,23 @@ def _extrapolated(values: FloatArray, k: int, centre: int, sign: int, offsets: N
 
 
 @njit(cache=True)
+def _crossing(lin: FloatArray, k: int, c0: int, offsets: NDArray[np.int64], reach: int) -> float:
+    """Where row ``k`` of the linear profiles crosses the mean of its two plateau trends sampled about ``c0``:
+    the crossing nearest ``c0`` within ``reach`` px, or NaN."""
+    length = lin.shape[1]
+    mid = 0.5 * (_extrapolated(lin, k, c0, -1, offsets) + _extrapolated(lin, k, c0, 1, offsets))
+    best, found = np.inf, np.nan
+    for d in range(-reach, reach):
+        a = min(max(c0 + d, 0), length - 2)
+        pa, pb = lin[k, a] - mid, lin[k, a + 1] - mid
+        if pa * pb <= 0 and pa != pb:
+            p = a + pa / (pa - pb)
+            if abs(p - c0) < best:
+                found, best = p, abs(p - c0)
+    return found
+
+
+@njit(cache=True)
 def level_crossings(prof: FloatArray, centre: NDArray[np.int64], offsets: NDArray[np.int64], reach: int,
                     passes: int) -> tuple[FloatArray, FloatArray]:
     """``edges._level_crossings``: per profile, the sub-pixel position of the blurred step nearest ``centre``
@@ -126,31 +143,8 @@ def level_crossings(prof: FloatArray, centre: NDArray[np.int64], offsets: NDArra
             if s > best_s:
                 best_c, best_s = c, s
         c0 = best_c
-        if passes == 1:  # the sharp steps' one pass, kept as simple as it was: it is most of the edge search
-            mid = 0.5 * (_extrapolated(lin, k, c0, -1, offsets) + _extrapolated(lin, k, c0, 1, offsets))
-            best = np.inf
-            for d in range(-reach, reach):
-                a = min(max(c0 + d, 0), length - 2)
-                pa, pb = lin[k, a] - mid, lin[k, a + 1] - mid
-                if pa * pb <= 0 and pa != pb:
-                    p = a + pa / (pa - pb)
-                    dist = abs(p - c0)
-                    if dist < best:
-                        pos[k], best = p, dist
-            height[k] = _extrapolated(prof, k, c0, 1, offsets) - _extrapolated(prof, k, c0, -1, offsets)
-            continue
         for it in range(passes):
-            mid = 0.5 * (_extrapolated(lin, k, c0, -1, offsets) + _extrapolated(lin, k, c0, 1, offsets))
-            best = np.inf
-            found = np.nan
-            for d in range(-reach, reach):
-                a = min(max(c0 + d, 0), length - 2)
-                pa, pb = lin[k, a] - mid, lin[k, a + 1] - mid
-                if pa * pb <= 0 and pa != pb:
-                    p = a + pa / (pa - pb)
-                    dist = abs(p - c0)
-                    if dist < best:
-                        found, best = p, dist
+            found = _crossing(lin, k, c0, offsets, reach)
             pos[k] = found
             height[k] = _extrapolated(prof, k, c0, 1, offsets) - _extrapolated(prof, k, c0, -1, offsets)
             if it + 1 == passes or not np.isfinite(found):
