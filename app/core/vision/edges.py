@@ -590,7 +590,8 @@ def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np
     if sides is None:
         return None
     # Both sides smeared: the eye's image is smeared or out of focus (WIDE_STEP_PX), not a limb shaded.
-    smear = min(sides[0][0][0].width_px, sides[0][1][0].width_px)
+    located_left, located_right = sides[0][0][0], sides[0][1][0]
+    smear = min(located_left.width_px, located_right.width_px)
     if smear >= WIDE_STEP_PX:
         sides = _both_sides(channels, rows, (guess_left, guess_right), scan, eye, min_points, smear) or sides
     found, extend = sides

@@ -47,7 +47,7 @@ class EdgeLine:
     ``cov``: (2, 2) covariance of (slope, x_ref) from the fit residuals. ``bias_px``: the one-sigma offset
     the line may carry beyond ``cov`` from what lies beside the edge (texture, shading, a weak step), which
     averaging over rows does not remove; it enters the reported uncertainty, not the decisions
-    (``edges.side_bias_px``).
+    (``edges.located_bias_px``, ``silhouettes.located_bias_mm``).
     """
 
     slope: float
