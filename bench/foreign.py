@@ -53,11 +53,7 @@ UNSOUND = frozenset(str(f) for f in vocabulary.UNSOUND)
 
 def grown(roi: list[int], fraction: float, size: tuple[int, int]) -> Roi:
     """The box grown by ``fraction`` of its width and height on every side, clipped to the image."""
-    x, y, w, h = roi
-    gx, gy = round(w * fraction), round(h * fraction)
-    x0, y0 = max(x - gx, 0), max(y - gy, 0)
-    x1, y1 = min(x + w + gx, size[0]), min(y + h + gy, size[1])
-    return Roi(x0, y0, x1 - x0, y1 - y0)
+    return Roi(*roi).grown(fraction, *size)
 
 
 def reading(case: dict[str, Any], m: BobbinMeasurement | VisionError) -> dict[str, Any]:

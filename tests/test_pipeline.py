@@ -267,3 +267,42 @@ def test_a_core_stub_is_not_the_package_of_a_bobbin_cut_by_a_side_border(true_ca
         assert abs(outcome.radius_mm - cut.package_radius_mm) < 1.0, (outcome.radius_mm, cut.package_radius_mm)
     else:
         assert "core stub" in str(outcome), outcome
+
+
+def test_a_box_searched_again_grown_keeps_only_its_own_spindle(true_calibration) -> None:
+    """Where a patrol box gives nothing it is searched again grown by 10 and 20 % (``ROI_RETRY_GROWS``): a
+    grown box holds more of the neighbours. A box beside a bobbin, its left edge just right of the bobbin's
+    axis, finds that bobbin only when grown by 20 %; its axis lies outside the box given, so it is not this
+    spindle's reading, and the box reports none, saying so."""
+    from app.core.vision.measure import measure_rois
+    from app.simulation.synth import bobbin_roi
+
+    scene, imaging = bench_scene("lab", 62.0, 600.0, seed=11)
+    render = render_stereo(true_calibration, scene, imaging)
+    x, y, w, h = bobbin_roi(scene.bobbins[0], true_calibration)
+    left_edge = int(x + 0.52 * w)  # 9 px right of the axis
+    box = Roi(left_edge, y, min(2 * w, render.left.shape[1] - left_edge), h)
+    outcome = measure_rois(render.left, render.right, true_calibration, [box])[0]
+    assert isinstance(outcome, NoBobbinError), outcome
+    assert "ROI grown by 20%: the bobbin found there (62.0 mm)" in str(outcome), outcome
+    assert "outside the box given" in str(outcome), outcome
+
+
+def test_a_box_set_a_third_of_a_package_aside_measures_its_bobbin(true_calibration) -> None:
+    """A patrol box whose left edge lies 0.1 of the bobbin's box left of its axis: it cuts off a third of the
+    package. Its cell ends at the box's edge, so the bottom core stub, reaching past that edge, was not taken
+    for the cell's stub and was measured as the package: 20.0 mm for 62.0 mm, flagged only core_not_visible and
+    low_match_score. Now the stub is known by its axis, and the box searched again grown by 10 % holds the
+    package's both sides."""
+    from app.core.vision.measure import BobbinMeasurement, measure_rois
+    from app.simulation.synth import bobbin_roi
+
+    scene, imaging = bench_scene("lab", 62.0, 600.0, seed=11)
+    render = render_stereo(true_calibration, scene, imaging)
+    x, y, w, h = bobbin_roi(scene.bobbins[0], true_calibration)
+    left_edge = int(x + 0.4 * w)
+    box = Roi(left_edge, y, 2 * w, h)
+    outcome = measure_rois(render.left, render.right, true_calibration, [box])[0]
+    assert isinstance(outcome, BobbinMeasurement), outcome
+    assert abs(outcome.radius_mm - 62.0) < PIPELINE_LAB_MM, (outcome.radius_mm, outcome.flags)
+    assert outcome.roi == (box.x, box.y, box.w, box.h)

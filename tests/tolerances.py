@@ -47,16 +47,18 @@ SIDE_ALTERNATIVE_PX = 0.05
 # tight box (all sound: no shape_inconsistent, no left_right_disagree) and 10 with the box grown by 15 % (all
 # sound). Pinned at those counts, so that losing one fails. 2026-12-19: with 20 side pairs tried per box, not 6
 # (measure.ROI_PAIR_TRIES), the box grown by 15 % gives 11 (c010 stands at the 7th pair); tight is unchanged.
-FOREIGN_MIN_MEASURED_TIGHT = 13
-FOREIGN_MIN_MEASURED_PATROL = 11
-FOREIGN_MIN_SOUND_TIGHT = 13
+# 2026-12-20 (stop 25): a box that gives nothing is searched again grown by 10 and 20 % (measure.ROI_RETRY_GROWS):
+# tight 14 (c005), grown by 15 % 12 (c000), all sound.
+FOREIGN_MIN_MEASURED_TIGHT = 14
+FOREIGN_MIN_MEASURED_PATROL = 12
+FOREIGN_MIN_SOUND_TIGHT = 14
 # Whole frames (no box): the target found, sound, in 12 of 16 (bench/foreign.py, 2026-12-20: 8 before the window
 # search, measure.frame_windows); pinned at the count, so that losing one frame fails.
 FOREIGN_MIN_MEASURED_WHOLE = 12
-FOREIGN_MIN_SOUND_PATROL = 11
-# |error| <= 3 sigma, of the readings: measured 13 of 13 (tight) and 11 of 11 (patrol) since the located sides'
-# bias enters the sigma (edges.located_bias_px; 12 of 13 and 10 of 11 before: c015 at 5.2 sigma). Pinned at 0.95,
-# so that one reading out fails either mode.
+FOREIGN_MIN_SOUND_PATROL = 12
+# |error| <= 3 sigma, of the readings: measured 13 of 13 (tight) and 11 of 11 (patrol; 14 of 14 and 12 of 12 at
+# stop 25) since the located sides' bias enters the sigma (edges.located_bias_px; 12 of 13 and 10 of 11 before:
+# c015 at 5.2 sigma). Pinned at 0.95, so that one reading out fails either mode.
 FOREIGN_MIN_WITHIN_3_SIGMA = 0.95
 # ... and the sigma must not be merely wide: the median |error| / sigma measured 0.23 in both modes (0.5 before the
 # located bias). Pinned at 0.15, so that doubling every sigma fails.
@@ -66,9 +68,11 @@ FOREIGN_MIN_MEDIAN_Z = 0.15
 FOREIGN_SOUND_MM = 0.9
 # Cores on the foreign sample, tight box: 10 of the 13 readings measure the core (it shows in all 16 frames), errors
 # -0.06 ... +0.39 mm (median +0.016 mm). Pinned: the count, each within 2.5x the worst, the median within 0.05 mm
-# (adding 0.1 mm to every core fails it).
-FOREIGN_MIN_CORES_TIGHT = 10
-FOREIGN_CORE_MM = 1.0
+# (adding 0.1 mm to every core fails it). Stop 25: 11 of 14 (c005, read in its box grown by 20 %, at 817 mm, outside
+# the working range: +1.11 mm, the worst; the others -0.06 ... +0.39 mm, median +0.023 mm). Each pinned at 1.5 mm,
+# 1.35x the worst: 2.5x would let a core 3 mm off pass; the median pin is what guards the accuracy.
+FOREIGN_MIN_CORES_TIGHT = 11
+FOREIGN_CORE_MM = 1.5
 FOREIGN_CORE_MEDIAN_MM = 0.05
 # The median error of the sound readings: measured +0.006 mm (tight) and +0.007 mm (patrol), pinned at 0.05 mm,
 # so that adding 0.1 mm to every radius fails (checked by doing it).

@@ -57,6 +57,17 @@ class Roi:
             raise InputError(f"ROI {text!r} must have a positive width and height")
         return cls(x, y, w, h)
 
+    def grown(self, fraction: float, width: int, height: int) -> Roi:
+        """The box grown by ``fraction`` of its width and height on every side, clipped to a (width x height)
+        image."""
+        gx, gy = round(self.w * fraction), round(self.h * fraction)
+        x0, y0 = max(self.x - gx, 0), max(self.y - gy, 0)
+        x1, y1 = min(self.x + self.w + gx, width), min(self.y + self.h + gy, height)
+        return Roi(x0, y0, x1 - x0, y1 - y0)
+
+    def contains(self, x: float, y: float) -> bool:
+        return self.x <= x < self.x + self.w and self.y <= y < self.y + self.h
+
     def check_inside(self, width: int, height: int) -> None:
         if self.x < 0 or self.y < 0 or self.x + self.w > width or self.y + self.h > height:
             raise InputError(

@@ -656,7 +656,7 @@ def measure_rois(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: Stere
             traces.append(trace)
             trace.box("left", (roi.x, roi.y, roi.w, roi.h), "ROI", "roi")
         try:
-            outcome: BobbinMeasurement | VisionError = _measure_roi(roi, left, right, prep, options, trace)
+            outcome: BobbinMeasurement | VisionError = _measure_box(roi, left, right, prep, options, trace)
         except VisionError as exc:
             outcome = exc
         if trace is not None:
@@ -694,15 +694,85 @@ def _prepare(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCal
     return _Prepared(calib, template, Planes(left), Planes(right), sgbm)
 
 
+# Issue 10: an ROI is a hint, yet which outlines the search ranks first, where a side pair's rows end and so
+# which candidates stand depend on where the box's edges fall. On the foreign sample c000 is measured in its
+# tight box and in the box grown by 30 %, not in the one grown by 15 %; c015 grown by 30 % and not by 50 %; c005
+# in its tight box grown by 20 %, not by 0 or 15 %. Where the box given yields no reading it is searched again
+# grown by these fractions of its size on every side (the package stays wholly inside; a smaller box could
+# cut it). The price is time, only where a box gives nothing: up to three searches of growing boxes instead of
+# one (bench.speed: 287 -> 1604 ms per box it cannot measure, the median of six frames; with 8 side pairs tried
+# in a grown box instead of 20, 1527 ms, and c000 is lost: the pairs tried are not where the time goes, the side
+# maps of the grown boxes and the right eye's search bands are).
+ROI_RETRY_GROWS = (0.1, 0.2)
+# ... and a reading found there that is narrower than this share of the box given must show its core tube: in
+# the box grown around a stacked bobbin cut by the image's top border, the package's pair no longer closed
+# cleanly and its core stub was read as the package (21.8 mm for 107.7 mm, 121 px of a 725 px box; bench.speed
+# frame 8). A box is drawn for a full package; a nearly empty one fills a quarter of it, and still shows its core.
+RETRY_MIN_WIDTH_SHARE = 0.3
+
+
+def _measure_box(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], prep: _Prepared,
+                 options: MeasureOptions, trace: Trace | None) -> BobbinMeasurement:
+    """The spindle's bobbin in patrol box ``roi``: ``_measure_roi`` in the box, then in the box grown by each
+    of ``ROI_RETRY_GROWS``. A reading found in a grown box counts only where its axis lies inside the box
+    given: a grown box holds more of the neighbours, and a neighbour's reading under this spindle is worse
+    than none. It is a second guess, so a cell's reading there must hold as a side pair's does (both eyes
+    agree, a clean outline), not only be a plausible bobbin. The reading reports the box given."""
+    try:
+        return _measure_roi(roi, left, right, prep, options, trace)
+    except NoBobbinError as exc:
+        first = exc
+    height, width = left.shape[:2]
+    tried, notes = {roi}, []
+    for fraction in ROI_RETRY_GROWS:
+        box = roi.grown(fraction, width, height)
+        if box in tried:
+            continue  # clipped by the image to a box already searched
+        tried.add(box)
+        label = f"ROI grown by {fraction:.0%}"
+        if trace is not None:
+            trace.box("left", (box.x, box.y, box.w, box.h), label, "roi")
+        try:
+            m = _measure_roi(box, left, right, prep, options, trace, cell_stands=_side_pair_stands, reported=roi)
+        except NoBobbinError as exc:
+            notes.append(f"{label}: {str(exc).split(': ', 1)[-1][:160]}")
+            continue
+        u, v = _axis_pixel(m, prep.calib)
+        if not roi.contains(u, v):
+            notes.append(f"{label}: the bobbin found there ({m.radius_mm:.1f} mm) has its axis at {u:.0f},{v:.0f}, "
+                         "outside the box given (a neighbour)")
+            continue
+        width_px = 2.0 * m.radius_mm * prep.calib.rect.focal_px / m.center_mm[2]
+        if width_px < RETRY_MIN_WIDTH_SHARE * roi.w and Flag.CORE_NOT_VISIBLE in m.flags:
+            notes.append(f"{label}: the outline found there ({m.radius_mm:.1f} mm, {width_px:.0f} px of the box's "
+                         f"{roi.w}) is narrow and shows no core tube (a core stub, a texture pair)")
+            continue
+        if trace is not None:
+            trace.note(f"{label}: measured there, its axis inside the box given")
+        return m
+    if trace is not None:
+        trace.notes.extend(notes)
+    raise NoBobbinError(f"{first}; searched again, {'; '.join(notes)}" if notes else str(first)) from first
+
+
+def _axis_pixel(m: BobbinMeasurement, calib: StereoCalibration) -> tuple[float, float]:
+    """Where reading ``m``'s axis point (mid-height, left camera frame) lies in the raw left image."""
+    eye = calib.eyes()[0]
+    uv = cv2.projectPoints(np.array([m.center_mm], np.float64).reshape(1, 1, 3), eye.rvec, eye.tvec, eye.M,
+                           eye.D)[0].reshape(2)
+    return float(uv[0]), float(uv[1])
+
+
 def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], prep: _Prepared,
                  options: MeasureOptions, trace: Trace | None = None,
                  cell_stands: Callable[[BobbinMeasurement, MeasureOptions], None] = _plausible_stands,
                  pair_stands: Callable[[BobbinMeasurement, MeasureOptions], None] = _side_pair_stands,
-                 report_roi: bool = True) -> BobbinMeasurement:
+                 report_roi: bool = True, reported: Roi | None = None) -> BobbinMeasurement:
     """The best bobbin in ``roi``: cells first, each held to ``cell_stands``, then side pairs, held to
     ``pair_stands``; ``NoBobbinError`` with every candidate's reason where none stands. The reading's ``roi`` is
-    the box given (a spindle's), or with ``report_roi`` False the package's own box (a whole frame's window)."""
-    given = roi if report_roi else None
+    ``reported`` or the box searched (a spindle's), or with ``report_roi`` False the package's own box (a whole
+    frame's window)."""
+    given = (reported or roi) if report_roi else None
     # The same bobbin in the right eye lies along the same rows, shifted left by its disparity.
     right_cands = locate_bobbins(right, prep.template, roi=epipolar_band(roi, prep.calib, options.search_range_mm),
                                  min_score=0.5 * options.min_match_score)
@@ -739,14 +809,17 @@ STUB_END_REACH = 0.12  # ... and its stub begins within this share of the cell's
 
 def _stub_of(pair: Candidate, cell: Candidate) -> bool:
     """Whether side pair ``pair`` is the core stub of the package that ``cell`` outlines (raw left boxes): at
-    most 0.7 of the cell's width, within its columns, and beginning or ending where the cell ends. The cell may
-    be cut by the image border (its far side out of view): then no pair of sides makes the package, and its
-    stub, whole, was measured as the package (bench.speed frame 3: 23.3 mm for 73.1 mm). The reach is tight,
+    most 0.7 of the cell's width, its axis within the cell's columns, and beginning or ending where the cell
+    ends. The cell may be cut by the image border (its far side out of view): then no pair of sides makes the
+    package, and its stub, whole, was measured as the package (bench.speed frame 3: 23.3 mm for 73.1 mm). Or
+    cut by the box's edge, a patrol box set a third of a package to one side: the stub then reaches past the
+    cell's cut side, and was measured as the package (a lab render, 20.0 mm for 62.0 mm,
+    ``tests/test_pipeline.py``), so only its axis need lie within the cell's columns. The reach is tight,
     ``STUB_END_REACH`` of the cell's width: a stub emerges right at its package's end face, which the cell
     includes, while a stacked package is two core stubs (40 mm and more, a fifth of a full package's width) away."""
     x, y, w, h = pair.bbox
     cx, cy, cw, ch = cell.bbox
-    if cell.score < STUB_CELL_SCORE or w > 0.7 * cw or x < cx or x + w > cx + cw:
+    if cell.score < STUB_CELL_SCORE or w > 0.7 * cw or not cx <= x + 0.5 * w <= cx + cw:
         return False
     reach = STUB_END_REACH * cw
     return abs(y - (cy + ch)) <= reach or abs(y + h - cy) <= reach
