@@ -248,3 +248,39 @@ def test_a_new_bobbin_read_once_then_at_its_core_is_a_change_only_when_the_gap_c
     assert _fast_loom_then_gap([(1.7, 0.15), (1.95, 0.0)])[6:] == ["pending", "bobbin_change"]
     events = _fast_loom_then_gap([(0.9, 0.0), (1.0, 0.15), (1.25, 0.0)])
     assert "bobbin_change" not in events
+
+
+def _mes_gap_events(mes: bool, after: list[tuple[float, float]]) -> list[str]:
+    """A loom that empties a package in two hours, read every 6 min from 0.9 to 0.65 of a full package, then the
+    readings ``after`` (hours, share of a full package); with ``mes`` the MES has said the loom runs."""
+    from datetime import timedelta
+
+    from app.core.forecast import machine_state
+
+    rate = FULL / 2.0
+    rs = [Reading(T0 + timedelta(minutes=6 * k), math.sqrt((0.9 * FULL - rate * k / 10) + 19**2), 0.05, 19)
+          for k in range(6)]
+    rs += [Reading(T0 + timedelta(hours=at), math.sqrt(share * FULL + 19**2), 0.05, 19) for at, share in after]
+    f = machine_state(Filter(), True, T0) if mes else Filter()
+    events = []
+    for r in rs:
+        u = observe(f, r, SPEC)
+        f, _ = u.filter, events.append(u.event)
+    return events
+
+
+def test_a_swap_with_no_rise_is_found_when_the_mes_says_the_loom_ran_through_the_gap() -> None:
+    """The robot was away 80 min while the MES says the loom ran: the old bobbin (0.65 of a package, at half a
+    package an hour) must have lost at least 0.53 of one, yet the next reading shows 0.67: a new bobbin put on 40
+    min into the gap, drawn down to the old level. No rise shows it; the MES rules out the stop that would
+    explain it. Without the MES the same readings are a loom that stood part of the gap, and no change."""
+    after = [(0.5 + 80 / 60, 0.667), (0.6 + 80 / 60, 0.617)]
+    assert _mes_gap_events(True, after)[6:] == ["pending", "bobbin_change"]
+    assert "bobbin_change" not in _mes_gap_events(False, after)
+
+
+def test_with_the_mes_a_patrol_s_usual_gap_never_makes_a_change_of_a_level_a_little_high() -> None:
+    """Over a patrol's usual minutes the loss the MES's running hours demand is a few sigma of the level: a
+    reading a little above the falling level (here 12 min later at the old level, 0.1 of a package less than
+    the loom should have drawn) and the next in line are not a change."""
+    assert "bobbin_change" not in _mes_gap_events(True, [(0.7, 0.65), (0.8, 0.6)])

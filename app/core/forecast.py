@@ -47,6 +47,7 @@ CHANGE_MIN_MM = 2.0
 UNMISTAKABLE_FULL, UNMISTAKABLE_RISE = 0.8, 0.5
 DRAWN_FROM_MIN_FULL = 0.1  # see _drawn_from: the next reading must show this share of a full package
 RAN_OUT_RATE_REL = 0.2  # see _ran_out_unseen: the rate known within this share, and slower by it still ran out
+ABOVE_OLD_MIN_FULL = 0.25  # see _above_old: the loss the MES's running hours demand, as a share of a package
 RATE_NOISE_MM2_PER_H2 = 400.0  # random-walk density of the rate: how fast a loom's speed may drift
 LEVEL_NOISE_MM2_SQ_PER_H = 25.0  # unmodelled wobble of s itself
 INITIAL_RATE_SIGMA = 20000.0  # mm^2/h: "anything from stopped to a full package in 45 minutes"
@@ -104,6 +105,9 @@ class Filter:
     machine_stood_since: datetime | None = None
     hold_h: float = 0.0
     learned: int = 0  # running intervals this series has learned its rate from
+    # The MES has reported this loom's state: hours the loom ran between readings are then known, not guessed
+    # (a stop hidden between visits can no longer explain a level the running loom could not have left).
+    mes_seen: bool = False
 
 
 @dataclass(frozen=True)
@@ -135,7 +139,8 @@ def _restart(f: Filter, t: datetime, z: float, var_z: float, change: bool) -> Fi
     p_vv = (PRIOR_RATE_REL_SIGMA * v0) ** 2 + 100.0**2 if prior_rate is not None else INITIAL_RATE_SIGMA**2
     return Filter(t=t, s=z, v=v0, p_ss=var_z, p_sv=0.0, p_vv=p_vv, readings=1, series_start=t,
                   last_rate=prior_rate, changes=f.changes + int(change), outliers=f.outliers,
-                  seen_h=f.seen_h, down_h=f.down_h, stops=f.stops, machine_stood_since=f.machine_stood_since)
+                  seen_h=f.seen_h, down_h=f.down_h, stops=f.stops, machine_stood_since=f.machine_stood_since,
+                  mes_seen=f.mes_seen)
 
 
 def _predict(f: Filter, t: datetime) -> tuple[float, float, float, float, float]:
@@ -177,11 +182,11 @@ def observe(f: Filter, r: Reading, spec: BobbinSpec) -> Update:
         # One reading up is an outlier as often as a swap: wait for the next to agree (a change is then
         # reported one reading late, never twice).
         return Update(replace(f, pending=(r.measured_at.isoformat(), z, var_z)), False, "pending")
-    if f.pending is None and _ran_out_unseen(f, r.measured_at, z, var_z, full):
+    if f.pending is None and _ran_out_unseen(f, r.measured_at, z, var_z, full, core):
         return Update(replace(f, pending=(r.measured_at.isoformat(), z, var_z)), False, "pending")
     if f.pending is not None:
         at, pz, pvar = f.pending
-        if _drawn_from(f, at, pz, pvar, r.measured_at, z, var_z, full):
+        if _drawn_from(f, at, pz, pvar, r.measured_at, z, var_z, full, core):
             return _pending_confirmed(f, r.measured_at, z, var_z, spec, core)
         f = replace(f, pending=None, outliers=f.outliers + 1)  # the reading before rose alone: an outlier
     return _fold(f, r.measured_at, z, var_z, spec)
@@ -199,7 +204,7 @@ def _pending_confirmed(f: Filter, t: datetime, z: float, var_z: float, spec: Bob
 
 
 def _drawn_from(f: Filter, at: str, pz: float, pvar: float, t: datetime, z: float, var_z: float,
-                full: float) -> bool:
+                full: float, core: float) -> bool:
     """A rise the next reading did not repeat is still a change when the old bobbin cannot explain it: after
     a gap (the robot charging) in which the loom, at its well-known rate, would have emptied the old bobbin,
     and with the next reading exactly where the risen one is after the loom drew at that rate. (Without the
@@ -208,7 +213,8 @@ def _drawn_from(f: Filter, at: str, pz: float, pvar: float, t: datetime, z: floa
         return False
     pending_at = datetime.fromisoformat(at)
     gap = max((pending_at - f.t).total_seconds() / 3600.0, 0.0)
-    if f.s + f.v * gap > 0:
+    no_rise = pz - f.s <= CHANGE_SIGMA * math.sqrt(f.p_ss + pvar)  # set by _ran_out_unseen, not by a rise
+    if f.s + f.v * gap > 0 and not (f.mes_seen and no_rise and _above_old(f, pending_at, pz, pvar, full, core)):
         return False  # the old bobbin, running, would still hold yarn: a standing loom explains the level
     dt = max((t - pending_at).total_seconds() / 3600.0, 0.0)
     tol = 3.0 * math.sqrt(pvar + var_z + (dt * RAN_OUT_RATE_REL * f.v) ** 2)
@@ -243,7 +249,7 @@ def _running_h(f: Filter, t: datetime) -> float:
     return max(wall_dt - f.hold_h - standing_h, 0.0)
 
 
-def _ran_out_unseen(f: Filter, t: datetime, z: float, var_z: float, full: float) -> bool:
+def _ran_out_unseen(f: Filter, t: datetime, z: float, var_z: float, full: float, core: float) -> bool:
     """A reading with yarn on it where the old bobbin, at its well-known rate and for the hours the loom ran,
     would have emptied well before: a new bobbin, drawn down below the old one's last level while the robot was
     away (no rise shows it). It waits for the next reading as a rise does, and ``_drawn_from`` confirms it.
@@ -254,7 +260,28 @@ def _ran_out_unseen(f: Filter, t: datetime, z: float, var_z: float, full: float)
     if f.t is None or not _rate_known(f) or not _holds_yarn(z, var_z, full):
         return False  # no rate to say the old bobbin ran out, or a bare core (or too noisy to say it is not)
     # Even at the slow end of the rate (speeds drift by up to 8 %), the old bobbin ran empty in the interval.
-    return f.s + (1.0 - RAN_OUT_RATE_REL) * f.v * _running_h(f, t) < 0
+    ran_out = f.s + (1.0 - RAN_OUT_RATE_REL) * f.v * _running_h(f, t) < 0
+    return ran_out or (f.mes_seen and _above_old(f, t, z, var_z, full, core))
+
+
+def _above_old(f: Filter, t: datetime, z: float, var_z: float, full: float, core: float) -> bool:
+    """With the MES's word on the loom's stops: a reading that shows less than half of what the old bobbin must
+    have lost in the hours the loom ran, even at the slow end of its rate, where that is a good part of a
+    package. A new bobbin drawn down to about the old one's last level while the robot charged shows no rise,
+    and without the MES a stop in the gap explains the level; with it, it does not (the forecasting benchmark:
+    a swap 88 minutes into a gap the loom ran through, the old bobbin at 0.80 of a full package and drawing 0.87
+    an hour, the new one read at 0.76). Only where the loss is at least ``ABOVE_OLD_MIN_FULL`` of a package:
+    over a patrol's usual minutes it is a few sigma of the level, and plain noise above the falling level rose
+    over the line (seed 6: 18 -> 33 false changes). Above by ``CHANGE_SIGMA`` and ``CHANGE_MIN_MM`` of radius
+    too, as a rise must be."""
+    assert f.t is not None
+    loss = min(-(1.0 - RAN_OUT_RATE_REL) * f.v * _running_h(f, t), max(f.s, 0.0))
+    if loss < ABOVE_OLD_MIN_FULL * full:
+        return False
+    slow = max(f.s - loss, 0.0)
+    radius_above = math.sqrt(max(z, 0.0) + core**2) - math.sqrt(slow + core**2)
+    return (z - slow > max(0.5 * loss, CHANGE_SIGMA * math.sqrt(f.p_ss + var_z))
+            and radius_above > CHANGE_MIN_MM)
 
 
 def _confirms(pending: tuple[str, float, float], z: float, var_z: float) -> bool:
@@ -340,12 +367,14 @@ def _fold(f: Filter, t: datetime, z: float, var_z: float, spec: BobbinSpec) -> U
 def replaced(f: Filter, at: datetime) -> Filter:
     """An operator recorded a bobbin change: the next reading starts a new series."""
     return Filter(last_rate=_running_rate(f), changes=f.changes + 1, outliers=f.outliers, series_start=at,
-                  seen_h=f.seen_h, down_h=f.down_h, stops=f.stops, machine_stood_since=f.machine_stood_since)
+                  seen_h=f.seen_h, down_h=f.down_h, stops=f.stops, machine_stood_since=f.machine_stood_since,
+                  mes_seen=f.mes_seen)
 
 
 def machine_state(f: Filter, running: bool, since: datetime) -> Filter:
     """The MES says the loom runs (or stands) since ``since``. A stand holds the forecast still; when the loom
     runs again, the hours it stood after the last reading are skipped by the running prediction."""
+    f = replace(f, mes_seen=True)
     if not running:
         if f.machine_stood_since is not None and f.machine_stood_since <= since:
             return f  # already standing since earlier
@@ -458,7 +487,7 @@ def to_json(f: Filter) -> dict[str, object]:
         "stood_since": f.stood_since.isoformat() if f.stood_since else None, "seen_h": f.seen_h,
         "down_h": f.down_h, "stops": f.stops,
         "machine_stood_since": f.machine_stood_since.isoformat() if f.machine_stood_since else None,
-        "hold_h": f.hold_h, "learned": f.learned,
+        "hold_h": f.hold_h, "learned": f.learned, "mes_seen": f.mes_seen,
     }
 
 
@@ -494,4 +523,5 @@ def from_json(data: dict[str, object] | None) -> Filter:
         stood_since=when("stood_since"), seen_h=optional("seen_h"), down_h=optional("down_h"),
         stops=int(optional("stops")), machine_stood_since=when("machine_stood_since"), hold_h=optional("hold_h"),
         learned=int(optional("learned")) if "learned" in data else int(num("readings")),
+        mes_seen=bool(data.get("mes_seen", False)),
     )
