@@ -284,3 +284,11 @@ def test_with_the_mes_a_patrol_s_usual_gap_never_makes_a_change_of_a_level_a_lit
     reading a little above the falling level (here 12 min later at the old level, 0.1 of a package less than
     the loom should have drawn) and the next in line are not a change."""
     assert "bobbin_change" not in _mes_gap_events(True, [(0.7, 0.65), (0.8, 0.6)])
+
+
+def test_a_second_swap_within_one_gap_is_found_with_the_loom_s_last_rate() -> None:
+    """A fast loom (a package an hour): a swap read at once, then the robot away 84 min. The new bobbin, one
+    reading old, has no rate of its own, but its loom's was known a reading ago: at the slow end of it the new
+    bobbin ran out in the gap, so a reading at 0.6 of a package is a third bobbin, confirmed by the next."""
+    events = _fast_loom_then_gap([(0.6, 1.0), (2.0, 0.6), (2.1, 0.5)])
+    assert events[6:] == ["bobbin_change", "pending", "bobbin_change"]

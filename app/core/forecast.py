@@ -108,6 +108,7 @@ class Filter:
     # The MES has reported this loom's state: hours the loom ran between readings are then known, not guessed
     # (a stop hidden between visits can no longer explain a level the running loom could not have left).
     mes_seen: bool = False
+    last_rate_known: bool = False  # last_rate was known within RAN_OUT_RATE_REL (see _known_rate)
 
 
 @dataclass(frozen=True)
@@ -133,6 +134,13 @@ def _running_rate(f: Filter) -> float | None:
     return f.v if f.readings >= MIN_READINGS else f.last_rate
 
 
+def _running_rate_known(f: Filter) -> bool:
+    """Whether ``_running_rate`` (the next series' prior) is known within ``RAN_OUT_RATE_REL``."""
+    if f.readings >= MIN_READINGS:
+        return f.learned >= 1 and f.v < 0 and math.sqrt(f.p_vv) <= RAN_OUT_RATE_REL * -f.v
+    return f.last_rate_known and f.last_rate is not None
+
+
 def _restart(f: Filter, t: datetime, z: float, var_z: float, change: bool) -> Filter:
     prior_rate = _running_rate(f)
     v0 = prior_rate if prior_rate is not None else 0.0
@@ -140,7 +148,7 @@ def _restart(f: Filter, t: datetime, z: float, var_z: float, change: bool) -> Fi
     return Filter(t=t, s=z, v=v0, p_ss=var_z, p_sv=0.0, p_vv=p_vv, readings=1, series_start=t,
                   last_rate=prior_rate, changes=f.changes + int(change), outliers=f.outliers,
                   seen_h=f.seen_h, down_h=f.down_h, stops=f.stops, machine_stood_since=f.machine_stood_since,
-                  mes_seen=f.mes_seen)
+                  mes_seen=f.mes_seen, last_rate_known=_running_rate_known(f))
 
 
 def _predict(f: Filter, t: datetime) -> tuple[float, float, float, float, float]:
@@ -209,28 +217,37 @@ def _drawn_from(f: Filter, at: str, pz: float, pvar: float, t: datetime, z: floa
     a gap (the robot charging) in which the loom, at its well-known rate, would have emptied the old bobbin,
     and with the next reading exactly where the risen one is after the loom drew at that rate. (Without the
     gap condition this caught a few more late-read swaps but doubled the false changes.)"""
-    if f.t is None or not _rate_known(f):
+    v = _known_rate(f)
+    if f.t is None or v is None:
         return False
     pending_at = datetime.fromisoformat(at)
     gap = max((pending_at - f.t).total_seconds() / 3600.0, 0.0)
     no_rise = pz - f.s <= CHANGE_SIGMA * math.sqrt(f.p_ss + pvar)  # set by _ran_out_unseen, not by a rise
-    if f.s + f.v * gap > 0 and not (f.mes_seen and no_rise and _above_old(f, pending_at, pz, pvar, full, core)):
+    if f.s + v * gap > 0 and not (f.mes_seen and no_rise and _above_old(f, v, pending_at, pz, pvar, full, core)):
         return False  # the old bobbin, running, would still hold yarn: a standing loom explains the level
     dt = max((t - pending_at).total_seconds() / 3600.0, 0.0)
-    tol = 3.0 * math.sqrt(pvar + var_z + (dt * RAN_OUT_RATE_REL * f.v) ** 2)
-    drawn_to = abs(z - (pz + f.v * dt)) < tol  # where the risen one is after the loom drew at its rate
+    tol = 3.0 * math.sqrt(pvar + var_z + (dt * RAN_OUT_RATE_REL * v) ** 2)
+    drawn_to = abs(z - (pz + v * dt)) < tol  # where the risen one is after the loom drew at its rate
     if not _holds_yarn(z, var_z, full):
         # A bare core reads like anything drawn down to nothing, an upward outlier on an empty spindle too. It
         # confirms only a rise that was a new bobbin beyond doubt: the gap before it was long enough to draw a
         # full package down to it (at the fast end of the rate), and the loom has drawn it to the core since.
-        emptied = pz + (1.0 - RAN_OUT_RATE_REL) * f.v * dt < 0
-        return (drawn_to or emptied) and full + (1.0 + RAN_OUT_RATE_REL) * f.v * _running_h(f, pending_at) < pz
+        emptied = pz + (1.0 - RAN_OUT_RATE_REL) * v * dt < 0
+        return (drawn_to or emptied) and full + (1.0 + RAN_OUT_RATE_REL) * v * _running_h(f, pending_at) < pz
     return drawn_to
 
 
-def _rate_known(f: Filter) -> bool:
-    """A series with a running rate learned from at least one interval and known within ``RAN_OUT_RATE_REL``."""
-    return f.learned >= 1 and f.v < 0 and math.sqrt(f.p_vv) <= RAN_OUT_RATE_REL * -f.v
+def _known_rate(f: Filter) -> float | None:
+    """The running rate where it is known within ``RAN_OUT_RATE_REL``: the series' own, learned from at least
+    one interval; or, before the series has learned its own from two, the loom's last (``last_rate``) where
+    that was so known. A fast loom can empty a new bobbin and take a third within one charging gap: the series
+    then one reading old has no rate of its own, but its loom's is the one it had a reading ago (same yarn,
+    same package: the same mm^2/h). None otherwise."""
+    if f.learned >= 1 and f.v < 0 and math.sqrt(f.p_vv) <= RAN_OUT_RATE_REL * -f.v:
+        return f.v
+    if f.learned < 2 and f.last_rate_known and f.last_rate is not None and f.last_rate < 0:
+        return f.last_rate
+    return None
 
 
 def _holds_yarn(z: float, var_z: float, full: float) -> bool:
@@ -257,14 +274,15 @@ def _ran_out_unseen(f: Filter, t: datetime, z: float, var_z: float, full: float,
     A stop hidden in the gap explains the same level, and the next reading too; the MES's word on the loom's
     stops takes that out (``_running_h``). Without it this trades a few false changes for half the missed
     ones (the forecasting benchmark, seed 5: 23 -> 16 missed, 31 -> 34 false; seed 6: 14 -> 8, 36 -> 43)."""
-    if f.t is None or not _rate_known(f) or not _holds_yarn(z, var_z, full):
+    v = _known_rate(f)
+    if f.t is None or v is None or not _holds_yarn(z, var_z, full):
         return False  # no rate to say the old bobbin ran out, or a bare core (or too noisy to say it is not)
     # Even at the slow end of the rate (speeds drift by up to 8 %), the old bobbin ran empty in the interval.
-    ran_out = f.s + (1.0 - RAN_OUT_RATE_REL) * f.v * _running_h(f, t) < 0
-    return ran_out or (f.mes_seen and _above_old(f, t, z, var_z, full, core))
+    ran_out = f.s + (1.0 - RAN_OUT_RATE_REL) * v * _running_h(f, t) < 0
+    return ran_out or (f.mes_seen and _above_old(f, v, t, z, var_z, full, core))
 
 
-def _above_old(f: Filter, t: datetime, z: float, var_z: float, full: float, core: float) -> bool:
+def _above_old(f: Filter, v: float, t: datetime, z: float, var_z: float, full: float, core: float) -> bool:
     """With the MES's word on the loom's stops: a reading that shows less than half of what the old bobbin must
     have lost in the hours the loom ran, even at the slow end of its rate, where that is a good part of a
     package. A new bobbin drawn down to about the old one's last level while the robot charged shows no rise,
@@ -275,7 +293,7 @@ def _above_old(f: Filter, t: datetime, z: float, var_z: float, full: float, core
     over the line (seed 6: 18 -> 33 false changes). Above by ``CHANGE_SIGMA`` and ``CHANGE_MIN_MM`` of radius
     too, as a rise must be."""
     assert f.t is not None
-    loss = min(-(1.0 - RAN_OUT_RATE_REL) * f.v * _running_h(f, t), max(f.s, 0.0))
+    loss = min(-(1.0 - RAN_OUT_RATE_REL) * v * _running_h(f, t), max(f.s, 0.0))
     if loss < ABOVE_OLD_MIN_FULL * full:
         return False
     slow = max(f.s - loss, 0.0)
@@ -368,7 +386,7 @@ def replaced(f: Filter, at: datetime) -> Filter:
     """An operator recorded a bobbin change: the next reading starts a new series."""
     return Filter(last_rate=_running_rate(f), changes=f.changes + 1, outliers=f.outliers, series_start=at,
                   seen_h=f.seen_h, down_h=f.down_h, stops=f.stops, machine_stood_since=f.machine_stood_since,
-                  mes_seen=f.mes_seen)
+                  mes_seen=f.mes_seen, last_rate_known=_running_rate_known(f))
 
 
 def machine_state(f: Filter, running: bool, since: datetime) -> Filter:
@@ -487,7 +505,7 @@ def to_json(f: Filter) -> dict[str, object]:
         "stood_since": f.stood_since.isoformat() if f.stood_since else None, "seen_h": f.seen_h,
         "down_h": f.down_h, "stops": f.stops,
         "machine_stood_since": f.machine_stood_since.isoformat() if f.machine_stood_since else None,
-        "hold_h": f.hold_h, "learned": f.learned, "mes_seen": f.mes_seen,
+        "hold_h": f.hold_h, "learned": f.learned, "mes_seen": f.mes_seen, "last_rate_known": f.last_rate_known,
     }
 
 
@@ -523,5 +541,5 @@ def from_json(data: dict[str, object] | None) -> Filter:
         stood_since=when("stood_since"), seen_h=optional("seen_h"), down_h=optional("down_h"),
         stops=int(optional("stops")), machine_stood_since=when("machine_stood_since"), hold_h=optional("hold_h"),
         learned=int(optional("learned")) if "learned" in data else int(num("readings")),
-        mes_seen=bool(data.get("mes_seen", False)),
+        mes_seen=bool(data.get("mes_seen", False)), last_rate_known=bool(data.get("last_rate_known", False)),
     )
