@@ -284,7 +284,8 @@ def test_a_box_searched_again_grown_keeps_only_its_own_spindle(true_calibration)
     box = Roi(left_edge, y, min(2 * w, render.left.shape[1] - left_edge), h)
     outcome = measure_rois(render.left, render.right, true_calibration, [box])[0]
     assert isinstance(outcome, NoBobbinError), outcome
-    assert "ROI grown by 20%: the bobbin found there (62.0 mm)" in str(outcome), outcome
+    assert "ROI grown by 20%" in str(outcome), outcome
+    assert "the bobbin found there (62.0 mm) has its axis" in str(outcome), outcome
     assert "outside the box given" in str(outcome), outcome
 
 
@@ -306,3 +307,26 @@ def test_a_box_set_a_third_of_a_package_aside_measures_its_bobbin(true_calibrati
     assert isinstance(outcome, BobbinMeasurement), outcome
     assert abs(outcome.radius_mm - 62.0) < PIPELINE_LAB_MM, (outcome.radius_mm, outcome.flags)
     assert outcome.roi == (box.x, box.y, box.w, box.h)
+
+
+@pytest.mark.parametrize(("radius", "distance", "seed"), [
+    (109.68515741491001, 528.3588171952176, 2002),  # a 106.7 mm bobbin cut by the bottom border: stub read 23.7 mm
+    (93.67461463802904, 561.3102836733433, 2182),  # a 72.9 mm bobbin cut by the top border: stub read 22.0 mm
+])
+def test_a_box_never_reads_a_narrow_short_outline_without_a_core_as_the_package(true_calibration, radius: float,
+                                                                                distance: float, seed: int) -> None:
+    """Workshop renders (of 72, bench_scene seeds 200-223; docs/measurement.md 2a item 9) where a bobbin's box is
+    cut by the image border and the package's outline does not close: its core stub was measured as the package,
+    flagged only core_not_visible and low_match_score. Every box of the frame now gives its package within 1 mm,
+    or no reading, or a reading flagged unsound."""
+    from app.core.vision.measure import BobbinMeasurement, measure_rois
+    from app.core.vocabulary import UNSOUND
+    from app.simulation.synth import bobbin_roi
+
+    scene, imaging = bench_scene("workshop", radius, distance, seed=seed)
+    render = render_stereo(true_calibration, scene, imaging)
+    rois = [Roi(*bobbin_roi(b, true_calibration)) for b in scene.bobbins]
+    outcomes = measure_rois(render.left, render.right, true_calibration, rois)
+    for bobbin, outcome in zip(scene.bobbins, outcomes, strict=True):
+        if isinstance(outcome, BobbinMeasurement) and not set(outcome.flags) & set(UNSOUND):
+            assert abs(outcome.radius_mm - bobbin.package_radius_mm) < 1.0, (outcome, bobbin.package_radius_mm)

@@ -704,25 +704,68 @@ def _prepare(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCal
 # in a grown box instead of 20, 1527 ms, and c000 is lost: the pairs tried are not where the time goes, the side
 # maps of the grown boxes and the right eye's search bands are).
 ROI_RETRY_GROWS = (0.1, 0.2)
-# ... and a reading found there that is narrower than this share of the box given must show its core tube: in
-# the box grown around a stacked bobbin cut by the image's top border, the package's pair no longer closed
-# cleanly and its core stub was read as the package (21.8 mm for 107.7 mm, 121 px of a 725 px box; bench.speed
-# frame 8). A box is drawn for a full package; a nearly empty one fills a quarter of it, and still shows its core.
-RETRY_MIN_WIDTH_SHARE = 0.3
+# A reading in a box that is narrow (under this share of the box's width), short (under this share of its
+# height) and shows no core tube is a core stub or a texture pair, not the spindle's package: on 72 renders of
+# the project's renderer (180 boxes, bench_scene seeds 200-223) seven boxes of bobbins cut by the image border,
+# stacked or hidden in part read their stub as the package (10.7-23.7 mm for 37.5-111.5 mm), flagged only
+# core_not_visible and low_match_score. A box is drawn for a full package: a nearly empty one fills a quarter of
+# its width and still shows its core, and a bare spindle's tube (an empty one, read at its core radius, as it
+# should be) runs the box's height. Where the box reaches the image border (within ``border_px``) it is cut and
+# its height says nothing: there narrow and coreless is enough (a bare spindle there gives no reading).
+STUB_WIDTH_SHARE, STUB_HEIGHT_SHARE = 0.3, 0.5
+
+
+def _box_stands(base: Callable[[BobbinMeasurement, MeasureOptions], None], roi: Roi, calib: StereoCalibration,
+                inside: bool = False) -> Callable[[BobbinMeasurement, MeasureOptions], None]:
+    """``base``, and then the rules of a spindle's box ``roi``: no core stub or texture pair for a package
+    (``STUB_WIDTH_SHARE``); with ``inside`` (a grown box's find, a second guess), the axis inside the box and one
+    more sign that this is the spindle's bobbin: its core tube, or a distance in the working range (on a render
+    whose box is cut by the image's right border, the box grown by 10 % paired a texture line with a side at
+    382 mm: 20.8 mm for a 98.3 mm bobbin at 618 mm, eyes agreeing, sides straight)."""
+    assert calib.image_size is not None
+    image_w, image_h = calib.image_size
+
+    def stands(m: BobbinMeasurement, options: MeasureOptions) -> None:
+        base(m, options)
+        if inside:
+            u, v = _axis_pixel(m, calib)
+            if not roi.contains(u, v):
+                raise NoBobbinError(f"the bobbin found there ({m.radius_mm:.1f} mm) has its axis at {u:.0f},{v:.0f}, "
+                                    "outside the box given (a neighbour)")
+            if Flag.CORE_NOT_VISIBLE in m.flags and Flag.OUTSIDE_WORKING_RANGE in m.flags:
+                raise NoBobbinError(f"the outline found there ({m.radius_mm:.1f} mm at {m.distance_mm:.0f} mm) shows "
+                                    "no core tube and lies outside the working range")
+        scale = calib.rect.focal_px / m.center_mm[2]
+        width_px, height_px = 2.0 * m.radius_mm * scale, (m.package_height_mm or 0.0) * scale
+        edge = options.border_px
+        cut = (roi.x <= edge or roi.y <= edge or roi.x + roi.w >= image_w - edge
+               or roi.y + roi.h >= image_h - edge)
+        if (Flag.CORE_NOT_VISIBLE in m.flags and width_px < STUB_WIDTH_SHARE * roi.w
+                and (cut or height_px < STUB_HEIGHT_SHARE * roi.h)):
+            raise NoBobbinError(f"the outline ({m.radius_mm:.1f} mm, {width_px:.0f} x {height_px:.0f} px in a "
+                                f"{roi.w} x {roi.h} box) is narrow and short and shows no core tube (a core stub, "
+                                "a texture pair)")
+
+    return stands
 
 
 def _measure_box(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], prep: _Prepared,
                  options: MeasureOptions, trace: Trace | None) -> BobbinMeasurement:
     """The spindle's bobbin in patrol box ``roi``: ``_measure_roi`` in the box, then in the box grown by each
-    of ``ROI_RETRY_GROWS``. A reading found in a grown box counts only where its axis lies inside the box
-    given: a grown box holds more of the neighbours, and a neighbour's reading under this spindle is worse
-    than none. It is a second guess, so a cell's reading there must hold as a side pair's does (both eyes
-    agree, a clean outline), not only be a plausible bobbin. The reading reports the box given."""
+    of ``ROI_RETRY_GROWS``, every reading held to the box's rules (``_box_stands``). A reading found in a grown
+    box counts only where its axis lies inside the box given: a grown box holds more of the neighbours, and a
+    neighbour's reading under this spindle is worse than none. It is a second guess, so a cell's reading there
+    must hold as a side pair's does (both eyes agree, a clean outline), not only be a plausible bobbin. The
+    reading reports the box given."""
+    calib = prep.calib
     try:
-        return _measure_roi(roi, left, right, prep, options, trace)
+        return _measure_roi(roi, left, right, prep, options, trace,
+                            cell_stands=_box_stands(_plausible_stands, roi, calib),
+                            pair_stands=_box_stands(_side_pair_stands, roi, calib))
     except NoBobbinError as exc:
         first = exc
     height, width = left.shape[:2]
+    again = _box_stands(_side_pair_stands, roi, calib, inside=True)
     tried, notes = {roi}, []
     for fraction in ROI_RETRY_GROWS:
         box = roi.grown(fraction, width, height)
@@ -733,19 +776,10 @@ def _measure_box(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
         if trace is not None:
             trace.box("left", (box.x, box.y, box.w, box.h), label, "roi")
         try:
-            m = _measure_roi(box, left, right, prep, options, trace, cell_stands=_side_pair_stands, reported=roi)
+            m = _measure_roi(box, left, right, prep, options, trace, cell_stands=again, pair_stands=again,
+                             reported=roi)
         except NoBobbinError as exc:
-            notes.append(f"{label}: {str(exc).split(': ', 1)[-1][:160]}")
-            continue
-        u, v = _axis_pixel(m, prep.calib)
-        if not roi.contains(u, v):
-            notes.append(f"{label}: the bobbin found there ({m.radius_mm:.1f} mm) has its axis at {u:.0f},{v:.0f}, "
-                         "outside the box given (a neighbour)")
-            continue
-        width_px = 2.0 * m.radius_mm * prep.calib.rect.focal_px / m.center_mm[2]
-        if width_px < RETRY_MIN_WIDTH_SHARE * roi.w and Flag.CORE_NOT_VISIBLE in m.flags:
-            notes.append(f"{label}: the outline found there ({m.radius_mm:.1f} mm, {width_px:.0f} px of the box's "
-                         f"{roi.w}) is narrow and shows no core tube (a core stub, a texture pair)")
+            notes.append(f"{label}: {str(exc).split(': ', 1)[-1][:400]}")
             continue
         if trace is not None:
             trace.note(f"{label}: measured there, its axis inside the box given")
