@@ -33,13 +33,12 @@ from typing import Any
 import cv2
 import numpy as np
 
-from app.core import vocabulary
 from app.core.vision.errors import VisionError
 from app.core.vision.localise import Roi
 from app.core.vision.measure import measure_rois
+from app.core.vocabulary import UNSOUND  # a reading without these is "sound"
 from app.simulation.synth import Imaging, Scene, bench_scene, bobbin_roi, hbvcam_truth, render_stereo
 
-UNSOUND = frozenset(str(f) for f in vocabulary.UNSOUND)
 Change = Callable[[Scene, Imaging], tuple[Scene, Imaging]]
 
 

@@ -35,20 +35,18 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.core import vocabulary
 from app.core.vision.calibrate import calibrate_stereo
 from app.core.vision.camera import StereoCalibration, load_calibration
 from app.core.vision.errors import VisionError
 from app.core.vision.imageio import read_image
 from app.core.vision.localise import Roi
 from app.core.vision.measure import BobbinMeasurement, measure_rois, measure_stereo
+from app.core.vocabulary import UNSOUND  # a reading without these is "sound"
 
 DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "foreign-stereo"
 IN_RANGE = (540.0, 680.0)  # the sample's in_working_range flag
 # Flags that put the reading itself in doubt; a reading with none of them is trusted downstream.
 DOUBT = frozenset({"shape_inconsistent", "left_right_disagree", "low_match_score"})
-# Flags that say the geometry itself failed; a reading without them is "sound" (tests/test_foreign.py).
-UNSOUND = frozenset(str(f) for f in vocabulary.UNSOUND)
 
 
 def grown(roi: list[int], fraction: float, size: tuple[int, int]) -> Roi:

@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 import pytest
 
-from app.core import vocabulary
+from app.core.vocabulary import UNSOUND  # a reading without these is "sound"
 from tests.conftest import SHARED
 from tests.tolerances import (
     FOREIGN_CORE_MEDIAN_MM,
@@ -41,7 +41,6 @@ from tests.tolerances import (
 )
 
 FOREIGN = SHARED / "data" / "foreign-stereo"
-UNSOUND = {str(f) for f in vocabulary.UNSOUND}
 
 
 def _cases() -> list[dict[str, Any]]:
