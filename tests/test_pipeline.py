@@ -315,7 +315,7 @@ def test_a_box_set_a_third_of_a_package_aside_measures_its_bobbin(true_calibrati
 ])
 def test_a_box_never_reads_a_narrow_short_outline_without_a_core_as_the_package(true_calibration, radius: float,
                                                                                 distance: float, seed: int) -> None:
-    """Workshop renders (of 72, bench_scene seeds 200-223; docs/measurement.md 2a item 9) where a bobbin's box is
+    """Workshop renders (of 72, bench_scene seeds 2000-2232; docs/measurement.md 2a item 9) where a bobbin's box is
     cut by the image border and the package's outline does not close: its core stub was measured as the package,
     flagged only core_not_visible and low_match_score. Every box of the frame now gives its package within 1 mm,
     or no reading, or a reading flagged unsound."""

@@ -157,6 +157,12 @@ class Eye:
         out = cv2.undistortPoints(pts, self.M, self.D, None, self.R, self.P, UNDISTORT_CRITERIA).reshape(-1, 2)
         return out[:, 0], out[:, 1]
 
+    def project(self, pts: FloatArray) -> FloatArray:
+        """Points (..., 3) of the left camera frame to raw pixels (..., 2) of this eye (distortion included)."""
+        pts = np.asarray(pts, np.float64)
+        uv = cv2.projectPoints(pts.reshape(-1, 1, 3), self.rvec, self.tvec, self.M, self.D)[0]
+        return np.asarray(uv.reshape(*pts.shape[:-1], 2), np.float64)
+
     def unrectify(self, x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Rectified pixel points (n,) back to the raw image (the inverse of ``rectify``)."""
         rays = np.linalg.solve(self.P[:, :3], np.vstack([x, y, np.ones_like(x)])).T @ self.R  # R^T r, row-wise

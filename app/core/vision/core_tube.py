@@ -103,8 +103,7 @@ def _generators(point: FloatArray, direction: FloatArray, radii_mm: FloatArray, 
 
 def columns_on_rows(pts: FloatArray, eye: Eye, rows: NDArray[np.int64]) -> FloatArray:
     """Raw column on each raw row of the curve that 3-D points (n, 3) project to in ``eye``."""
-    uv = cv2.projectPoints(pts.reshape(-1, 1, 3), eye.rvec, eye.tvec, eye.M, eye.D)[0].reshape(-1, 2)
-    return _columns_of(uv, rows)
+    return _columns_of(eye.project(pts.reshape(-1, 3)), rows)
 
 
 def _columns_of(uv: FloatArray, rows: NDArray[np.int64]) -> FloatArray:
@@ -213,8 +212,7 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
         for (e, rows, x0, _, start_within), steps in zip(stubs, step_maps, strict=True):
             if e not in projected:
                 gens, valid = _generators(axis_point_mm, axis_dir, candidates, eyes[e].centre_mm, half, 64)
-                uv = cv2.projectPoints(gens.reshape(-1, 1, 3), eyes[e].rvec, eyes[e].tvec, eyes[e].M,
-                                       eyes[e].D)[0].reshape(len(candidates), 2, -1, 2)
+                uv = eyes[e].project(gens.reshape(-1, 3)).reshape(len(candidates), 2, -1, 2)
                 projected[e] = (uv, valid)
             uv, valid = projected[e]
             cols = np.array([[_columns_of(uv[i, g], rows) for g in (0, 1)] for i in range(len(candidates))])

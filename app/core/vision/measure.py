@@ -593,7 +593,7 @@ def _window_search(left: NDArray[np.uint8], right: NDArray[np.uint8], prep: _Pre
             trace.box("left", (roi.x, roi.y, roi.w, roi.h), "window", "roi")
         try:
             found.append(_measure_roi(roi, left, right, prep, options, trace, cell_stands=_window_stands,
-                                      pair_stands=_window_stands, report_roi=False))
+                                      pair_stands=_window_stands, reported=None))
         except MethodError:
             continue  # no baseline reading in that window; the geometric search above already reported none
         except NoBobbinError as exc:
@@ -706,7 +706,7 @@ def _prepare(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCal
 ROI_RETRY_GROWS = (0.1, 0.2)
 # A reading in a box that is narrow (under this share of the box's width), short (under this share of its
 # height) and shows no core tube is a core stub or a texture pair, not the spindle's package: on 72 renders of
-# the project's renderer (180 boxes, bench_scene seeds 200-223) seven boxes of bobbins cut by the image border,
+# the project's renderer (180 boxes, bench_scene seeds 2000-2232) seven boxes of bobbins cut by the image border,
 # stacked or hidden in part read their stub as the package (10.7-23.7 mm for 37.5-111.5 mm), flagged only
 # core_not_visible and low_match_score. A box is drawn for a full package: a nearly empty one fills a quarter of
 # its width and still shows its core, and a bare spindle's tube (an empty one, read at its core radius, as it
@@ -761,7 +761,7 @@ def _measure_box(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     try:
         return _measure_roi(roi, left, right, prep, options, trace,
                             cell_stands=_box_stands(_plausible_stands, roi, calib),
-                            pair_stands=_box_stands(_side_pair_stands, roi, calib))
+                            pair_stands=_box_stands(_side_pair_stands, roi, calib), reported=roi)
     except NoBobbinError as exc:
         first = exc
     height, width = left.shape[:2]
@@ -791,22 +791,19 @@ def _measure_box(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
 
 def _axis_pixel(m: BobbinMeasurement, calib: StereoCalibration) -> tuple[float, float]:
     """Where reading ``m``'s axis point (mid-height, left camera frame) lies in the raw left image."""
-    eye = calib.eyes()[0]
-    uv = cv2.projectPoints(np.array([m.center_mm], np.float64).reshape(1, 1, 3), eye.rvec, eye.tvec, eye.M,
-                           eye.D)[0].reshape(2)
-    return float(uv[0]), float(uv[1])
+    u, v = calib.eyes()[0].project(np.array(m.center_mm, np.float64))
+    return float(u), float(v)
 
 
 def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], prep: _Prepared,
                  options: MeasureOptions, trace: Trace | None = None,
                  cell_stands: Callable[[BobbinMeasurement, MeasureOptions], None] = _plausible_stands,
                  pair_stands: Callable[[BobbinMeasurement, MeasureOptions], None] = _side_pair_stands,
-                 report_roi: bool = True, reported: Roi | None = None) -> BobbinMeasurement:
+                 *, reported: Roi | None) -> BobbinMeasurement:
     """The best bobbin in ``roi``: cells first, each held to ``cell_stands``, then side pairs, held to
     ``pair_stands``; ``NoBobbinError`` with every candidate's reason where none stands. The reading's ``roi`` is
-    ``reported`` or the box searched (a spindle's), or with ``report_roi`` False the package's own box (a whole
-    frame's window)."""
-    given = (reported or roi) if report_roi else None
+    ``reported`` (the spindle's box), or with ``reported`` None the package's own box (a whole frame's window)."""
+    given = reported
     # The same bobbin in the right eye lies along the same rows, shifted left by its disparity.
     right_cands = locate_bobbins(right, prep.template, roi=epipolar_band(roi, prep.calib, options.search_range_mm),
                                  min_score=0.5 * options.min_match_score)
