@@ -134,10 +134,15 @@ def _running_rate(f: Filter) -> float | None:
     return f.v if f.readings >= MIN_READINGS else f.last_rate
 
 
+def _own_rate_known(f: Filter) -> bool:
+    """Whether the series has learned its rate from at least one interval, within ``RAN_OUT_RATE_REL``."""
+    return f.learned >= 1 and f.v < 0 and math.sqrt(f.p_vv) <= RAN_OUT_RATE_REL * -f.v
+
+
 def _running_rate_known(f: Filter) -> bool:
     """Whether ``_running_rate`` (the next series' prior) is known within ``RAN_OUT_RATE_REL``."""
     if f.readings >= MIN_READINGS:
-        return f.learned >= 1 and f.v < 0 and math.sqrt(f.p_vv) <= RAN_OUT_RATE_REL * -f.v
+        return _own_rate_known(f)
     return f.last_rate_known and f.last_rate is not None
 
 
@@ -180,7 +185,7 @@ def observe(f: Filter, r: Reading, spec: BobbinSpec) -> Update:
     # falling prediction while the loom stands (so a stopped loom's flat readings never look like one).
     rise = z - f.s
     radius_jump = r.radius_mm - math.sqrt(max(f.s, 0.0) + core**2)
-    if rise > CHANGE_SIGMA * math.sqrt(f.p_ss + var_z) and radius_jump > CHANGE_MIN_MM:
+    if _rises(f, z, var_z) and radius_jump > CHANGE_MIN_MM:
         if z >= UNMISTAKABLE_FULL * full and rise >= UNMISTAKABLE_RISE * full:
             before = math.sqrt(max(f.s, 0.0) + core**2)
             return Update(_restart(replace(f, pending=None), r.measured_at, z, var_z, change=True), True,
@@ -198,6 +203,11 @@ def observe(f: Filter, r: Reading, spec: BobbinSpec) -> Update:
             return _pending_confirmed(f, r.measured_at, z, var_z, spec, core)
         f = replace(f, pending=None, outliers=f.outliers + 1)  # the reading before rose alone: an outlier
     return _fold(f, r.measured_at, z, var_z, spec)
+
+
+def _rises(f: Filter, z: float, var_z: float) -> bool:
+    """Whether ``z`` stands above the last level by ``CHANGE_SIGMA`` (the level's and the reading's noise)."""
+    return z - f.s > CHANGE_SIGMA * math.sqrt(f.p_ss + var_z)
 
 
 def _pending_confirmed(f: Filter, t: datetime, z: float, var_z: float, spec: BobbinSpec, core: float) -> Update:
@@ -222,7 +232,7 @@ def _drawn_from(f: Filter, at: str, pz: float, pvar: float, t: datetime, z: floa
         return False
     pending_at = datetime.fromisoformat(at)
     gap = max((pending_at - f.t).total_seconds() / 3600.0, 0.0)
-    no_rise = pz - f.s <= CHANGE_SIGMA * math.sqrt(f.p_ss + pvar)  # set by _ran_out_unseen, not by a rise
+    no_rise = not _rises(f, pz, pvar)  # set by _ran_out_unseen, not by a rise
     if f.s + v * gap > 0 and not (f.mes_seen and no_rise and _above_old(f, v, pending_at, pz, pvar, full, core)):
         return False  # the old bobbin, running, would still hold yarn: a standing loom explains the level
     dt = max((t - pending_at).total_seconds() / 3600.0, 0.0)
@@ -243,7 +253,7 @@ def _known_rate(f: Filter) -> float | None:
     that was so known. A fast loom can empty a new bobbin and take a third within one charging gap: the series
     then one reading old has no rate of its own, but its loom's is the one it had a reading ago (same yarn,
     same package: the same mm^2/h). None otherwise."""
-    if f.learned >= 1 and f.v < 0 and math.sqrt(f.p_vv) <= RAN_OUT_RATE_REL * -f.v:
+    if _own_rate_known(f):
         return f.v
     if f.learned < 2 and f.last_rate_known and f.last_rate is not None and f.last_rate < 0:
         return f.last_rate
