@@ -99,10 +99,18 @@ def _check(outcomes: dict[str, Any], minimum: int, minimum_sound: int) -> None:
             assert str(m), f"{k}: a failure must say why"
 
 
+# The three ways of measuring the sample each take minutes on this 2-core machine (most of it in the boxes that give
+# nothing, searched three times): each has its own xdist group, so that they run side by side, not one after another
+# on one process (conftest.py would put the whole module in one group).
+TIGHT, PATROL, WHOLE = (pytest.mark.xdist_group(f"foreign-{name}") for name in ("tight", "patrol", "whole"))
+
+
+@TIGHT
 def test_foreign_sample_tight_roi(tight: dict[str, Any]) -> None:
     _check(tight, FOREIGN_MIN_MEASURED_TIGHT, FOREIGN_MIN_SOUND_TIGHT)
 
 
+@TIGHT
 def test_foreign_sample_cores_tight_roi(tight: dict[str, Any]) -> None:
     """The core tube shows in every frame: measured in most readings, each near the truth."""
     from app.core.vision.errors import VisionError
@@ -117,6 +125,7 @@ def test_foreign_sample_cores_tight_roi(tight: dict[str, Any]) -> None:
     assert abs(median) <= FOREIGN_CORE_MEDIAN_MM, f"median core error {median:+.3f} mm: {cores}"
 
 
+@PATROL
 def test_foreign_sample_patrol_roi(patrol: dict[str, Any]) -> None:
     _check(patrol, FOREIGN_MIN_MEASURED_PATROL, FOREIGN_MIN_SOUND_PATROL)
 
@@ -144,6 +153,7 @@ def whole(foreign_calibration) -> dict[str, Any]:
     return out
 
 
+@WHOLE
 def test_foreign_sample_whole_frame(whole: dict[str, Any]) -> None:
     """Without a box: the target is found in most frames, within the same tolerances; a bobbin that is none of
     the frame's is never reported sound."""
@@ -163,6 +173,7 @@ def test_foreign_sample_whole_frame(whole: dict[str, Any]) -> None:
     assert not any(false_sound.values()), f"sound readings of no bobbin in the frame: {false_sound}"
 
 
+@PATROL
 def test_foreign_failure_names_the_stage(foreign_calibration) -> None:
     """A box around bare wall: the error says that neither localiser found a package there."""
     from app.core.vision.errors import NoBobbinError

@@ -253,3 +253,38 @@ def test_kept_sides_are_the_numpy_choice() -> None:
         got = [(cand[k, 0], m, int(cand[k, 2]), int(cand[k, 3]), s)
                for k, s, m in zip(keep, support, x_mid, strict=True)]
         assert got == want and len(want) >= 3
+
+
+def _numpy_longest_runs(filled: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``sides._longest_runs`` before issue 11: at each row, the run so far is the distance to the last False row."""
+    h, _w = filled.shape
+    rows = np.arange(h)[:, None]
+    last_false = np.maximum.accumulate(np.where(filled, -1, rows), axis=0)
+    run = np.where(filled, rows - last_false, 0)
+    return run.max(axis=0).astype(np.int64), np.argmax(run, axis=0).astype(np.int64)
+
+
+def test_longest_runs_are_the_numpy_runs() -> None:
+    """Random columns with runs of every length, ties between equally long runs, empty and full columns."""
+    from app.core.vision.kernels import longest_runs
+
+    rng = np.random.default_rng(11)
+    filled = rng.random((150, 300)) < np.linspace(0.0, 1.0, 300)[None, :] ** 0.3
+    filled[:, 0] = False
+    filled[:, 1] = True
+    filled[:, 2] = [r % 10 < 5 for r in range(150)]  # equally long runs: the first counts
+    got, want = longest_runs(filled), _numpy_longest_runs(filled)
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+    assert got[1][2] == 4 and got[0][0] == 0 and got[0][1] == 150 and len(set(got[0].tolist())) > 20
+
+
+def test_end_closures_are_end_closure_of_each_pair() -> None:
+    from app.core.vision.kernels import end_closure, end_closures
+
+    rng = np.random.default_rng(3)
+    along = (rng.random((60, 80)) * 4.0).astype(np.float32)
+    xl, xr = rng.uniform(-5, 50, 40), rng.uniform(20, 90, 40)
+    y_end = rng.integers(-3, 63, 40).astype(np.int64)
+    got = end_closures(along, xl, xr, y_end, 2.5, 0.45)
+    assert got.tolist() == [end_closure(along, a, b, int(y), 2.5, 0.45) for a, b, y in zip(xl, xr, y_end, strict=True)]
+    assert (got > 0).sum() > 5

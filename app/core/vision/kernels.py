@@ -14,8 +14,10 @@ arithmetic (docs/measurement.md, "Speed"). Three loops carry it and compile to p
 And ``median``: ``np.median`` of a 1-D array costs 30-50 us of dispatch whatever its length, and a bobbin
 asks for about 250 of them (line fits, RANSAC thresholds, straightness probes). For the side-pair localiser
 (``sides``, ``side_pairs``), which runs once per try of a box where no closed cell stands: ``end_closure``
-(the end-face curve search, thousands of calls per box) and ``kept_sides`` (the choice among a map's
-candidate lines, with the near-coincidence test against every side kept).
+(the end-face curve search, thousands of calls per box), ``kept_sides`` (the choice among a map's
+candidate lines, with the near-coincidence test against every side kept) and ``longest_runs`` (per column of
+every slope's sheared map, the longest run of rows on the line: numpy needed five passes over a (rows,
+41 x columns) array for it).
 
 Each computes exactly what the numpy code it replaced did, in the same order of operations (the tests
 compare them on random input). The first call on a machine compiles them (about 3-4 s; ``warm_up``), and
@@ -181,6 +183,8 @@ def warm_up() -> None:
     median(np.arange(5.0))
     end_closure(img, 1.0, 7.0, 4, 2.5, 0.45)
     kept_sides(img > 0, np.zeros(2), np.ones(2), np.zeros(2, np.int64), np.full(2, 7, np.int64), 3.5, 4, 60)
+    longest_runs(img > 0)
+    end_closures(img, np.ones(1), np.full(1, 7.0), np.full(1, 4, np.int64), 2.5, 0.45)
 
 
 @njit(cache=True)
@@ -273,3 +277,34 @@ def kept_sides(wide: NDArray[np.bool_], slopes: FloatArray, x_c: FloatArray, y0s
         x_mid[count] = x_c[c] + slopes[c] * (0.5 * (y0s[c] + y1s[c]) - yc)
         count += 1
     return keep[:count], support[:count], x_mid[:count]
+
+
+@njit(cache=True)
+def longest_runs(filled: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Per column of ``filled`` (H, W): (length, last row) of the longest run of True, the first such run where
+    several are as long; (0, 0) for a column without one. Rows outer, so that the array is read in memory
+    order."""
+    h, w = filled.shape
+    length = np.zeros(w, np.int64)
+    end = np.zeros(w, np.int64)
+    run = np.zeros(w, np.int64)
+    for r in range(h):
+        for c in range(w):
+            if filled[r, c]:
+                run[c] += 1
+                if run[c] > length[c]:
+                    length[c] = run[c]
+                    end[c] = r
+            else:
+                run[c] = 0
+    return length, end
+
+
+@njit(cache=True)
+def end_closures(along: NDArray[np.float32], xl: FloatArray, xr: FloatArray, y_end: NDArray[np.int64], factor: float,
+                 reach: float) -> FloatArray:
+    """``end_closure`` of many pairs in one call: a box's side search asks for thousands."""
+    out = np.empty(len(xl))
+    for k in range(len(xl)):
+        out[k] = end_closure(along, xl[k], xr[k], y_end[k], factor, reach)
+    return out

@@ -17,7 +17,9 @@ Localisation only has to be right to a few pixels; the precise silhouette comes 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 
@@ -181,7 +183,14 @@ class Region:
     """A cell of the edge map in full-resolution raw pixels: bounding box and filled mask inside it."""
 
     bbox: tuple[int, int, int, int]  # x, y, w, h
-    mask: NDArray[np.uint8]  # (h, w), 255 inside
+    # The filled mask (h, w), 255 inside, or how to draw it: a side pair's region is drawn only when first asked
+    # for, since of the hundreds of pairs in a right eye's search band a few are measured (issue 11).
+    fill: NDArray[np.uint8] | Callable[[], NDArray[np.uint8]]
+
+    @cached_property
+    def mask(self) -> NDArray[np.uint8]:
+        """(h, w), 255 inside."""
+        return self.fill() if callable(self.fill) else self.fill
 
     def row_extent(self) -> tuple[NDArray[np.int64], FloatArray, FloatArray]:
         """(rows, leftmost x, rightmost x) of the mask, raw image coordinates, rows that hold it."""

@@ -10,15 +10,19 @@ sides that run through nearly all their rows, an end face closing the pair, and 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.core.vision.kernels import end_closure
+from app.core.vision.kernels import end_closures
 from app.core.vision.localise import WORK_SCALE, Candidate, Region, Roi
 from app.core.vision.sides import TEXTURE_FACTOR, Side, find_sides, step_ratio, step_response
+
+FloatArray = NDArray[np.float64]
 
 MIN_PACKAGE_WIDTH_PX = 40  # full-resolution pixels: a 20 mm package radius at 1500 mm
 MAX_AXIS_SLOPE = 0.09  # dx/dy of the axis: 3 deg of roll, plus the perspective of a pitched camera
@@ -34,7 +38,7 @@ class Evidence:
 
     sides: float  # mean support of the two sides (rows with a step on the line)
     coverage: float  # the shared rows over the longer side's rows: a texture line pairs with a part only
-    ends: float  # the better-closed of the two end faces (``_end_closure``)
+    ends: float  # the better-closed of the two end faces (``_end_closures``)
     core: float  # 1 where a narrower coaxial pair (the core tube) stands above or below, else 0
 
     @property
@@ -72,34 +76,32 @@ class SideMaps:
         return cls(scale, across, np.ascontiguousarray(along))
 
 
-def _end_closure(maps: SideMaps, pair_left: Side, pair_right: Side, y_end: int, outward: int) -> float:
-    """How clearly an end face closes the pair, in [0, 1].
+def _end_closures(maps: SideMaps, xl: FloatArray, xr: FloatArray, y_end: NDArray[np.int64]) -> FloatArray:
+    """How clearly an end face closes each pair, in [0, 1]: the pair whose sides stand at columns ``xl[k]`` and
+    ``xr[k]`` on row ``y_end[k]`` (reduced pixels).
 
     The end's outline is ``y = y_end + sign b sqrt(1 - t^2)`` across the width (t: -1 at one side, +1 at
     the other; b: the end's apparent height, 0 ... END_REACH x width; either sign: an end seen from
     above or below). For each curve, the fraction of columns with a step across the column within a
     pixel of it; the best curve is then compared with the texture's own density of such steps around
     the end, so that busy texture does not close a pair by chance: (best - density) / (1 - density).
+    Compiled, all pairs in one call (issue 11).
     """
-    xl, xr = float(pair_left.x_at(y_end)), float(pair_right.x_at(y_end))
-    return float(end_closure(maps.along, xl, xr, int(y_end), TEXTURE_FACTOR, END_REACH))  # compiled (issue 11)
+    return end_closures(maps.along, np.ascontiguousarray(xl, np.float64), np.ascontiguousarray(xr, np.float64),
+                        np.ascontiguousarray(y_end, np.int64), TEXTURE_FACTOR, END_REACH)
 
 
 def _pairs(sides: list[Side], maps: SideMaps, min_rows: int) -> list[_Pair]:
     """Every pair of sides that can be one package's silhouette on the rows they share (at least
     ``MIN_OVERLAP`` of the shorter side's and ``min_rows``)."""
-    pairs = []
-    for a in sides:
-        for b in sides:
-            if b is a or b.x_mid <= a.x_mid:
-                continue
-            y0, y1 = max(a.y0, b.y0), min(a.y1, b.y1)
-            if y1 - y0 + 1 < max(min_rows, MIN_OVERLAP * min(a.length, b.length)):
-                continue
-            pair = _pair(a, b, y0, y1, (y1 - y0 + 1) / max(a.length, b.length), sides, maps)
-            if pair is not None:
-                pairs.append(pair)
-    return pairs
+    arr = _SideArrays.of(sides)
+    a, b = np.nonzero(arr.x_mid[None, :] > arr.x_mid[:, None])  # a left of b; row-major: a outer, b inner
+    y0, y1 = np.maximum(arr.y0[a], arr.y0[b]), np.minimum(arr.y1[a], arr.y1[b])
+    length = arr.y1 - arr.y0 + 1
+    shared = y1 - y0 + 1
+    keep = shared >= np.maximum(min_rows, MIN_OVERLAP * np.minimum(length[a], length[b]))
+    a, b, y0, y1 = a[keep], b[keep], y0[keep], y1[keep]
+    return _paired(sides, arr, maps, a, b, y0, y1, shared[keep] / np.maximum(length[a], length[b]))
 
 
 def _span_pairs(sides: list[Side], maps: SideMaps, span: tuple[int, int]) -> list[_Pair]:
@@ -107,78 +109,99 @@ def _span_pairs(sides: list[Side], maps: SideMaps, span: tuple[int, int]) -> lis
     has fixed: each side must hold at least ``MIN_SPAN_COVER`` of those rows (a side may fade where its
     background changes), and the pair takes the whole span."""
     y0, y1 = span
-    n = y1 - y0 + 1
-    cover = {id(s): max(0, min(s.y1, y1) - max(s.y0, y0) + 1) / n for s in sides}
-    usable = [s for s in sides if cover[id(s)] >= MIN_SPAN_COVER]
+    arr = _SideArrays.of(sides)
+    cover = np.maximum(0, np.minimum(arr.y1, y1) - np.maximum(arr.y0, y0) + 1) / (y1 - y0 + 1)
+    usable = cover >= MIN_SPAN_COVER
+    a, b = np.nonzero(usable[:, None] & usable[None, :] & (arr.x_mid[None, :] > arr.x_mid[:, None]))
+    rows = np.full(len(a), y0, np.int64), np.full(len(a), y1, np.int64)
+    return _paired(sides, arr, maps, a, b, *rows, 0.5 * (cover[a] + cover[b]))
+
+
+@dataclass(frozen=True)
+class _SideArrays:
+    """The sides' lines as arrays, for testing hundreds of pairs at once (issue 11: one call per pair and side
+    took a quarter of a right eye's side search)."""
+
+    slope: FloatArray
+    x_mid: FloatArray
+    y_mid: FloatArray
+    y0: NDArray[np.int64]
+    y1: NDArray[np.int64]
+    support: FloatArray
+
+    @classmethod
+    def of(cls, sides: list[Side]) -> _SideArrays:
+        def column(name: str, dtype: type) -> NDArray[Any]:
+            return np.array([getattr(s, name) for s in sides], dtype)
+
+        return cls(column("slope", float), column("x_mid", float), column("y_mid", float), column("y0", np.int64),
+                   column("y1", np.int64), column("support", float))
+
+    def x_at(self, k: NDArray[np.int64], y: FloatArray) -> FloatArray:
+        """Column of side ``k[i]`` at row ``y[i]`` (``Side.x_at``, the same arithmetic)."""
+        return np.asarray(self.x_mid[k] + self.slope[k] * (y - self.y_mid[k]), float)
+
+
+def _paired(sides: list[Side], arr: _SideArrays, maps: SideMaps, a: NDArray[np.int64], b: NDArray[np.int64],
+            y0: NDArray[np.int64], y1: NDArray[np.int64], coverage: FloatArray) -> list[_Pair]:
+    """Sides ``a[i]`` (left) and ``b[i]`` as one package on rows ``y0[i] .. y1[i]``, with its evidence, in the order
+    given; dropped where the axis leans or the sides taper too much, the pair is too narrow, or another side runs
+    between them (``_crossed``)."""
+    slope_a, slope_b = arr.slope[a], arr.slope[b]
+    mid = 0.5 * (y0 + y1)
+    xa, xb = arr.x_at(a, mid), arr.x_at(b, mid)
+    keep = ((np.abs(0.5 * (slope_a + slope_b)) <= MAX_AXIS_SLOPE) & (np.abs(slope_a - slope_b) <= MAX_TAPER)
+            & (xb - xa >= MIN_PACKAGE_WIDTH_PX * maps.scale))
+    k = np.flatnonzero(keep)
+    k = k[~_crossed(arr, a[k], b[k], y0[k], y1[k], xa[k], xb[k])]
+    top, bottom = y0[k], y1[k]
+    ends = np.maximum(_end_closures(maps, arr.x_at(a[k], top.astype(float)), arr.x_at(b[k], top.astype(float)), top),
+                      _end_closures(maps, arr.x_at(a[k], bottom.astype(float)), arr.x_at(b[k], bottom.astype(float)),
+                                    bottom))
     pairs = []
-    for a in usable:
-        for b in usable:
-            if b.x_mid <= a.x_mid:
-                continue
-            pair = _pair(a, b, y0, y1, 0.5 * (cover[id(a)] + cover[id(b)]), sides, maps)
-            if pair is not None:
-                pairs.append(pair)
+    for n, i in enumerate(k):
+        left, right = sides[a[i]], sides[b[i]]
+        pairs.append(_Pair(left, right, int(top[n]), int(bottom[n]),
+                           Evidence(0.5 * (left.support + right.support), float(coverage[i]), float(ends[n]), 0.0)))
     return pairs
 
 
-def _pair(a: Side, b: Side, y0: int, y1: int, coverage: float, sides: list[Side], maps: SideMaps) -> _Pair | None:
-    """Sides ``a`` (left) and ``b`` as one package on rows ``y0 .. y1``, with its evidence, or None where the
-    axis leans or the sides taper too much, the pair is too narrow, or another side runs between them."""
-    if abs(0.5 * (a.slope + b.slope)) > MAX_AXIS_SLOPE or abs(a.slope - b.slope) > MAX_TAPER:
-        return None
+def _crossed(arr: _SideArrays, a: NDArray[np.int64], b: NDArray[np.int64], y0: NDArray[np.int64],
+             y1: NDArray[np.int64], xa: FloatArray, xb: FloatArray) -> NDArray[np.bool_]:
+    """Per pair, whether another clear side runs between ``a`` and ``b`` (at ``xa``, ``xb`` on the middle row) over
+    most of their shared rows: then the pair spans two objects (one bobbin's left side and its neighbour's right
+    side), not one package. (pairs, sides) at once."""
     mid = 0.5 * (y0 + y1)
-    if float(b.x_at(mid) - a.x_at(mid)) < MIN_PACKAGE_WIDTH_PX * maps.scale or _crossed(a, b, y0, y1, sides):
-        return None
-    ends = max(_end_closure(maps, a, b, y0, -1), _end_closure(maps, a, b, y1, 1))
-    return _Pair(a, b, y0, y1, Evidence(0.5 * (a.support + b.support), coverage, ends, 0.0))
-
-
-def _crossed(a: Side, b: Side, y0: int, y1: int, sides: list[Side]) -> bool:
-    """Whether another clear side runs between ``a`` and ``b`` over most of their shared rows: then the
-    pair spans two objects (one bobbin's left side and its neighbour's right side), not one package."""
-    mid = 0.5 * (y0 + y1)
-    xa, xb = float(a.x_at(mid)), float(b.x_at(mid))
     margin = 0.1 * (xb - xa)
-    for s in sides:
-        if s is a or s is b or s.support < 0.8:
-            continue
-        if xa + margin < float(s.x_at(mid)) < xb - margin and min(s.y1, y1) - max(s.y0, y0) >= 0.8 * (y1 - y0):
-            return True
-    return False
+    every = np.arange(len(arr.slope))
+    xs = arr.x_mid[None, :] + arr.slope[None, :] * (mid[:, None] - arr.y_mid[None, :])
+    between = (xa[:, None] + margin[:, None] < xs) & (xs < xb[:, None] - margin[:, None])
+    along = (np.minimum(arr.y1[None, :], y1[:, None]) - np.maximum(arr.y0[None, :], y0[:, None])
+             >= 0.8 * (y1 - y0)[:, None])
+    other = (every[None, :] != a[:, None]) & (every[None, :] != b[:, None]) & (arr.support >= 0.8)[None, :]
+    return np.asarray((between & along & other).any(axis=1), bool)
 
 
 def _with_cores(pairs: list[_Pair]) -> list[_Pair]:
-    """The pairs that are not another pair's core stub, each with ``core`` evidence where it has one.
-
-    The pairwise test is O(n^2); the pairs' widths and ends go into arrays first, so that only the few
-    pairs of a plausible width ratio and row arrangement reach ``_is_core_of``."""
+    """The pairs that are not another pair's core stub (``_core_of``), each with ``core`` evidence where it has
+    one."""
     if not pairs:
         return pairs
-    width = np.array([p.width_at(0.5 * (p.y0 + p.y1)) for p in pairs])
-    y0 = np.array([p.y0 for p in pairs], float)
-    y1 = np.array([p.y1 for p in pairs], float)
-    reach = 0.5 * END_REACH * width
-    # [i, j]: pair j may be pair i's stub (narrower, and ending near one of i's ends).
-    ratio = width[None, :] / width[:, None]
-    near_top = (y0[None, :] < y0[:, None]) & (np.abs(y1[None, :] - y0[:, None]) <= reach[:, None])
-    near_bottom = (y1[None, :] > y1[:, None]) & (np.abs(y0[None, :] - y1[:, None]) <= reach[:, None])
-    maybe = (ratio >= 0.12) & (ratio <= 0.7) & (near_top | near_bottom)
     has_core = np.zeros(len(pairs), bool)
     is_stub = np.zeros(len(pairs), bool)
-    for i, j in zip(*np.nonzero(maybe), strict=True):
-        if _is_core_of(pairs[j], pairs[i]):
-            # Only a stub with clean sides is evidence of a core; any stub is no package candidate (a stub whose
-            # sides hold on 77-79 % of their rows was measured as the package of a bobbin cut by the image's top
-            # border: 21.8 mm for 107.7 mm, issue 10).
-            clean_stub = pairs[j].evidence.sides >= CLEAN_STUB_SIDES
-            has_core[i] = has_core[i] or clean_stub
-            is_stub[j] = is_stub[j] or clean_stub or _closed_package(pairs[i])
+    for i, j in zip(*_core_of(pairs), strict=True):
+        # Only a stub with clean sides is evidence of a core; any stub is no package candidate (a stub whose
+        # sides hold on 77-79 % of their rows was measured as the package of a bobbin cut by the image's top
+        # border: 21.8 mm for 107.7 mm, issue 10).
+        clean_stub = pairs[j].evidence.sides >= CLEAN_STUB_SIDES
+        has_core[i] = has_core[i] or clean_stub
+        is_stub[j] = is_stub[j] or clean_stub or _closed_package(pairs[i])
     return [replace(p, evidence=replace(p.evidence, core=1.0)) if has_core[k] else p
             for k, p in enumerate(pairs) if not is_stub[k]]
 
 
 CLEAN_STUB_SIDES = 0.8  # a stub whose sides hold on this share of its rows is evidence of a core (``Evidence.core``)
-CLOSED_PACKAGE_ENDS = 0.5  # an end face closes a pair this well (``_end_closure``): the pair is one object's outline
+CLOSED_PACKAGE_ENDS = 0.5  # an end face closes a pair this well (``_end_closures``): the pair is one object's outline
 
 
 def _closed_package(pair: _Pair) -> bool:
@@ -188,37 +211,68 @@ def _closed_package(pair: _Pair) -> bool:
     return pair.evidence.sides >= CLEAN_STUB_SIDES and pair.evidence.ends >= CLOSED_PACKAGE_ENDS
 
 
-def _is_core_of(stub: _Pair, pair: _Pair) -> bool:
-    """Whether ``stub`` is ``pair``'s core tube: narrower, on the same axis, just above or below it."""
-    width = pair.width_at(0.5 * (pair.y0 + pair.y1))
-    w_stub = stub.width_at(0.5 * (stub.y0 + stub.y1))
-    if not 0.12 * width <= w_stub <= 0.7 * width:
-        return False
-    reach = 0.5 * END_REACH * width  # the end face may hide the stub's first rows
-    above = stub.y0 < pair.y0 and pair.y0 - reach <= stub.y1 <= pair.y0 + reach
-    below = stub.y1 > pair.y1 and pair.y1 - reach <= stub.y0 <= pair.y1 + reach
-    if not (above or below):
-        return False
-    y = stub.y1 if above else stub.y0
-    axis = 0.5 * float(pair.left.x_at(y) + pair.right.x_at(y))
-    return abs(0.5 * float(stub.left.x_at(y) + stub.right.x_at(y)) - axis) <= 0.05 * width
+def _core_of(pairs: list[_Pair]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """(i, j) where pair ``j`` is pair ``i``'s core tube: narrower (0.12-0.7 of its width), on the same axis (within
+    0.05 of its width), just above or below it. Every pair against every other at once (issue 11: one call per
+    pair of pairs took 0.2 s of a box's left-eye search), row-major in (i, j)."""
+    left = _SideArrays.of([p.left for p in pairs])
+    right = _SideArrays.of([p.right for p in pairs])
+    every = np.arange(len(pairs))
+    y0 = np.array([p.y0 for p in pairs], np.int64)
+    y1 = np.array([p.y1 for p in pairs], np.int64)
+    mid = 0.5 * (y0 + y1)
+    width = right.x_at(every, mid) - left.x_at(every, mid)
+    # First as (n, n) matrices, which are cheap: [i, j] where j may be i's stub (narrower, ending near one of i's
+    # ends); then the exact rule on those alone.
+    reach = 0.5 * END_REACH * width
+    ratio = width[None, :] / width[:, None]
+    near_top = (y0[None, :] < y0[:, None]) & (np.abs(y1[None, :] - y0[:, None]) <= reach[:, None])
+    near_bottom = (y1[None, :] > y1[:, None]) & (np.abs(y0[None, :] - y1[:, None]) <= reach[:, None])
+    i, j = np.nonzero((ratio >= 0.12) & (ratio <= 0.7) & (near_top | near_bottom))
+    reach = reach[i]  # the end face may hide the stub's first rows
+    narrower = (0.12 * width[i] <= width[j]) & (width[j] <= 0.7 * width[i])
+    above = (y0[j] < y0[i]) & (y0[i] - reach <= y1[j]) & (y1[j] <= y0[i] + reach)
+    below = (y1[j] > y1[i]) & (y1[i] - reach <= y0[j]) & (y0[j] <= y1[i] + reach)
+    keep = narrower & (above | below)
+    i, j, above, reach = i[keep], j[keep], above[keep], reach[keep]
+    y = np.where(above, y1[j], y0[j]).astype(float)
+    axis = 0.5 * (left.x_at(i, y) + right.x_at(i, y))
+    on_axis = np.abs(0.5 * (left.x_at(j, y) + right.x_at(j, y)) - axis) <= 0.05 * width[i]
+    return i[on_axis], j[on_axis]
 
 
 def _mask_region(pair: _Pair, scale: float, offset: tuple[int, int], shape: tuple[int, int]) -> Region:
-    """The pair's package as a full-resolution Region: the quadrilateral between its sides over its rows."""
+    """The pair's package as a full-resolution Region: the quadrilateral between its sides over its rows. In
+    plain floats, not small arrays (issue 11: a right eye's search band makes hundreds of these per pair tried);
+    the mask is drawn when first asked for (``_Quad``)."""
     s = 1.0 / scale
-    ys = np.array([pair.y0, pair.y1 + 1.0]) - 0.5
-    poly = np.array([[pair.left.x_at(ys[0]), ys[0]], [pair.right.x_at(ys[0]) + 1.0, ys[0]],
-                     [pair.right.x_at(ys[1]) + 1.0, ys[1]], [pair.left.x_at(ys[1]), ys[1]]]) * s
-    poly += 0.5 * s - 0.5  # reduced pixel centres to full-resolution ones
+    shift = 0.5 * s - 0.5  # reduced pixel centres to full-resolution ones
+    top, bottom = pair.y0 - 0.5, (pair.y1 + 1.0) - 0.5
+    poly = [(float(pair.left.x_at(top)) * s + shift, top * s + shift),
+            ((float(pair.right.x_at(top)) + 1.0) * s + shift, top * s + shift),
+            ((float(pair.right.x_at(bottom)) + 1.0) * s + shift, bottom * s + shift),
+            (float(pair.left.x_at(bottom)) * s + shift, bottom * s + shift)]
     h, w = shape
-    x0 = int(np.clip(np.floor(poly[:, 0].min()), 0, w - 1))
-    x1 = int(np.clip(np.ceil(poly[:, 0].max()), x0 + 1, w))
-    y0 = int(np.clip(np.floor(poly[:, 1].min()), 0, h - 1))
-    y1 = int(np.clip(np.ceil(poly[:, 1].max()), y0 + 1, h))
-    mask = np.zeros((y1 - y0, x1 - x0), np.uint8)
-    cv2.fillConvexPoly(mask, np.round(poly - [x0, y0]).astype(np.int32), 255)
-    return Region((x0 + offset[0], y0 + offset[1], x1 - x0, y1 - y0), mask)
+    xs, ys = [x for x, _ in poly], [y for _, y in poly]
+    x0 = min(max(math.floor(min(xs)), 0), w - 1)
+    x1 = min(max(math.ceil(max(xs)), x0 + 1), w)
+    y0 = min(max(math.floor(min(ys)), 0), h - 1)
+    y1 = min(max(math.ceil(max(ys)), y0 + 1), h)
+    return Region((x0 + offset[0], y0 + offset[1], x1 - x0, y1 - y0), _Quad((y1 - y0, x1 - x0), (x0, y0), tuple(poly)))
+
+
+@dataclass(frozen=True)
+class _Quad:
+    """A pair's quadrilateral, drawn into a mask of ``shape`` when a Region first needs it."""
+
+    shape: tuple[int, int]  # (h, w)
+    origin: tuple[int, int]  # the mask's (x, y) in the polygon's coordinates
+    corners: tuple[tuple[float, float], ...]  # (x, y)
+
+    def __call__(self) -> NDArray[np.uint8]:
+        mask = np.zeros(self.shape, np.uint8)
+        cv2.fillConvexPoly(mask, np.round(np.array(self.corners) - self.origin).astype(np.int32), 255)
+        return mask
 
 
 # A side's line is good to about a reduced pixel (4 px) plus its slope quantisation over its length.
@@ -305,13 +359,15 @@ def _trimmed(pair: _Pair, maps: SideMaps) -> _Pair:
     """The pair with its first and last rows moved in to where an end face closes it best."""
     n = pair.y1 - pair.y0 + 1
     reach = int(TRIM_REACH * n)
-    y0, y1 = pair.y0, pair.y1
-    at_top = [_end_closure(maps, pair.left, pair.right, y, -1) for y in range(pair.y0, pair.y0 + reach + 1)]
-    if at_top and max(at_top) >= at_top[0] + TRIM_GAIN:
-        y0 = pair.y0 + int(np.argmax(at_top))
-    at_bottom = [_end_closure(maps, pair.left, pair.right, y, 1) for y in range(pair.y1, pair.y1 - reach - 1, -1)]
-    if at_bottom and max(at_bottom) >= at_bottom[0] + TRIM_GAIN:
-        y1 = pair.y1 - int(np.argmax(at_bottom))
+
+    def best_end(rows: NDArray[np.int64], at: int) -> int:
+        """The row of ``rows`` (from the side's end inwards) where an end face closes the pair best, or ``at``."""
+        ys = rows.astype(float)
+        closure = _end_closures(maps, pair.left.x_at(ys), pair.right.x_at(ys), rows)
+        return int(rows[np.argmax(closure)]) if closure.max() >= closure[0] + TRIM_GAIN else at
+
+    y0 = best_end(np.arange(pair.y0, pair.y0 + reach + 1), pair.y0)
+    y1 = best_end(np.arange(pair.y1, pair.y1 - reach - 1, -1), pair.y1)
     return pair if (y0, y1) == (pair.y0, pair.y1) or y1 - y0 < 0.5 * n else replace(pair, y0=y0, y1=y1)
 
 

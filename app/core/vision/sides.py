@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.core.vision.kernels import kept_sides
+from app.core.vision.kernels import kept_sides, longest_runs
 
 FloatArray = NDArray[np.float64]
 
@@ -108,18 +108,6 @@ def _bridge(hits: NDArray[np.bool_], gap: int) -> NDArray[np.bool_]:
     return closed.astype(bool)
 
 
-def _longest_runs(filled: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Per column of ``filled`` (H, W): (length, last row) of the longest run of True (the first such run
-    where several are as long). Vectorised: at each row, the run so far is the distance to the last
-    False row above it."""
-    h, _w = filled.shape
-    rows = np.arange(h)[:, None]
-    last_false = np.maximum.accumulate(np.where(filled, -1, rows), axis=0)
-    run = np.where(filled, rows - last_false, 0)
-    end = np.argmax(run, axis=0)
-    return run.max(axis=0).astype(np.int64), end.astype(np.int64)
-
-
 def find_sides(ratio: NDArray[np.float32], min_length: int, max_sides: int = 60) -> list[Side]:
     """Long straight near-vertical sides through the step points (H, W), longest first.
 
@@ -151,7 +139,7 @@ def find_sides(ratio: NDArray[np.float32], min_length: int, max_sides: int = 60)
     # shadow ending, a texture patch as bright as the yarn); the support test below keeps a bridged run honest.
     runs = []
     for gap in (GAP_ROWS, LONG_GAP_ROWS):
-        length, end = (a.reshape(n, w) for a in _longest_runs(_bridge(on_line, gap)))
+        length, end = (a.reshape(n, w) for a in longest_runs(np.ascontiguousarray(_bridge(on_line, gap))))
         # Local maxima of the run length across each slope's columns: one side per ridge.
         ridge = ((length >= min_length) & (length >= np.roll(length, 1, axis=1))
                  & (length >= np.roll(length, -1, axis=1)))
