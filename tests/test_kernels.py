@@ -288,3 +288,19 @@ def test_end_closures_are_end_closure_of_each_pair() -> None:
     got = end_closures(along, xl, xr, y_end, 2.5, 0.45)
     assert got.tolist() == [end_closure(along, a, b, int(y), 2.5, 0.45) for a, b, y in zip(xl, xr, y_end, strict=True)]
     assert (got > 0).sum() > 5
+
+
+def test_sheared_side_by_side_is_the_numpy_gather() -> None:
+    from app.core.vision.kernels import sheared_side_by_side
+
+    rng = np.random.default_rng(8)
+    image = rng.random((50, 37)).astype(np.float32)
+    slopes = np.round(np.arange(-0.2, 0.2001, 0.01), 3)
+    ys = np.arange(50)
+    shift = np.round(slopes[:, None] * (ys - 24.5)[None, :]).astype(np.int64)
+    cols = np.arange(37)[None, None, :] + shift[:, :, None]
+    valid = (cols >= 0) & (cols < 37)
+    want = np.where(valid, image[ys[None, :, None], np.clip(cols, 0, 36)], 0.0).astype(np.float32)
+    want = want.transpose(1, 0, 2).reshape(50, -1)
+    got = sheared_side_by_side(image, shift)
+    assert got.dtype == np.float32 and np.array_equal(got, want) and (got == 0).mean() < 0.2

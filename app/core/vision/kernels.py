@@ -15,9 +15,9 @@ And ``median``: ``np.median`` of a 1-D array costs 30-50 us of dispatch whatever
 asks for about 250 of them (line fits, RANSAC thresholds, straightness probes). For the side-pair localiser
 (``sides``, ``side_pairs``), which runs once per try of a box where no closed cell stands: ``end_closure``
 (the end-face curve search, thousands of calls per box), ``kept_sides`` (the choice among a map's
-candidate lines, with the near-coincidence test against every side kept) and ``longest_runs`` (per column of
-every slope's sheared map, the longest run of rows on the line: numpy needed five passes over a (rows,
-41 x columns) array for it).
+candidate lines, with the near-coincidence test against every side kept) ``sheared_side_by_side`` and
+``longest_runs`` (every slope's sheared map side by side, and per column the longest run of rows on the line:
+numpy needed a gather and five passes over a (rows, 41 x columns) array for them).
 
 Each computes exactly what the numpy code it replaced did, in the same order of operations (the tests
 compare them on random input). The first call on a machine compiles them (about 3-4 s; ``warm_up``), and
@@ -184,6 +184,7 @@ def warm_up() -> None:
     end_closure(img, 1.0, 7.0, 4, 2.5, 0.45)
     kept_sides(img > 0, np.zeros(2), np.ones(2), np.zeros(2, np.int64), np.full(2, 7, np.int64), 3.5, 4, 60)
     longest_runs(img > 0)
+    sheared_side_by_side(img, np.zeros((2, 8), np.int64))
     end_closures(img, np.ones(1), np.full(1, 7.0), np.full(1, 4, np.int64), 2.5, 0.45)
 
 
@@ -307,4 +308,19 @@ def end_closures(along: NDArray[np.float32], xl: FloatArray, xr: FloatArray, y_e
     out = np.empty(len(xl))
     for k in range(len(xl)):
         out[k] = end_closure(along, xl[k], xr[k], y_end[k], factor, reach)
+    return out
+
+
+@njit(cache=True)
+def sheared_side_by_side(image: NDArray[np.float32], shift: NDArray[np.int64]) -> NDArray[np.float32]:
+    """(H, S x W): for each of S shears (``shift``: (S, H) columns per row), ``image`` (H, W) with row y moved left
+    by ``shift[s, y]``, 0 where that reaches past the image; shear s in columns s W .. (s + 1) W - 1."""
+    h, w = image.shape
+    n = shift.shape[0]
+    out = np.zeros((h, n * w), np.float32)
+    for y in range(h):
+        for k in range(n):
+            d = shift[k, y]
+            for x in range(max(0, -d), min(w, w - d)):
+                out[y, k * w + x] = image[y, x + d]
     return out

@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.core.vision.kernels import kept_sides, longest_runs
+from app.core.vision.kernels import kept_sides, longest_runs, sheared_side_by_side
 
 FloatArray = NDArray[np.float64]
 
@@ -128,10 +128,7 @@ def find_sides(ratio: NDArray[np.float32], min_length: int, max_sides: int = 60)
     # what one call per slope gave, without 80 rounds of small calls (issue 11).
     n = len(SLOPES)
     shift = np.round(SLOPES[:, None] * (ys - yc)[None, :]).astype(np.int64)  # (slopes, H)
-    cols = np.arange(w)[None, None, :] + shift[:, :, None]
-    valid = (cols >= 0) & (cols < w)
-    sheared = np.where(valid, wide_ratio[ys[None, :, None], np.clip(cols, 0, w - 1)], 0.0).astype(np.float32)
-    side_by_side = np.ascontiguousarray(sheared.transpose(1, 0, 2).reshape(h, n * w))
+    side_by_side = sheared_side_by_side(np.ascontiguousarray(wide_ratio, np.float32), shift)
     # A row is on the line where the ratio, averaged over a few rows along it, stands out.
     along = cv2.blur(side_by_side, (1, 2 * ALONG_ROWS + 1), borderType=cv2.BORDER_REPLICATE)
     on_line = along >= ON_LINE_RATIO
