@@ -149,7 +149,7 @@ def test_warm_up_compiles_the_signatures_the_edge_search_uses() -> None:
     pattern[40:200, 100:220] = 200  # a box: its sides and end faces
     locate_pairs(pattern)
     for kernel in (kernels.row_profiles, kernels.ransac_votes, kernels.level_crossings, kernels._median,
-                   kernels.end_closure, kernels.kept_sides):
+                   kernels.end_tables, kernels.end_closures, kernels.kept_sides):
         assert len(kernel.signatures) == 1, (kernel, kernel.signatures)
 
 
@@ -181,7 +181,11 @@ def _numpy_end_closure(along: np.ndarray, xl: float, xr: float, y_end: int, fact
 def test_end_closure_is_the_numpy_curve_search() -> None:
     """Random step maps with an end face drawn in, ends near the map's top and bottom and pairs running
     past its sides."""
-    from app.core.vision.kernels import end_closure
+    from app.core.vision.kernels import end_closures, end_tables
+
+    def end_closure(along: np.ndarray, xl: float, xr: float, y_end: int, factor: float, reach: float) -> float:
+        return float(end_closures(*end_tables(along, factor), np.array([xl]), np.array([xr]),
+                                  np.array([y_end], np.int64), reach)[0])
 
     rng = np.random.default_rng(4)
     for _ in range(60):
@@ -278,15 +282,17 @@ def test_longest_runs_are_the_numpy_runs() -> None:
     assert got[1][2] == 4 and got[0][0] == 0 and got[0][1] == 150 and len(set(got[0].tolist())) > 20
 
 
-def test_end_closures_are_end_closure_of_each_pair() -> None:
-    from app.core.vision.kernels import end_closure, end_closures
+def test_end_closures_of_many_pairs_are_the_numpy_curve_search() -> None:
+    """One call for many pairs on one map: each pair's closure as the numpy search gives it alone."""
+    from app.core.vision.kernels import end_closures, end_tables
 
     rng = np.random.default_rng(3)
     along = (rng.random((60, 80)) * 4.0).astype(np.float32)
     xl, xr = rng.uniform(-5, 50, 40), rng.uniform(20, 90, 40)
     y_end = rng.integers(-3, 63, 40).astype(np.int64)
-    got = end_closures(along, xl, xr, y_end, 2.5, 0.45)
-    assert got.tolist() == [end_closure(along, a, b, int(y), 2.5, 0.45) for a, b, y in zip(xl, xr, y_end, strict=True)]
+    got = end_closures(*end_tables(along, 2.5), xl, xr, y_end, 0.45)
+    want = [_numpy_end_closure(along, a, b, int(y), 2.5, 0.45) for a, b, y in zip(xl, xr, y_end, strict=True)]
+    assert got.tolist() == want
     assert (got > 0).sum() > 5
 
 

@@ -13,8 +13,8 @@ arithmetic (docs/measurement.md, "Speed"). Three loops carry it and compile to p
 
 And ``median``: ``np.median`` of a 1-D array costs 30-50 us of dispatch whatever its length, and a bobbin
 asks for about 250 of them (line fits, RANSAC thresholds, straightness probes). For the side-pair localiser
-(``sides``, ``side_pairs``), which runs once per try of a box where no closed cell stands: ``end_closure``
-(the end-face curve search, thousands of calls per box), ``kept_sides`` (the choice among a map's
+(``sides``, ``side_pairs``), which runs once per try of a box where no closed cell stands: ``end_closures``
+(the end-face curve search, thousands per box, on a map's ``end_tables``), ``kept_sides`` (the choice among a map's
 candidate lines, with the near-coincidence test against every side kept) ``sheared_side_by_side`` and
 ``longest_runs`` (every slope's sheared map side by side, and per column the longest run of rows on the line:
 numpy needed a gather and five passes over a (rows, 41 x columns) array for them).
@@ -181,19 +181,39 @@ def warm_up() -> None:
                     2, 1)
     ransac_votes(np.zeros(4), np.arange(4.0), idx, idx[:2], idx[2:], 4, 2.0)
     median(np.arange(5.0))
-    end_closure(img, 1.0, 7.0, 4, 2.5, 0.45)
+    near, counts = end_tables(img, 2.5)
+    end_closures(near, counts, np.ones(1), np.full(1, 7.0), np.full(1, 4, np.int64), 0.45)
     kept_sides(img > 0, np.zeros(2), np.ones(2), np.zeros(2, np.int64), np.full(2, 7, np.int64), 3.5, 4, 60)
     longest_runs(img > 0)
     sheared_side_by_side(img, np.zeros((2, 8), np.int64))
-    end_closures(img, np.ones(1), np.full(1, 7.0), np.full(1, 4, np.int64), 2.5, 0.45)
 
 
 @njit(cache=True)
-def end_closure(along: NDArray[np.float32], xl: float, xr: float, y_end: int, factor: float, reach: float) -> float:
-    """``side_pairs._end_closure`` of the pair whose sides stand at columns ``xl`` and ``xr`` on row ``y_end``:
-    the best end-face curve's share of columns with a step within a row of it (the steps: ``along`` at
-    least ``factor``), against the steps' own density around the end."""
+def end_tables(along: NDArray[np.float32], factor: float) -> tuple[NDArray[np.uint8], NDArray[np.int64]]:
+    """The step map ``along`` (H, W) as ``end_closures`` reads it: where a step within a row of each pixel reaches
+    ``factor`` (the steps dilated by one row, (H, W)), and the steps' running count ((H + 1, W + 1), a summed-area
+    table: the steps in any box in four reads). Made once per map; a box's side search then asks thousands of end
+    faces of it."""
     h, w = along.shape
+    near = np.zeros((h, w), np.uint8)
+    counts = np.zeros((h + 1, w + 1), np.int64)
+    for i in range(h):
+        for c in range(w):
+            hit = along[i, c] >= factor
+            counts[i + 1, c + 1] = counts[i, c + 1] + counts[i + 1, c] - counts[i, c] + hit
+            if hit:
+                near[i, c] = 1
+                if i > 0:
+                    near[i - 1, c] = 1
+                if i + 1 < h:
+                    near[i + 1, c] = 1
+    return near, counts
+
+
+@njit(cache=True)
+def _end_closure(near: NDArray[np.uint8], counts: NDArray[np.int64], xl: float, xr: float, y_end: int,
+                 reach: float) -> float:
+    h, w = near.shape
     width = xr - xl
     if width < 4:
         return 0.0
@@ -202,14 +222,10 @@ def end_closure(along: NDArray[np.float32], xl: float, xr: float, y_end: int, fa
     if n < 3:
         return 0.0
     r0, r1 = max(int(y_end - reach * width), 0), min(int(y_end + reach * width) + 1, h)
-    seen, steps = 0, 0
-    for r in range(r0, r1):
-        for j in range(n):
-            seen += 1
-            steps += along[r, lo + j] >= factor
-    if seen == 0:
+    if r1 <= r0:
         return 0.0
-    density = steps / seen
+    steps = counts[r1, hi + 1] - counts[r0, hi + 1] - counts[r1, lo] + counts[r0, lo]
+    density = steps / ((r1 - r0) * n)
     centre, half = 0.5 * (xl + xr), 0.5 * width
     bulge = np.empty(n)
     for j in range(n):
@@ -222,15 +238,22 @@ def end_closure(along: NDArray[np.float32], xl: float, xr: float, y_end: int, fa
             for j in range(n):
                 r = np.rint(y_end + (sign * k) * bulge[j])
                 if 0 <= r < h:
-                    i = int(r)
-                    c = lo + j
-                    # The curve meets a step within a row of it (the column's steps dilated by one row).
-                    if along[i, c] >= factor or (i > 0 and along[i - 1, c] >= factor) or \
-                            (i + 1 < h and along[i + 1, c] >= factor):
-                        count += 1
+                    count += near[int(r), lo + j]  # the curve meets a step within a row of it
             best = max(best, count)
     density = min(3.0 * density, 0.9)  # a dilated curve meets about three times the point density
     return max(0.0, (best / n - density) / (1.0 - density))
+
+
+@njit(cache=True)
+def end_closures(near: NDArray[np.uint8], counts: NDArray[np.int64], xl: FloatArray, xr: FloatArray,
+                 y_end: NDArray[np.int64], reach: float) -> FloatArray:
+    """``side_pairs._end_closures`` of the pairs whose sides stand at columns ``xl[k]`` and ``xr[k]`` on row
+    ``y_end[k]``, from a map's ``end_tables``: the best end-face curve's share of columns with a step within a
+    row of it, against the steps' own density around the end."""
+    out = np.empty(len(xl))
+    for k in range(len(xl)):
+        out[k] = _end_closure(near, counts, xl[k], xr[k], y_end[k], reach)
+    return out
 
 
 @njit(cache=True)
@@ -300,15 +323,6 @@ def longest_runs(filled: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[
                 run[c] = 0
     return length, end
 
-
-@njit(cache=True)
-def end_closures(along: NDArray[np.float32], xl: FloatArray, xr: FloatArray, y_end: NDArray[np.int64], factor: float,
-                 reach: float) -> FloatArray:
-    """``end_closure`` of many pairs in one call: a box's side search asks for thousands."""
-    out = np.empty(len(xl))
-    for k in range(len(xl)):
-        out[k] = end_closure(along, xl[k], xr[k], y_end[k], factor, reach)
-    return out
 
 
 @njit(cache=True)

@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from app.core.vision.kernels import end_closures
+from app.core.vision.kernels import end_closures, end_tables
 from app.core.vision.localise import WORK_SCALE, Candidate, Region, Roi
 from app.core.vision.sides import TEXTURE_FACTOR, Side, find_sides, step_ratio, step_response
 
@@ -66,14 +66,15 @@ class SideMaps:
     scale: float
     across: NDArray[np.float32]  # step ratio across each row (H, W)
     along: NDArray[np.float32]  # step ratio across each column (H, W)
+    ends: tuple[NDArray[np.uint8], NDArray[np.int64]]  # ``along``'s steps as end faces are looked for (``end_tables``)
 
     @classmethod
     def of(cls, image: NDArray[np.uint8], scale: float = WORK_SCALE) -> SideMaps:
         small = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA).astype(np.float32)
         across = step_ratio(step_response(small))
         turned = np.ascontiguousarray(np.swapaxes(small, 0, 1))
-        along = step_ratio(step_response(turned)).T
-        return cls(scale, across, np.ascontiguousarray(along))
+        along = np.ascontiguousarray(step_ratio(step_response(turned)).T)
+        return cls(scale, across, along, end_tables(along, TEXTURE_FACTOR))
 
 
 def _end_closures(maps: SideMaps, xl: FloatArray, xr: FloatArray, y_end: NDArray[np.int64]) -> FloatArray:
@@ -87,8 +88,8 @@ def _end_closures(maps: SideMaps, xl: FloatArray, xr: FloatArray, y_end: NDArray
     the end, so that busy texture does not close a pair by chance: (best - density) / (1 - density).
     Compiled, all pairs in one call (issue 11).
     """
-    return end_closures(maps.along, np.ascontiguousarray(xl, np.float64), np.ascontiguousarray(xr, np.float64),
-                        np.ascontiguousarray(y_end, np.int64), TEXTURE_FACTOR, END_REACH)
+    return end_closures(*maps.ends, np.ascontiguousarray(xl, np.float64), np.ascontiguousarray(xr, np.float64),
+                        np.ascontiguousarray(y_end, np.int64), END_REACH)
 
 
 def _pairs(sides: list[Side], maps: SideMaps, min_rows: int) -> list[_Pair]:
