@@ -3,6 +3,7 @@ real MJPG AVI (cv2.VideoWriter) and a matching patrol plan."""
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -60,7 +61,10 @@ def write_manifest(path: Path, stations: Sequence[str | None]) -> None:
     path.write_text(json.dumps({"frames": stations}))
 
 
+@functools.cache
 def make_recording(seed: int = 7) -> Recording:
+    """The rendered patrol, made once per process (7-10 s of rendering; the fault scenarios and the worker tests
+    each ask for it). Its frames are read-only, so that no caller can change another's copy."""
     cal = hbvcam_truth()
     rng = np.random.default_rng(seed)
     out = {}
@@ -68,6 +72,8 @@ def make_recording(seed: int = 7) -> Recording:
         spindles = [_spindle(r) for r in radii.values()]
         base = render_base(cal, station_scene(spindles, EPOCH_S, DISTANCE_MM, PITCH_MM, seed=seed + k))
         out[station] = [camera_frame(base, rng) for _ in range(SETTLE + FRAMES)]
+        for frame in out[station]:
+            frame.flags.writeable = False
     return Recording(out)
 
 
