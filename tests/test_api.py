@@ -262,23 +262,26 @@ def test_measure_is_bounded_and_does_not_stall_reads(tmp_path: Path, frame_jpeg:
 
     srv = start_server(f"sqlite:///{tmp_path / 'busy.db'}", tmp_path, YARN_MEASURE_QUEUE="1")
     try:
-        def measure() -> httpx.Response:
-            return httpx.post(srv.url + "/measure", headers=W, timeout=60,
-                              files={"frame": ("f.jpg", frame_jpeg, "image/jpeg")})
+        def measure() -> tuple[httpx.Response, float]:
+            response = httpx.post(srv.url + "/measure", headers=W, timeout=60,
+                                  files={"frame": ("f.jpg", frame_jpeg, "image/jpeg")})
+            return response, time.perf_counter()
 
         measure()  # warm the worker process
         with concurrent.futures.ThreadPoolExecutor(4) as pool:
             futures = [pool.submit(measure) for _ in range(4)]
             time.sleep(0.05)
-            t0 = time.perf_counter()
             poll = httpx.get(srv.url + "/spindles/M1-1/margin", headers=W)
-            poll_s = time.perf_counter() - t0
+            polled_at = time.perf_counter()
             results = [f.result() for f in futures]
-        codes = sorted(r.status_code for r in results)
+        codes = sorted(r.status_code for r, _ in results)
         assert 200 in codes and 503 in codes
-        busy = next(r for r in results if r.status_code == 503)
+        busy = next(r for r, _ in results if r.status_code == 503)
         assert busy.headers["retry-after"] == "5" and busy.json()["type"].endswith("/busy")
-        assert poll.status_code == 200 and poll_s < 0.5
+        # Not stalled: the read is answered while the measurement it was sent during is still running. An order,
+        # not a time limit, so that a loaded machine (which slows both) cannot fail it.
+        measured_at = min(at for r, at in results if r.status_code == 200)
+        assert poll.status_code == 200 and polled_at < measured_at, (polled_at, measured_at)
     finally:
         stop_server(srv)
 
