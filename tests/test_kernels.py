@@ -310,3 +310,25 @@ def test_sheared_side_by_side_is_the_numpy_gather() -> None:
     want = want.transpose(1, 0, 2).reshape(50, -1)
     got = sheared_side_by_side(image, shift)
     assert got.dtype == np.float32 and np.array_equal(got, want) and (got == 0).mean() < 0.2
+
+
+def test_curve_columns_are_numpy_interp_of_the_sorted_curves() -> None:
+    """Curves as the core tube search projects them (near-straight, rows rising or falling along the points), a
+    wiggly one, rows past both ends and rows on a sample exactly: the same numbers as ``np.interp``."""
+    from app.core.vision.kernels import curve_columns
+
+    rng = np.random.default_rng(9)
+    t = np.linspace(-1.0, 1.0, 64)
+    curves = []
+    for _ in range(30):
+        v = rng.uniform(200, 800) + rng.uniform(-600, 600) * t + rng.uniform(-5, 5) * t**2
+        u = rng.uniform(100, 1800) + rng.uniform(-40, 40) * t + rng.uniform(-3, 3) * t**3
+        curves.append(np.stack([u, v], axis=1))
+    curves.append(np.stack([rng.uniform(0, 10, 64), np.sort(rng.uniform(0, 1000, 64))[::-1]], axis=1))
+    uv = np.array(curves)
+    rows = np.concatenate([np.arange(-50.0, 1500.0, 7.0), uv[0, [0, 5, 63], 1]])
+    got = curve_columns(uv, rows)
+    for m in range(len(uv)):
+        order = np.argsort(uv[m, :, 1])
+        want = np.interp(rows, uv[m, order, 1], uv[m, order, 0])
+        assert np.array_equal(got[m], want), m

@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 
 from app.core.vision.camera import Eye, StereoCalibration
 from app.core.vision.edges import Silhouette, measure_silhouette
+from app.core.vision.kernels import curve_columns
 
 FloatArray = NDArray[np.float64]
 
@@ -107,9 +108,10 @@ def columns_on_rows(pts: FloatArray, eye: Eye, rows: NDArray[np.int64]) -> Float
 
 
 def _columns_of(uv: FloatArray, rows: NDArray[np.int64]) -> FloatArray:
-    """Raw column on each raw row of a projected curve (n, 2)."""
-    order = np.argsort(uv[:, 1])
-    return np.interp(rows.astype(float), uv[order, 1], uv[order, 0])
+    """Raw column on each raw row of projected curves (..., n, 2): (..., len(rows)). Compiled, all curves in one
+    call (``kernels.curve_columns``, numpy's interpolation)."""
+    curves = np.ascontiguousarray(uv, np.float64).reshape(-1, uv.shape[-2], 2)
+    return curve_columns(curves, rows.astype(np.float64)).reshape(*uv.shape[:-2], len(rows))
 
 
 def _gradient_band(planes: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], x0: int, x1: int) -> FloatArray:
@@ -215,7 +217,7 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
                 uv = eyes[e].project(gens.reshape(-1, 3)).reshape(len(candidates), 2, -1, 2)
                 projected[e] = (uv, valid)
             uv, valid = projected[e]
-            cols = np.array([[_columns_of(uv[i, g], rows) for g in (0, 1)] for i in range(len(candidates))])
+            cols = _columns_of(uv, rows)  # (R, 2, rows)
             swap = cols[:, 0].mean(axis=1) > cols[:, 1].mean(axis=1)  # the left line first
             cols[swap] = cols[swap][:, ::-1]
             starts, lengths = _longest_runs(_hits(steps, x0, cols.reshape(-1, len(rows))), start_within)

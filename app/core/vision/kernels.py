@@ -186,6 +186,7 @@ def warm_up() -> None:
     kept_sides(img > 0, np.zeros(2), np.ones(2), np.zeros(2, np.int64), np.full(2, 7, np.int64), 3.5, 4, 60)
     longest_runs(img > 0)
     sheared_side_by_side(img, np.zeros((2, 8), np.int64))
+    curve_columns(np.zeros((1, 4, 2)), np.arange(3.0))
 
 
 @njit(cache=True)
@@ -337,4 +338,49 @@ def sheared_side_by_side(image: NDArray[np.float32], shift: NDArray[np.int64]) -
             d = shift[k, y]
             for x in range(max(0, -d), min(w, w - d)):
                 out[y, k * w + x] = image[y, x + d]
+    return out
+
+
+@njit(cache=True)
+def _interp(x: float, xp: FloatArray, fp: FloatArray) -> float:
+    """``np.interp(x, xp, fp)`` for increasing ``xp``, as numpy computes it (its compiled_interp): the ends held,
+    an exact sample taken as it is, else the segment's slope times the offset from its first sample."""
+    n = len(xp)
+    if x < xp[0]:
+        return fp[0]
+    if x >= xp[n - 1]:
+        return fp[n - 1]
+    lo, hi = 0, n - 1
+    while hi - lo > 1:  # xp[lo] <= x < xp[hi]
+        mid = (lo + hi) // 2
+        if xp[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    if xp[lo] == x:
+        return fp[lo]
+    slope = (fp[lo + 1] - fp[lo]) / (xp[lo + 1] - xp[lo])
+    out = slope * (x - xp[lo]) + fp[lo]
+    if np.isnan(out):
+        out = slope * (x - xp[lo + 1]) + fp[lo + 1]
+        if np.isnan(out) and fp[lo] == fp[lo + 1]:
+            out = fp[lo]
+    return out
+
+
+@njit(cache=True)
+def curve_columns(uv: FloatArray, rows: FloatArray) -> FloatArray:
+    """(M, len(rows)): for each of M projected curves ``uv`` (M, n, 2: column, row), its column on each of
+    ``rows``, interpolated along the curve sorted by row (``np.interp`` of the sorted curve, ends held). The core
+    tube search asks it for two lines of every candidate radius on every stub: 400 calls of numpy a bobbin."""
+    m_count, n = uv.shape[0], uv.shape[1]
+    out = np.empty((m_count, len(rows)))
+    for m in range(m_count):
+        v = uv[m, :, 1].copy()
+        order = np.argsort(v)
+        xp, fp = np.empty(n), np.empty(n)
+        for i in range(n):
+            xp[i], fp[i] = v[order[i]], uv[m, order[i], 0]
+        for i in range(len(rows)):
+            out[m, i] = _interp(rows[i], xp, fp)
     return out
