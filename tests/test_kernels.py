@@ -149,7 +149,8 @@ def test_warm_up_compiles_the_signatures_the_edge_search_uses() -> None:
     pattern[40:200, 100:220] = 200  # a box: its sides and end faces
     locate_pairs(pattern)
     for kernel in (kernels.row_profiles, kernels.ransac_votes, kernels.level_crossings, kernels._median,
-                   kernels.end_tables, kernels.end_closures, kernels.kept_sides):
+                   kernels.end_tables, kernels.end_closures, kernels.kept_sides, kernels.longest_runs,
+                   kernels.sheared_side_by_side):
         assert len(kernel.signatures) == 1, (kernel, kernel.signatures)
 
 

@@ -15,7 +15,7 @@ And ``median``: ``np.median`` of a 1-D array costs 30-50 us of dispatch whatever
 asks for about 250 of them (line fits, RANSAC thresholds, straightness probes). For the side-pair localiser
 (``sides``, ``side_pairs``), which runs once per try of a box where no closed cell stands: ``end_closures``
 (the end-face curve search, thousands per box, on a map's ``end_tables``), ``kept_sides`` (the choice among a map's
-candidate lines, with the near-coincidence test against every side kept) ``sheared_side_by_side`` and
+candidate lines, with the near-coincidence test against every side kept), ``sheared_side_by_side`` and
 ``longest_runs`` (every slope's sheared map side by side, and per column the longest run of rows on the line:
 numpy needed a gather and five passes over a (rows, 41 x columns) array for them).
 
@@ -323,7 +323,6 @@ def longest_runs(filled: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[
             else:
                 run[c] = 0
     return length, end
-
 
 
 @njit(cache=True)

@@ -55,9 +55,6 @@ class _Pair:
     y1: int
     evidence: Evidence
 
-    def width_at(self, y: float) -> float:
-        return float(self.right.x_at(y) - self.left.x_at(y))
-
 
 @dataclass(frozen=True)
 class SideMaps:
@@ -139,7 +136,8 @@ class _SideArrays:
                    column("y1", np.int64), column("support", float))
 
     def x_at(self, k: NDArray[np.int64], y: FloatArray) -> FloatArray:
-        """Column of side ``k[i]`` at row ``y[i]`` (``Side.x_at``, the same arithmetic)."""
+        """Column of side ``k`` at row ``y``, element by element as they broadcast (``Side.x_at``, the same
+        arithmetic)."""
         return np.asarray(self.x_mid[k] + self.slope[k] * (y - self.y_mid[k]), float)
 
 
@@ -175,7 +173,7 @@ def _crossed(arr: _SideArrays, a: NDArray[np.int64], b: NDArray[np.int64], y0: N
     mid = 0.5 * (y0 + y1)
     margin = 0.1 * (xb - xa)
     every = np.arange(len(arr.slope))
-    xs = arr.x_mid[None, :] + arr.slope[None, :] * (mid[:, None] - arr.y_mid[None, :])
+    xs = arr.x_at(every[None, :], mid[:, None])  # (pairs, sides): every side on each pair's middle row
     between = (xa[:, None] + margin[:, None] < xs) & (xs < xb[:, None] - margin[:, None])
     along = (np.minimum(arr.y1[None, :], y1[:, None]) - np.maximum(arr.y0[None, :], y0[:, None])
              >= 0.8 * (y1 - y0)[:, None])
