@@ -328,8 +328,12 @@ def test_curve_columns_are_numpy_interp_of_the_sorted_curves() -> None:
     curves.append(np.stack([rng.uniform(0, 10, 64), np.sort(rng.uniform(0, 1000, 64))[::-1]], axis=1))
     uv = np.array(curves)
     rows = np.concatenate([np.arange(-50.0, 1500.0, 7.0), uv[0, [0, 5, 63], 1]])
-    got = curve_columns(uv, rows)
+    order = np.argsort(uv[:, :, 1], axis=1)
+    xp = np.ascontiguousarray(np.take_along_axis(uv[:, :, 1], order, axis=1))
+    fp = np.ascontiguousarray(np.take_along_axis(uv[:, :, 0], order, axis=1))
+    got = curve_columns(xp, fp, rows)
     for m in range(len(uv)):
-        order = np.argsort(uv[m, :, 1])
-        want = np.interp(rows, uv[m, order, 1], uv[m, order, 0])
+        order_m = np.argsort(uv[m, :, 1])
+        assert np.array_equal(order[m], order_m)  # one sort of all the curves is each curve's own sort
+        want = np.interp(rows, uv[m, order_m, 1], uv[m, order_m, 0])
         assert np.array_equal(got[m], want), m

@@ -108,10 +108,13 @@ def columns_on_rows(pts: FloatArray, eye: Eye, rows: NDArray[np.int64]) -> Float
 
 
 def _columns_of(uv: FloatArray, rows: NDArray[np.int64]) -> FloatArray:
-    """Raw column on each raw row of projected curves (..., n, 2): (..., len(rows)). Compiled, all curves in one
-    call (``kernels.curve_columns``, numpy's interpolation)."""
-    curves = np.ascontiguousarray(uv, np.float64).reshape(-1, uv.shape[-2], 2)
-    return curve_columns(curves, rows.astype(np.float64)).reshape(*uv.shape[:-2], len(rows))
+    """Raw column on each raw row of projected curves (..., n, 2): (..., len(rows)). Each curve sorted by row (one
+    numpy sort for all), then interpolated in one compiled call (``kernels.curve_columns``, numpy's interpolation)."""
+    curves = np.asarray(uv, np.float64).reshape(-1, uv.shape[-2], 2)
+    order = np.argsort(curves[:, :, 1], axis=1)
+    xp = np.ascontiguousarray(np.take_along_axis(curves[:, :, 1], order, axis=1))
+    fp = np.ascontiguousarray(np.take_along_axis(curves[:, :, 0], order, axis=1))
+    return curve_columns(xp, fp, rows.astype(np.float64)).reshape(*uv.shape[:-2], len(rows))
 
 
 def _gradient_band(planes: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], x0: int, x1: int) -> FloatArray:

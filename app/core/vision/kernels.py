@@ -186,7 +186,7 @@ def warm_up() -> None:
     kept_sides(img > 0, np.zeros(2), np.ones(2), np.zeros(2, np.int64), np.full(2, 7, np.int64), 3.5, 4, 60)
     longest_runs(img > 0)
     sheared_side_by_side(img, np.zeros((2, 8), np.int64))
-    curve_columns(np.zeros((1, 4, 2)), np.arange(3.0))
+    curve_columns(np.zeros((1, 4)), np.zeros((1, 4)), np.arange(3.0))
 
 
 @njit(cache=True)
@@ -368,18 +368,13 @@ def _interp(x: float, xp: FloatArray, fp: FloatArray) -> float:
 
 
 @njit(cache=True)
-def curve_columns(uv: FloatArray, rows: FloatArray) -> FloatArray:
-    """(M, len(rows)): for each of M projected curves ``uv`` (M, n, 2: column, row), its column on each of
-    ``rows``, interpolated along the curve sorted by row (``np.interp`` of the sorted curve, ends held). The core
-    tube search asks it for two lines of every candidate radius on every stub: 400 calls of numpy a bobbin."""
-    m_count, n = uv.shape[0], uv.shape[1]
-    out = np.empty((m_count, len(rows)))
-    for m in range(m_count):
-        v = uv[m, :, 1].copy()
-        order = np.argsort(v)
-        xp, fp = np.empty(n), np.empty(n)
-        for i in range(n):
-            xp[i], fp[i] = v[order[i]], uv[m, order[i], 0]
+def curve_columns(xp: FloatArray, fp: FloatArray, rows: FloatArray) -> FloatArray:
+    """(M, len(rows)): ``np.interp(rows, xp[m], fp[m])`` for each of M curves, ``xp`` (M, n) increasing (a projected
+    curve's rows, sorted) and ``fp`` (M, n) its columns. The core tube search asks it for two lines of every
+    candidate radius on every stub: 400 calls of numpy a bobbin. (The sort stays numpy's, outside: numba's argsort
+    alone took 3 s to compile.)"""
+    out = np.empty((xp.shape[0], len(rows)))
+    for m in range(xp.shape[0]):
         for i in range(len(rows)):
-            out[m, i] = _interp(rows[i], xp, fp)
+            out[m, i] = _interp(rows[i], xp[m], fp[m])
     return out
