@@ -148,6 +148,11 @@ def build_parser() -> _Parser:
     wrk.add_argument("--flush-s", type=_positive, default=10.0, help="seconds to deliver the queue when stopping")
     wrk.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
 
+    warm = sub.add_parser("warm-up", help="compile the edge kernels into numba's on-disk cache (once per install: "
+                          "the README's quick start and the Dockerfile run it), or load them from it")
+    warm.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    warm.add_argument("--quiet", action="store_true", help="print only where it cannot cache (as serve starts it)")
+
     db = sub.add_parser("db", help="database schema (Alembic migrations) for YARN_DATABASE_URL")
     db.add_argument("action", choices=["upgrade", "downgrade", "current"])
     db.add_argument("--revision", default=None, help="target revision (upgrade: head; downgrade: required)")
@@ -377,8 +382,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     import signal
     import subprocess
 
-    from app.lifeline import die_with_parent_gently
-    from app.main import create_app
+    from app.lifeline import die_with_parent, die_with_parent_gently
 
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     if args.workers < 1:
@@ -387,9 +391,20 @@ def cmd_serve(args: argparse.Namespace) -> int:
     if args.demo:
         service, worker_settings = _demo_settings(service, worker_settings)
     plan: PatrolPlan | None = None
+    warm_up: subprocess.Popen[bytes] | None = None
     if worker_settings.patrol is not None:
         plan = _checked_plan(worker_settings.patrol, worker_settings.layout)
         service, worker_settings = _with_worker_key(service, worker_settings)
+        # The worker's first station needs the edge kernels. On a new install they compile (5-7 s of a core):
+        # start that now, beside the API's imports and the worker's start; the worker waits on its lock and loads
+        # them (app/kernel_cache.py). With the cache warm nothing is started.
+        from app import kernel_cache
+
+        if not kernel_cache.cached():
+            warm_up = subprocess.Popen([sys.executable, "-m", "app.kernel_cache"],
+                                       preexec_fn=die_with_parent if sys.platform == "linux" else None)
+    from app.main import create_app
+
     app = create_app(service)  # settings, schema and layout are checked here, before the port opens
     worker: subprocess.Popen[bytes] | None = None
     if plan is not None and worker_settings.patrol is not None:
@@ -420,6 +435,10 @@ def cmd_serve(args: argparse.Namespace) -> int:
                 worker.wait(timeout=30)
             except subprocess.TimeoutExpired:
                 worker.kill()
+        if warm_up is not None and warm_up.poll() is None:
+            warm_up.kill()  # a cache entry is written whole or not at all (numba writes, then renames)
+        if warm_up is not None:
+            warm_up.wait()
     return EXIT_OK
 
 
@@ -511,6 +530,22 @@ def cmd_db(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_warm_up(args: argparse.Namespace) -> int:
+    from app import kernel_cache
+
+    folder = kernel_cache.cache_path()
+    if not kernel_cache.writable(folder):
+        raise CommandError(f"numba's cache folder {folder} is not writable: every process would compile the edge "
+                           "kernels again (5-7 s each); set NUMBA_CACHE_DIR to a folder this user can write")
+    done = kernel_cache.warm_up()
+    if args.json:
+        print(json.dumps({"compiled": done.compiled, "loaded": done.loaded, "seconds": round(done.seconds, 2),
+                          "waited_s": round(done.waited_s, 2), "cache_path": str(done.cache_path)}))
+    elif not args.quiet:
+        print(done.describe())
+    return EXIT_OK
+
+
 def cmd_keys(args: argparse.Namespace) -> int:
     import secrets
 
@@ -524,7 +559,8 @@ def cmd_keys(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {"calibrate": cmd_calibrate, "measure": cmd_measure, "template": cmd_template, "demo": cmd_demo,
-            "serve": cmd_serve, "worker": cmd_worker, "db": cmd_db, "keys": cmd_keys}
+            "serve": cmd_serve, "worker": cmd_worker, "db": cmd_db, "keys": cmd_keys,
+            "warm-up": cmd_warm_up}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

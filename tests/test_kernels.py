@@ -337,3 +337,26 @@ def test_curve_columns_are_numpy_interp_of_the_sorted_curves() -> None:
         assert np.array_equal(order[m], order_m)  # one sort of all the curves is each curve's own sort
         want = np.interp(rows, uv[m, order_m, 1], uv[m, order_m, 0])
         assert np.array_equal(got[m], want), m
+
+
+def test_median_is_numpys_median() -> None:
+    """The quickselect median against ``np.median``: odd and even lengths, ties, infinities and NaN, exactly."""
+    from app.core.vision.kernels import median
+
+    rng = np.random.default_rng(11)
+    for n in [*range(1, 40), 100, 255, 256, 1001]:
+        for kind in range(4):
+            if kind == 0:
+                values = rng.normal(size=n)
+            elif kind == 1:
+                values = rng.integers(0, 4, size=n).astype(np.float64)  # many ties
+            elif kind == 2:
+                values = np.round(rng.normal(size=n), 1)
+                values[rng.integers(0, n)] = -np.inf
+            else:
+                values = rng.normal(size=n)
+                values[rng.integers(0, n)] = np.nan
+            got, want = median(values), float(np.median(values))
+            assert got == want or (np.isnan(got) and np.isnan(want)), (n, kind, got, want)
+    assert np.isnan(median(np.array([])))
+    assert median(np.array([[3, 1], [2, 4]])) == 2.5  # any shape, any dtype: its values

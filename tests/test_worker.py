@@ -580,4 +580,5 @@ def test_docker_files_name_real_entry_points() -> None:
     users = [line.split()[1] for line in docker if line.startswith("USER ")]
     assert users and users[-1] not in ("root", "0")
     assert any("pip install" in line for line in docker)
+    assert any("yarn-margin warm-up" in line for line in docker)  # the kernels compiled into the image
     assert (ROOT / ".dockerignore").is_file()

@@ -24,8 +24,8 @@ from typing import Any, Protocol
 
 from pydantic import ValidationError
 
+from app import kernel_cache
 from app.contract import MeasurementCreate, WorkerHeartbeatCreate, iso_utc, reading_fields
-from app.core.vision import kernels
 from app.core.vision.camera import StereoCalibration, split_side_by_side
 from app.core.vision.errors import VisionError
 from app.core.vision.measure import BobbinMeasurement, MeasureOptions, measure_rois
@@ -40,6 +40,8 @@ from worker.watchdog import Policy
 log = logging.getLogger("yarn_margin.worker")
 
 RECENT_ERRORS = 10
+KERNELS_WAIT_S = kernel_cache.LOCK_WAIT_S + 120.0
+"""The longest a station waits for the warm-up (its lock wait, then a compile on a loaded machine)."""
 
 
 def _iso(t: float | None) -> str | None:
@@ -105,6 +107,8 @@ class Worker:
         self.started_at = time.time()
         self._control: ThreadingHTTPServer | None = None
         self.options = MeasureOptions()
+        self._kernels_ready = threading.Event()  # cleared while ``run``'s warm-up gets the edge search's kernels
+        self._kernels_ready.set()
 
     @classmethod
     def assemble(cls, plan: PatrolPlan, api_url: str, api_key: str | None, worker_id: str, queue_path: Path,
@@ -154,7 +158,8 @@ class Worker:
         self.sender.start()
         if self.patrols != 0:
             # The edge kernels compile on a machine's first run (5-7 s): meanwhile the camera opens.
-            threading.Thread(target=kernels.warm_up, name="kernels-warm-up", daemon=True).start()
+            self._kernels_ready.clear()
+            threading.Thread(target=self._warm_up_kernels, name="kernels-warm-up", daemon=True).start()
             self.capture.start()
         try:
             if self.patrols == 0:
@@ -178,6 +183,24 @@ class Worker:
                  self.worker_id, self.stations_done, self.measurements_queued, self.sender.delivered,
                  self.sender.rejected)
         return 3 if left and self.patrols is not None else 0  # forever-mode: what is left waits for next time
+
+    def _warm_up_kernels(self) -> None:
+        try:
+            log.info("%s", kernel_cache.warm_up(edges_ready=self._kernels_ready.set).describe())
+        except Exception as exc:  # a failed warm-up costs the first station its compile, no more
+            log.warning("edge kernels: warm-up failed (%s: %s); the first measurement compiles them",
+                        type(exc).__name__, exc)
+        finally:
+            self._kernels_ready.set()
+
+    def _await_kernels(self) -> None:
+        """Until the warm-up has the edge search's kernels: measuring before that would compile them a second time,
+        beside the process compiling them (``serve``'s warm-up) on a two-core machine. Bounded: the warm-up's lock
+        wait and a compile."""
+        deadline = time.monotonic() + KERNELS_WAIT_S
+        while not self._kernels_ready.wait(0.5):
+            if self.stop_event.is_set() or time.monotonic() > deadline:
+                return
 
     def _run_timer(self, interval_s: float) -> None:
         patrol = 0
@@ -228,6 +251,7 @@ class Worker:
                     if tried[view.spindle] - len(readings[view.spindle]) < give_up]
             if not live:
                 continue
+            self._await_kernels()
             try:
                 left, right = split_side_by_side(item.frame, swap=self.plan.camera.swap_halves)
                 outcomes = measure_rois(left, right, calib, [rois[k] for k in live], self.options)

@@ -20,11 +20,16 @@ candidate lines, with the near-coincidence test against every side kept), ``shea
 numpy needed a gather and five passes over a (rows, 41 x columns) array for them).
 
 Each computes exactly what the numpy code it replaced did, in the same order of operations (the tests
-compare them on random input). The first call on a machine compiles them (about 3-4 s; ``warm_up``), and
-the on-disk cache makes it a load of 0.1 s after that (docs/benchmarks.md).
+compare them on random input). The first call on a machine compiles them (5-7 s in all; ``warm_up``, and
+``app/kernel_cache.py``, which shares one compile between processes), and the on-disk cache makes it a load of
+0.3 s after that (docs/benchmarks.md). Small helpers are ``inline="always"``: compiled as separate functions
+they were typed once per literal argument (four versions of ``_extrapolated``), which made ``level_crossings``
+the slowest to compile.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 from numba import njit
@@ -78,14 +83,14 @@ def ransac_votes(cx: FloatArray, cy: FloatArray, ci: NDArray[np.int64], a: NDArr
     return score, slope
 
 
-@njit(cache=True)
+@njit(inline="always")  # compiled into its callers, not on its own
 def _linear(level: float) -> float:
     """``tone.linear_light`` of one level."""
     c = min(max(level / 255.0, 0.0), 1.0)
     return c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4
 
 
-@njit(cache=True)
+@njit(inline="always")  # compiled into its callers, not on its own
 def _extrapolated(values: FloatArray, k: int, centre: int, sign: int, offsets: NDArray[np.int64]) -> float:
     """The plateau trend from samples ``offsets`` px to the ``sign`` side of ``centre``, at the centre."""
     length = values.shape[1]
@@ -102,7 +107,7 @@ def _extrapolated(values: FloatArray, k: int, centre: int, sign: int, offsets: N
     return total / m - (last - first) / span * (mean_off / m)
 
 
-@njit(cache=True)
+@njit(inline="always")  # compiled into its callers, not on its own
 def _crossing(lin: FloatArray, k: int, c0: int, offsets: NDArray[np.int64], reach: int) -> float:
     """Where row ``k`` of the linear profiles crosses the mean of its two plateau trends sampled about ``c0``:
     the crossing nearest ``c0`` within ``reach`` px, or NaN."""
@@ -158,9 +163,51 @@ def level_crossings(prof: FloatArray, centre: NDArray[np.int64], offsets: NDArra
     return pos, height
 
 
+@njit(inline="always")  # compiled into its callers, not on its own
+def _select(work: FloatArray, k: int) -> float:
+    """Reorders ``work`` in place until ``work[k]`` holds its k-th smallest value, everything before it no larger
+    (Hoare's quickselect), and returns that value."""
+    lo, hi = 0, len(work) - 1
+    while lo < hi:
+        pivot = work[(lo + hi) // 2]
+        i, j = lo, hi
+        while i <= j:
+            while work[i] < pivot:
+                i += 1
+            while work[j] > pivot:
+                j -= 1
+            if i <= j:
+                work[i], work[j] = work[j], work[i]
+                i += 1
+                j -= 1
+        if k <= j:
+            hi = j
+        elif k >= i:
+            lo = i
+        else:
+            break
+    return work[k]
+
+
 @njit(cache=True)
 def _median(values: FloatArray) -> float:
-    return float(np.median(values))
+    """numpy's median of a non-empty 1-D array, selected rather than sorted. Written out, not ``np.median``:
+    numba's ``np.median`` alone took 1.4-1.6 s to compile on a new install, this 0.5-0.8 s (docs/benchmarks.md)."""
+    n = len(values)
+    for i in range(n):
+        if values[i] != values[i]:  # NaN: numpy's median is NaN
+            return np.nan
+    work = np.empty(n)
+    for i in range(n):
+        work[i] = values[i]
+    half = n // 2
+    upper = _select(work, half)
+    if n % 2 == 1:
+        return upper
+    lower = work[0]  # the largest of the values before the middle one: the other middle value
+    for i in range(1, half):
+        lower = max(lower, work[i])
+    return (lower + upper) / 2  # numpy's mean of the two: their sum over two
 
 
 def median(values: NDArray[np.generic]) -> float:
@@ -168,25 +215,6 @@ def median(values: NDArray[np.generic]) -> float:
     exactly numpy's). NaN where any value is NaN or there is none, as numpy (without its warning)."""
     flat = np.ascontiguousarray(values, np.float64).ravel()
     return float(_median(flat)) if len(flat) else float("nan")
-
-
-def warm_up() -> None:
-    """Compile (or load from the on-disk cache) every kernel with the argument types the measurement passes,
-    so that the first measurement does not wait for it: about 3 s on a machine that never ran them, 0.1 s
-    after. The worker calls it in a thread as it starts, while its camera opens."""
-    img = np.zeros((8, 8), np.float32)
-    idx = np.arange(4, dtype=np.int64)
-    row_profiles(img, idx, idx, 8, False)
-    level_crossings(np.linspace(0.0, 255.0, 32).reshape(2, 16), np.full(2, 8, np.int64), np.array([2, 3, 4], np.int64),
-                    2, 1)
-    ransac_votes(np.zeros(4), np.arange(4.0), idx, idx[:2], idx[2:], 4, 2.0)
-    median(np.arange(5.0))
-    near, counts = end_tables(img, 2.5)
-    end_closures(near, counts, np.ones(1), np.full(1, 7.0), np.full(1, 4, np.int64), 0.45)
-    kept_sides(img > 0, np.zeros(2), np.ones(2), np.zeros(2, np.int64), np.full(2, 7, np.int64), 3.5, 4, 60)
-    longest_runs(img > 0)
-    sheared_side_by_side(img, np.zeros((2, 8), np.int64))
-    curve_columns(np.zeros((1, 4)), np.zeros((1, 4)), np.arange(3.0))
 
 
 @njit(cache=True)
@@ -211,7 +239,7 @@ def end_tables(along: NDArray[np.float32], factor: float) -> tuple[NDArray[np.ui
     return near, counts
 
 
-@njit(cache=True)
+@njit(inline="always")  # compiled into its callers, not on its own
 def _end_closure(near: NDArray[np.uint8], counts: NDArray[np.int64], xl: float, xr: float, y_end: int,
                  reach: float) -> float:
     h, w = near.shape
@@ -340,7 +368,7 @@ def sheared_side_by_side(image: NDArray[np.float32], shift: NDArray[np.int64]) -
     return out
 
 
-@njit(cache=True)
+@njit(inline="always")  # compiled into its callers, not on its own
 def _interp(x: float, xp: FloatArray, fp: FloatArray) -> float:
     """``np.interp(x, xp, fp)`` for increasing ``xp``, as numpy computes it (its compiled_interp): the ends held,
     an exact sample taken as it is, else the segment's slope times the offset from its first sample."""
@@ -378,3 +406,38 @@ def curve_columns(xp: FloatArray, fp: FloatArray, rows: FloatArray) -> FloatArra
         for i in range(len(rows)):
             out[m, i] = _interp(rows[i], xp[m], fp[m])
     return out
+
+
+def warm_up_edges() -> None:
+    """Compile (or load) the kernels every measurement uses, with the argument types it passes: the edge search,
+    the medians of the line fits and the core tube's generator lines."""
+    img = np.zeros((8, 8), np.float32)
+    idx = np.arange(4, dtype=np.int64)
+    row_profiles(img, idx, idx, 8, False)
+    level_crossings(np.linspace(0.0, 255.0, 32).reshape(2, 16), np.full(2, 8, np.int64), np.array([2, 3, 4], np.int64),
+                    2, 1)
+    ransac_votes(np.zeros(4), np.arange(4.0), idx, idx[:2], idx[2:], 4, 2.0)
+    median(np.arange(5.0))
+    curve_columns(np.zeros((1, 4)), np.zeros((1, 4)), np.arange(3.0))
+
+
+def warm_up_side_pairs() -> None:
+    """Compile (or load) the side-pair localiser's kernels: only a box where no closed cell stands needs them."""
+    img = np.zeros((8, 8), np.float32)
+    near, counts = end_tables(img, 2.5)
+    end_closures(near, counts, np.ones(1), np.full(1, 7.0), np.full(1, 4, np.int64), 0.45)
+    kept_sides(img > 0, np.zeros(2), np.ones(2), np.zeros(2, np.int64), np.full(2, 7, np.int64), 3.5, 4, 60)
+    longest_runs(img > 0)
+    sheared_side_by_side(img, np.zeros((2, 8), np.int64))
+
+
+WARM_UP_STAGES: dict[str, Callable[[], None]] = {"edges": warm_up_edges, "side_pairs": warm_up_side_pairs}
+"""In the order a first start needs them: a station of bobbins that stand in closed cells measures once
+``edges`` is done, while ``side_pairs`` still compiles (app/kernel_cache.py)."""
+
+
+def warm_up() -> None:
+    """Compile (or load from the on-disk cache) every kernel, so that the first measurement does not wait for it:
+    5-7 s on a machine that never ran them, 0.3 s after (docs/benchmarks.md)."""
+    for stage in WARM_UP_STAGES.values():
+        stage()
