@@ -292,3 +292,71 @@ def test_a_second_swap_within_one_gap_is_found_with_the_loom_s_last_rate() -> No
     bobbin ran out in the gap, so a reading at 0.6 of a package is a third bobbin, confirmed by the next."""
     events = _fast_loom_then_gap([(0.6, 1.0), (2.0, 0.6), (2.1, 0.5)])
     assert events[6:] == ["bobbin_change", "pending", "bobbin_change"]
+
+
+def _stand_through_visits(flag_at: int | None) -> list[str]:
+    """A loom drawing a package in 9 h, read every 6 min, stands from 2 h on, read every 4 min while it stands
+    (each visit's drop is within the noise, so no single interval says it stands)."""
+    from datetime import timedelta
+
+    rate = FULL / 9.0
+    s_stop = 0.5 * FULL
+    rs = [Reading(T0 + timedelta(minutes=6 * k), math.sqrt(s_stop + rate * (2.0 - k / 10) + 19**2), 0.25, 19)
+          for k in range(21)]
+    rng = np.random.default_rng(21)
+    for k in range(1, 16):
+        flags = ("low_match_score",) if k == flag_at else ()
+        radius = math.sqrt(s_stop + 19**2) + float(rng.normal(0, 0.25)) - (1.0 if k == flag_at else 0.0)
+        rs.append(Reading(T0 + timedelta(hours=2, minutes=4 * k), radius, 0.25, 19, flags))
+    return run(rs)[1]
+
+
+def test_a_loom_standing_through_visits_minutes_apart_is_no_change() -> None:
+    """The forecasting benchmark's commonest false change: the prediction pulls the filtered level down through
+    each few-minute interval of a standing loom, most through a flagged reading (small weight), until a plain
+    reading at the same height stands several mm above the level. It does not stand above the reading before
+    it: no change."""
+    for flag_at in (None, 6, 10):
+        assert "bobbin_change" not in _stand_through_visits(flag_at), flag_at
+
+
+def test_a_downward_outlier_as_a_new_bobbin_s_second_reading_gives_one_change() -> None:
+    """The new series has no rate of its own and rejects no outlier yet, so a reading 16 mm low became its
+    level; the next plain reading rose above it and was a second change. It is not above the reading before
+    the dip, and the dip fell faster than the loom's known rate can draw: one change."""
+    from datetime import timedelta
+
+    rate = FULL / 5.0
+    rs = [Reading(T0 + timedelta(minutes=6 * k), math.sqrt(max(0.3 * FULL - rate * k / 10, 0.0) + 19**2), 0.15, 19)
+          for k in range(20)]  # runs out at 1.5 h and stands empty
+    new_on = T0 + timedelta(hours=2)
+    for k in range(8):
+        radius = math.sqrt(FULL - rate * k / 10 + 19**2) - (16.0 if k == 1 else 0.0)
+        rs.append(Reading(new_on + timedelta(minutes=6 * k), radius, 0.15, 19))
+    events = run(rs)[1]
+    assert events.count("bobbin_change") == 1 and events[20] == "bobbin_change"
+
+
+def test_a_fast_loom_s_new_bobbin_below_a_reading_two_visits_old_is_still_a_change() -> None:
+    """A loom that empties a package in an hour: the new bobbin, drawn for a while before it is read, is below
+    the old bobbin's reading of two visits ago (0.45) but above its last (0.35), which the loom's rate explains:
+    a change, confirmed by the next reading."""
+    events = _fast_loom_then_gap([(0.6, 0.44), (0.65, 0.39)])
+    assert events[6:] == ["pending", "bobbin_change"]
+
+
+def test_the_filter_round_trips_through_the_store_s_json() -> None:
+    """The service stores the filter as JSON after every reading: every field comes back, and a state stored
+    before a field was added (here the recent readings) loads with that field empty."""
+    import json
+
+    from app.core.forecast import from_json, to_json
+
+    truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 4)], changes_h=[3.5])
+    rs = readings(truth, np.arange(0, 4.0, 5 / 60), 0.05, np.random.default_rng(4))
+    f, _ = run(rs)
+    assert len(f.recent) == 2 and f.changes == 1
+    assert from_json(json.loads(json.dumps(to_json(f)))) == f
+    old = to_json(f)
+    del old["recent"]
+    assert from_json(old).recent == ()

@@ -68,6 +68,8 @@ STOPS_TAIL = 3.5
 # stops hidden between visits bias a few series' rates slow (the 5th percentile of estimated/true is 0.64).
 RATE_FLOOR_REL = 0.2
 MAX_HORIZON_H = 24 * 365.0  # forecasts further out than a year are capped there
+RECENT_READINGS = 2  # the series' last accepted readings a rise is tested against (see _above_recent)
+FASTEST_PACKAGE_H = 0.75  # the fastest a loom empties a full package (issue 12: 45 min to 30 h of running)
 
 
 @dataclass(frozen=True)
@@ -109,6 +111,7 @@ class Filter:
     # (a stop hidden between visits can no longer explain a level the running loom could not have left).
     mes_seen: bool = False
     last_rate_known: bool = False  # last_rate was known within RAN_OUT_RATE_REL (see _known_rate)
+    recent: tuple[tuple[str, float, float], ...] = ()  # the series' last accepted readings (iso time, z, var_z)
 
 
 @dataclass(frozen=True)
@@ -153,7 +156,7 @@ def _restart(f: Filter, t: datetime, z: float, var_z: float, change: bool) -> Fi
     return Filter(t=t, s=z, v=v0, p_ss=var_z, p_sv=0.0, p_vv=p_vv, readings=1, series_start=t,
                   last_rate=prior_rate, changes=f.changes + int(change), outliers=f.outliers,
                   seen_h=f.seen_h, down_h=f.down_h, stops=f.stops, machine_stood_since=f.machine_stood_since,
-                  mes_seen=f.mes_seen, last_rate_known=_running_rate_known(f))
+                  mes_seen=f.mes_seen, last_rate_known=_running_rate_known(f), recent=((t.isoformat(), z, var_z),))
 
 
 def _predict(f: Filter, t: datetime) -> tuple[float, float, float, float, float]:
@@ -185,7 +188,7 @@ def observe(f: Filter, r: Reading, spec: BobbinSpec) -> Update:
     # falling prediction while the loom stands (so a stopped loom's flat readings never look like one).
     rise = z - f.s
     radius_jump = r.radius_mm - math.sqrt(max(f.s, 0.0) + core**2)
-    if _rises(f, z, var_z) and radius_jump > CHANGE_MIN_MM:
+    if _rises(f, z, var_z) and radius_jump > CHANGE_MIN_MM and _above_recent(f, z, var_z, full):
         if z >= UNMISTAKABLE_FULL * full and rise >= UNMISTAKABLE_RISE * full:
             before = math.sqrt(max(f.s, 0.0) + core**2)
             return Update(_restart(replace(f, pending=None), r.measured_at, z, var_z, change=True), True,
@@ -208,6 +211,43 @@ def observe(f: Filter, r: Reading, spec: BobbinSpec) -> Update:
 def _rises(f: Filter, z: float, var_z: float) -> bool:
     """Whether ``z`` stands above the last level by ``CHANGE_SIGMA`` (the level's and the reading's noise)."""
     return z - f.s > CHANGE_SIGMA * math.sqrt(f.p_ss + var_z)
+
+
+def _above_recent(f: Filter, z: float, var_z: float, full: float) -> bool:
+    """Whether ``z`` also stands above the series' last accepted reading by ``CHANGE_SIGMA`` (both readings'
+    noise), and above the one before it where the last fell from it faster than the loom draws.
+
+    The filtered level can sink below what the package shows: a loom that stands through patrol visits a few
+    minutes apart draws too little in each to be judged standing, so the prediction keeps pulling the level
+    down (most of all through a flagged reading, whose weight is small); and a downward outlier in a series'
+    first readings (where a rate is still a guess and none is rejected) becomes the level. The next plain
+    reading then rises above the level by several mm, the one after it confirms, and a false change is
+    reported. A new bobbin stands above the old one's last reading, and above the one before unless the loom
+    drew the old one down between them (a fast loom: a package in under an hour, a reading from two visits ago
+    may stand above the new bobbin). On the forecasting benchmark's histories this took the false changes
+    without the MES from 0.57-0.94 to about 0.2 per 1,000 readings, and lost no swap (docs/benchmarks.md)."""
+    if not f.recent:
+        return True
+    _, last_z, last_var = f.recent[-1]
+    if z - last_z <= CHANGE_SIGMA * math.sqrt(last_var + var_z):
+        return False
+    if len(f.recent) < 2:
+        return True
+    (before_at, before_z, before_var), last_at = f.recent[-2], f.recent[-1][0]
+    dt = max((datetime.fromisoformat(last_at) - datetime.fromisoformat(before_at)).total_seconds() / 3600.0, 0.0)
+    v = _rate_before_last(f)
+    fastest = ((1.0 + RAN_OUT_RATE_REL) * v if v is not None else -full / FASTEST_PACKAGE_H) * dt
+    dipped = last_z < before_z + fastest - 3.0 * math.sqrt(before_var + last_var)
+    return not dipped or z - before_z > CHANGE_SIGMA * math.sqrt(before_var + var_z)
+
+
+def _rate_before_last(f: Filter) -> float | None:
+    """The running rate known within ``RAN_OUT_RATE_REL`` without the last reading's word on it: a series that
+    has learned from one interval only learned it from that reading (a downward outlier as a new bobbin's
+    second reading taught it five times the loom's rate), so the loom's last rate comes first there."""
+    if f.learned <= 1 and f.last_rate_known and f.last_rate is not None and f.last_rate < 0:
+        return f.last_rate
+    return f.v if f.learned >= 2 and _own_rate_known(f) else None
 
 
 def _pending_confirmed(f: Filter, t: datetime, z: float, var_z: float, spec: BobbinSpec, core: float) -> Update:
@@ -320,7 +360,16 @@ def _confirms(pending: tuple[str, float, float], z: float, var_z: float) -> bool
 
 
 def _fold(f: Filter, t: datetime, z: float, var_z: float, spec: BobbinSpec) -> Update:
-    """A reading that is not a change: running (Kalman), standing (level only) or an outlier."""
+    """A reading that is not a change: running (Kalman), standing (level only) or an outlier; an accepted one
+    is remembered among the series' recent readings."""
+    u = _fold_level(f, t, z, var_z, spec)
+    if not u.accepted:
+        return u
+    remembered = replace(u.filter, recent=(*u.filter.recent, (t.isoformat(), z, var_z))[-RECENT_READINGS:])
+    return Update(remembered, u.accepted, u.event, u.change)
+
+
+def _fold_level(f: Filter, t: datetime, z: float, var_z: float, spec: BobbinSpec) -> Update:
     assert f.t is not None
     wall_dt = max((t - f.t).total_seconds() / 3600.0, 0.0)
     dt = _running_h(f, t)
@@ -516,6 +565,7 @@ def to_json(f: Filter) -> dict[str, object]:
         "down_h": f.down_h, "stops": f.stops,
         "machine_stood_since": f.machine_stood_since.isoformat() if f.machine_stood_since else None,
         "hold_h": f.hold_h, "learned": f.learned, "mes_seen": f.mes_seen, "last_rate_known": f.last_rate_known,
+        "recent": [list(r) for r in f.recent],
     }
 
 
@@ -552,4 +602,12 @@ def from_json(data: dict[str, object] | None) -> Filter:
         stops=int(optional("stops")), machine_stood_since=when("machine_stood_since"), hold_h=optional("hold_h"),
         learned=int(optional("learned")) if "learned" in data else int(num("readings")),
         mes_seen=bool(data.get("mes_seen", False)), last_rate_known=bool(data.get("last_rate_known", False)),
+        recent=_triples(data.get("recent")),
     )
+
+
+def _triples(value: object) -> tuple[tuple[str, float, float], ...]:
+    """A stored list of [iso time, z, var_z] (none in a state stored before they were kept)."""
+    if not isinstance(value, list):
+        return ()
+    return tuple((str(p[0]), float(p[1]), float(p[2])) for p in value if isinstance(p, list) and len(p) == 3)
