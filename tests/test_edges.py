@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from app.core.vision.edges import WIDE_STEP_PX, find_edge_points, wide_offsets
+from app.core.vision.edges import WIDE_STEP_PX, SideFit, find_edge_points, fit_edge_line, wide_offsets
 from app.core.vision.tone import linear_light, srgb_levels
 from app.simulation.synth import Imaging, _finish
 from tests import tolerances as tol
@@ -65,3 +65,49 @@ def test_a_smeared_step_is_measured_wide_and_located_with_samples_beyond_its_ram
 def test_wide_samples_are_the_default_ones_below_the_wide_width() -> None:
     assert np.array_equal(wide_offsets(WIDE_STEP_PX - 1), wide_offsets(2))
     assert wide_offsets(6).tolist() == [5, 6, 7]
+
+
+def _neighbour_wall_yarn() -> list[np.ndarray]:
+    """Three colour planes, rows 0-299: a pink neighbour up to x = 100, green wall to 125, yellow yarn with a
+    darker stripe every 12 px from there."""
+    bgr = np.zeros((300, 400, 3), np.float32)
+    bgr[:, :100] = (180, 120, 220)
+    bgr[:, 100:125] = (100, 140, 100)
+    bgr[:, 125:] = (60, 200, 230)
+    bgr[:, 131::12] -= 40
+    return [bgr[:, :, c] for c in range(3)]
+
+
+def _fit_at(x: float) -> SideFit:
+    y = np.arange(20.0, 280.0)
+    line = fit_edge_line(np.full(len(y), x) + 0.01 * np.sin(y), y, floor_px=0.25)
+    assert line is not None
+    return SideFit(line, np.full(len(y), x), y, np.zeros((2, 2), np.float32))
+
+
+def test_a_side_completed_inside_a_neighbour_s_edge_has_wall_between_them() -> None:
+    """``edges._beside_is_background``: the located left side on the neighbour's edge (x = 100) and the one found
+    at the package (125) have wall between them, another colour than the yarn inside: the completion stands.
+    Found on a texture stripe inside the yarn (143) with the located side on the package (125), yarn lies on
+    both sides: it does not."""
+    from app.core.vision.edges import _beside_is_background
+
+    planes = _neighbour_wall_yarn()
+    assert _beside_is_background(planes, _fit_at(125.0), _fit_at(100.0), side=0)
+    assert not _beside_is_background(planes, _fit_at(143.0), _fit_at(125.0), side=0)
+    assert not _beside_is_background(planes, _fit_at(102.0), _fit_at(100.0), side=0)  # too near to look at
+
+
+def test_a_silhouette_steps_like_a_neighbour_s_edge_and_a_stripe_does_not() -> None:
+    """``edges.colour_step``: across the wall-yarn boundary and the neighbour-wall boundary the mean colours
+    differ by about as much (each a boundary of two materials); across a texture stripe by a fraction."""
+    from app.core.vision.edges import COMPLETED_MIN_STEP, colour_step
+
+    planes = _neighbour_wall_yarn()
+    y = np.arange(20.0, 280.0)
+    def step_at(x: float) -> float:
+        return colour_step(planes, np.full(len(y), x), y)
+
+    silhouette, neighbour, stripe = step_at(125.0), step_at(100.0), step_at(155.0)
+    assert silhouette >= COMPLETED_MIN_STEP * neighbour and silhouette > 100.0
+    assert stripe < COMPLETED_MIN_STEP * neighbour

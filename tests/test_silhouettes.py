@@ -125,3 +125,33 @@ def test_a_weak_step_with_scattered_rows_is_worth_tenths_of_a_pixel_and_no_step_
     assert located_bias_px(0.1, 120.0) < 0.06
     assert 0.3 < located_bias_px(0.6, 15.0) < 0.5
     assert located_bias_px(0.0, 0.0) == pytest.approx(CONTRAST_BIAS_PX_LEVELS)
+
+
+@pytest.mark.parametrize(("eye", "side"), [(0, 0), (0, 1), (1, 0), (1, 1)])
+def test_the_fourth_tangent_is_where_the_other_three_put_it(eye: int, side: int) -> None:
+    """``silhouettes._fourth_tangent`` against the analytic silhouettes: any three exact sides give the fourth
+    to within a thousandth of a pixel (the axis along the image columns, where the row-by-row model is exact)."""
+    from app.core.vision.silhouettes import _fourth_tangent
+
+    sils = (_silhouette("left", ((0.0,), (0.0,))), _silhouette("right", ((0.0,), (0.0,))))
+    predicted = _fourth_tangent(CALIB, sils, eye, side)
+    assert predicted is not None
+    xs, ys = predicted
+    exact = _exact(("left", "right")[eye])[side]
+    np.testing.assert_allclose(xs, exact.x_ref + exact.slope * (ys - exact.y_ref), atol=1e-3)
+
+
+def test_three_sides_on_a_neighbour_do_not_fix_a_circle_that_far_away() -> None:
+    """The prediction is the circle's, not a guess: with the right eye's left side moved 25 px out (on a
+    neighbour), the left eye's left side is predicted far from where it is, and the right eye's left side
+    from the three true ones exactly where it is."""
+    from app.core.vision.silhouettes import _fourth_tangent
+
+    sils = (_silhouette("left", ((0.0,), (0.0,))), _silhouette("right", ((-25.0,), (0.0,))))
+    wrong = _fourth_tangent(CALIB, sils, 0, 0)
+    right_left = _fourth_tangent(CALIB, sils, 1, 0)
+    assert wrong is not None and right_left is not None
+    exact_left, exact_right = _exact("left")[0], _exact("right")[0]
+    assert abs(float(np.mean(wrong[0])) - exact_left.x_ref) > 10.0
+    exact_x = exact_right.x_ref + exact_right.slope * (right_left[1] - exact_right.y_ref)
+    np.testing.assert_allclose(right_left[0], exact_x, atol=1e-3)

@@ -394,10 +394,20 @@ class Silhouette:
     # Per side, every line it may be (the first is ``left`` / ``right``): see ``measure_silhouette``. Found
     # only when first asked for (``alternatives``): where the located sides agree, nobody asks.
     more: _Alternatives = field(default_factory=lambda: _Alternatives(None, ((), ())), compare=False)
+    # Side ``k`` (0 left) located within ``REFINE_PX`` of a rectified line (x, y points) predicted from elsewhere
+    # (``silhouettes.consistent_sides``: the fourth tangent of the circle the other three sides fit).
+    near: Callable[[int, FloatArray, FloatArray], SideFit | None] | None = field(default=None, compare=False)
 
     @property
     def alternatives(self) -> tuple[tuple[SideFit, ...], tuple[SideFit, ...]]:
         return self.more.get()
+
+    def add_alternative(self, side: int, fit: SideFit) -> int:
+        """Side ``side`` may also be ``fit``: appended to its alternatives; its index there."""
+        alts = list(self.alternatives)
+        alts[side] = (*alts[side], fit)
+        self.more.value = (alts[0], alts[1])
+        return len(alts[side]) - 1
 
     @staticmethod
     def of(left: Sequence[SideFit], right: Sequence[SideFit], pick: tuple[int, int] = (0, 0),
@@ -597,7 +607,74 @@ def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np
     found, extend = sides
     # The alternatives cost as much as the located sides again; they are found only when asked for.
     lazy = _Alternatives(lambda: (tuple(extend[0]()), tuple(extend[1]())))
-    return Silhouette.of(found[0][:1], found[1][:1], more=lazy)
+
+    def near(side: int, rect_x: FloatArray, rect_y: FloatArray) -> SideFit | None:
+        raw_x, raw_y = eye.unrectify(np.asarray(rect_x, float), np.asarray(rect_y, float))
+        order = np.argsort(raw_y)
+        guess = np.interp(rows.astype(float), raw_y[order], raw_x[order])
+        aimed = fit_edge_line(guess, rows.astype(float), min_points, floor_px=1.5)
+        if aimed is None:
+            return None
+        fit = _locate_side(channels[0], channels, aimed, rows, ("left", "right")[side], eye, min_points, smear)
+        colour = channels[1:4] if len(channels) >= 4 else channels[:1]
+        return fit if fit is not None and _beside_is_background(colour, fit, found[side][0], side) else None
+
+    return replace(Silhouette.of(found[0][:1], found[1][:1], more=lazy), near=near)
+
+
+GAP_MARGIN_PX = 2  # columns left out either side of a line when its two sides' colours are compared
+GAP_MIN_PX = 4  # a gap narrower than this between a line and the located one is not looked at
+STEP_STRIP_PX = 7  # the strips either side of a line whose mean colours make its step (``colour_step``)
+COMPLETED_MIN_STEP = 0.35  # a completed side steps at least this share of what the located side steps
+
+
+def _beside_is_background(planes: Sequence[NDArray[np.float32]], fit: SideFit, located: SideFit, side: int) -> bool:
+    """Whether what lies between a side found inside the located one and the located one is another material
+    than the package just inside the side found: background, so that the located side was an edge beyond the
+    package (``silhouettes._completed``). A texture stripe inside the package has yarn on both sides of it; a
+    true silhouette has the wall between it and a neighbour's edge. Mean colour over the rows (raw pixels):
+    the gap's and the inside strip's means must differ by more than the inside strip's own spread."""
+    inward = 1 if side == 0 else -1
+    located_x = np.interp(fit.y, located.y, located.x)
+    gap = np.abs(located_x - fit.x)
+    rows = (gap >= GAP_MIN_PX + 2 * GAP_MARGIN_PX)
+    if rows.sum() < 0.5 * len(fit.y):
+        return False
+    gap_px, inside_px = [], []
+    for x, lx, y in zip(fit.x[rows], located_x[rows], fit.y[rows].astype(int), strict=True):
+        near_col, far_col = int(np.rint(x)) - inward * GAP_MARGIN_PX, int(np.rint(lx)) + inward * GAP_MARGIN_PX
+        lo, hi = sorted((near_col, far_col))
+        width = hi - lo
+        start = int(np.rint(x)) + inward * GAP_MARGIN_PX
+        ilo, ihi = sorted((start, start + inward * width))
+        if lo < 0 or ilo < 0 or hi >= planes[0].shape[1] or ihi >= planes[0].shape[1]:
+            continue
+        gap_px.append(np.stack([p[y, lo:hi + 1] for p in planes], axis=1))
+        inside_px.append(np.stack([p[y, ilo:ihi + 1] for p in planes], axis=1))
+    if len(gap_px) < 0.5 * len(fit.y):
+        return False
+    g, i = np.concatenate(gap_px), np.concatenate(inside_px)
+    if float(np.linalg.norm(g.mean(axis=0) - i.mean(axis=0))) <= float(np.linalg.norm(i.std(axis=0))):
+        return False
+    return colour_step(planes, fit.x, fit.y) >= COMPLETED_MIN_STEP * colour_step(planes, located.x, located.y)
+
+
+def colour_step(planes: Sequence[NDArray[np.float32]], x: FloatArray, y: FloatArray) -> float:
+    """The median over rows of the colour difference across a line: the norm of the difference of the mean
+    colours of the ``STEP_STRIP_PX`` columns either side of it, ``GAP_MARGIN_PX`` away (raw pixels, levels).
+    A silhouette is a boundary of two materials, yarn and wall, and steps about as much as another such
+    boundary (a neighbour's edge); a texture stripe inside the yarn steps a fraction of that (foreign sample
+    c009: 0.55 for the package's side against a neighbour's edge, 0.08-0.24 for the stripes)."""
+    width = planes[0].shape[1]
+    cols = np.round(x).astype(np.int64)
+    ok = (cols - GAP_MARGIN_PX - STEP_STRIP_PX >= 0) & (cols + GAP_MARGIN_PX + STEP_STRIP_PX < width)
+    if not ok.any():
+        return 0.0
+    cols, rows = cols[ok], y[ok].astype(np.int64)
+    offsets = np.arange(GAP_MARGIN_PX, GAP_MARGIN_PX + STEP_STRIP_PX)
+    diffs = np.stack([p[rows[:, None], cols[:, None] + offsets].mean(axis=1)
+                      - p[rows[:, None], cols[:, None] - offsets].mean(axis=1) for p in planes], axis=1)
+    return float(np.median(np.linalg.norm(diffs, axis=1)))
 
 
 def _both_sides(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64],

@@ -10,16 +10,18 @@
 from __future__ import annotations
 
 import itertools
+import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
 from app.core.vision.camera import Eye, StereoCalibration
-from app.core.vision.edges import Silhouette, measure_silhouette
+from app.core.vision.edges import ALTERNATIVE_APART_PX, SideFit, Silhouette, measure_silhouette
 from app.core.vision.errors import VisionError
 from app.core.vision.localise import Region
-from app.core.vision.solver import CircleFit, fit_circle_with_covariance
+from app.core.vision.solver import CircleFit, EdgeLine, fit_circle_with_covariance
 from app.core.vision.straightness import Picks, Planes, SideBends
 
 FloatArray = NDArray[np.float64]
@@ -115,7 +117,8 @@ def consistent_sides(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhoue
     (``SideBends.straight``), outermost first, because texture stripes lie inside a silhouette and never
     outside it. Four tangents over-determine the circle (paper Sec. 3: three unknowns), so a texture line
     or a shadow edge taken for a side shows as the two eyes' radii disagreeing. Where no straight
-    combination agrees, the located sides are returned, to be flagged.
+    combination agrees, one side may be another object's edge in one eye only (``_completed``). Where that
+    fails too, the located sides are returned, to be flagged.
     """
     def solve(picks: Picks) -> tuple[float, Silhouette, Silhouette, Solved, Picks] | None:
         left, right = sil_l.choose(picks[0]), sil_r.choose(picks[1])
@@ -138,16 +141,106 @@ def consistent_sides(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhoue
             position = [outward * a.line.x_ref for a in alts]
             order = sorted(range(len(alts)), key=position.__getitem__, reverse=True)
             ranked.append([(rank, i) for rank, i in enumerate(order) if bends.straight(e, k, i)])
-    if not all(ranked):
-        return located
-    combos = sorted(itertools.product(*ranked), key=lambda c: sum(rank for rank, _ in c))
-    for (_, ll), (_, lr), (_, rl), (_, rr) in combos[:MAX_SIDE_COMBINATIONS]:
-        if (ll, lr, rl, rr) == (0, 0, 0, 0) or _shifted(sil_l, ll, lr) or _shifted(sil_r, rl, rr):
+    if all(ranked):
+        combos = sorted(itertools.product(*ranked), key=lambda c: sum(rank for rank, _ in c))
+        for (_, ll), (_, lr), (_, rl), (_, rr) in combos[:MAX_SIDE_COMBINATIONS]:
+            if (ll, lr, rl, rr) == (0, 0, 0, 0) or _shifted(sil_l, ll, lr) or _shifted(sil_r, rl, rr):
+                continue
+            tried = solve(((ll, lr), (rl, rr)))
+            if tried is not None and tried[0] < LR_AGREE_SIGMA:
+                return tried
+    return _completed(calib, sil_l, sil_r, bends, solve) or located
+
+
+COMPLETED_MIN_ROWS = 0.8  # a completed side holds a step on this share of the rows its located one did
+COMPLETED_MAX_RMS_PX = 1.0  # ... and its rows scatter by at most this about its line
+
+
+def _completed(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, bends: SideBends,
+               solve: Callable[[Picks], tuple[float, Silhouette, Silhouette, Solved, Picks] | None]
+               ) -> tuple[float, Silhouette, Silhouette, Solved, Picks] | None:
+    """Where one eye's side is another object's edge: the side located where the other three put it.
+
+    The eyes see a package's neighbours from 60 mm apart, so a neighbour, a post or a shadow can touch the
+    package in one eye's view and stand clear of it in the other's; that eye's outline then takes the
+    neighbour's edge for the package's side, the package's own step beside it too weak to be held as a side
+    on its own (foreign sample c009: the right eye's left side 27.7 px out on a neighbour, the package's step on
+    a tiled wall whose joints step as much as it does). Three tangents fix the circle (paper Sec. 3: three
+    unknowns), and so the fourth line (``_fourth_tangent``); the side is then searched within ``REFINE_PX``
+    of it. Because that search is aimed where the four agree, their agreement is no longer independent
+    evidence, so the completed side must stand on its own: *inside* the located one (the located side was
+    beyond the package: an outer edge; texture stripes inside are the outer alternatives' case), on most of
+    the located side's rows (``COMPLETED_MIN_ROWS``), straight on its rows (``COMPLETED_MAX_RMS_PX``) and over
+    the package's whole outline (``SideBends.straight``), with the other three straight too. Of the four
+    sides, the one whose completion agrees best is taken."""
+    sils = (sil_l, sil_r)
+    best = None
+    for e, k in ((0, 0), (0, 1), (1, 0), (1, 1)):
+        near = sils[e].near
+        predicted = _fourth_tangent(calib, sils, e, k)
+        if near is None or predicted is None:
             continue
-        tried = solve(((ll, lr), (rl, rr)))
-        if tried is not None and tried[0] < LR_AGREE_SIGMA:
-            return tried
-    return located
+        located = (sils[e].left, sils[e].right)[k]
+        fit = near(k, *predicted)
+        if fit is None or not _completes(fit, located, k):
+            continue
+        i = sils[e].add_alternative(k, fit)
+        picks = [[0, 0], [0, 0]]
+        picks[e][k] = i
+        chosen: Picks = ((picks[0][0], picks[0][1]), (picks[1][0], picks[1][1]))
+        if not all(bends.straight(ee, kk, chosen[ee][kk]) for ee in (0, 1) for kk in (0, 1)):
+            continue
+        tried = solve(chosen)
+        if tried is not None and tried[0] < LR_AGREE_SIGMA and (best is None or tried[0] < best[0]):
+            best = tried
+    return best
+
+
+def _completes(fit: SideFit, located: EdgeLine, side: int) -> bool:
+    """Whether a side found near the fourth tangent may stand for the located one (``_completed``)."""
+    inward = 1.0 if side == 0 else -1.0
+    moved = fit.line.x_ref + fit.line.slope * (located.y_ref - fit.line.y_ref) - located.x_ref
+    return (inward * moved > ALTERNATIVE_APART_PX and fit.line.n_points >= COMPLETED_MIN_ROWS * located.n_points
+            and fit.line.residual_px <= COMPLETED_MAX_RMS_PX)
+
+
+def _fourth_tangent(calib: StereoCalibration, sils: tuple[Silhouette, Silhouette], eye: int, side: int
+                    ) -> tuple[FloatArray, FloatArray] | None:
+    """Rectified points (x, y) of side ``side`` of eye ``eye`` as the other three sides put it: on each of 9
+    rows the circle tangent to their three rays in that row's horizontal plane, and its other tangent from
+    this eye's centre. (Exact for an axis along the image columns; for a leaning one the aim is off by far
+    less than the ``REFINE_PX`` window it is searched in.) None where the three do not fix a circle."""
+    rect = calib.rect
+    focal = float(rect.P1[0, 0])
+    cx = (float(rect.P1[0, 2]), float(rect.P2[0, 2]))
+    centre_x = (0.0, -float(rect.P2[0, 3]) / float(rect.P2[0, 0]))  # the eyes' centres on the baseline, mm
+    lines = {(e, k): (sils[e].left, sils[e].right)[k] for e in (0, 1) for k in (0, 1)}
+    known = [key for key in lines if key != (eye, side)]
+    lo = max(lines[key].y_span[0] for key in known)
+    hi = min(lines[key].y_span[1] for key in known)
+    if hi - lo < 10:
+        return None
+    ys = np.linspace(lo, hi, 9)
+    xs = np.empty_like(ys)
+    for j, y in enumerate(ys):
+        # n . (c - O) = r for each ray, n its normal towards the circle: (c_x, c_z, r) from three.
+        a, b = np.empty((3, 3)), np.empty(3)
+        for row, (e, k) in enumerate(known):
+            line = lines[(e, k)]
+            dx, dz = (line.slope * (y - line.y_ref) + line.x_ref - cx[e]) / focal, 1.0
+            norm = math.hypot(dx, dz)
+            nx, nz = (dz / norm, -dx / norm) if k == 0 else (-dz / norm, dx / norm)
+            a[row], b[row] = (nx, nz, -1.0), nx * centre_x[e]
+        try:
+            c_x, c_z, radius = np.linalg.solve(a, b)
+        except np.linalg.LinAlgError:
+            return None
+        dist = math.hypot(c_x - centre_x[eye], c_z)
+        if radius <= 0 or c_z <= 0 or dist <= radius:
+            return None
+        theta, alpha = math.atan2(c_x - centre_x[eye], c_z), math.asin(radius / dist)
+        xs[j] = cx[eye] + focal * math.tan(theta - alpha if side == 0 else theta + alpha)
+    return xs, ys
 
 
 def _shifted(sil: Silhouette, left_pick: int, right_pick: int) -> bool:
