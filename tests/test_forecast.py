@@ -360,3 +360,39 @@ def test_the_filter_round_trips_through_the_store_s_json() -> None:
     old = to_json(f)
     del old["recent"]
     assert from_json(old).recent == ()
+
+
+def test_a_new_bobbin_s_downward_outlier_is_rejected_by_the_loom_s_known_rate() -> None:
+    """The same swap as above: the reading 16 mm low is rejected at once (the loom's last rate, known within
+    20 %, cannot draw that much in 6 minutes even at its fast end), so the level and the rate stay the loom's."""
+    from datetime import timedelta
+
+    rate = FULL / 5.0
+    rs = [Reading(T0 + timedelta(minutes=6 * k), math.sqrt(max(0.3 * FULL - rate * k / 10, 0.0) + 19**2), 0.15, 19)
+          for k in range(20)]
+    new_on = T0 + timedelta(hours=2)
+    for k in range(8):
+        radius = math.sqrt(FULL - rate * k / 10 + 19**2) - (16.0 if k == 1 else 0.0)
+        rs.append(Reading(new_on + timedelta(minutes=6 * k), radius, 0.15, 19))
+    f, events = run(rs)
+    assert events[20] == "bobbin_change" and events[21] == "outlier" and events.count("bobbin_change") == 1
+    assert f.v == pytest.approx(-rate, rel=0.1)
+
+
+def test_a_gross_outlier_after_a_rejected_reading_is_no_model_behind() -> None:
+    """A running series (a package in 3 h, known rate) rejects a reading 2.5 mm low; three minutes later one 10 mm
+    low: the two are not a loom faster than thought (no loom draws that much in three minutes) but two outliers.
+    Before, the level restarted at the second, and the next plain reading was a change."""
+    from datetime import timedelta
+
+    rate = FULL / 3.0
+    rs = [Reading(T0 + timedelta(minutes=6 * k), math.sqrt(0.9 * FULL - rate * k / 10 + 19**2), 0.1, 19)
+          for k in range(12)]
+
+    def at(minutes: float, low_mm: float = 0.0) -> Reading:
+        s = 0.9 * FULL - rate * minutes / 60
+        return Reading(T0 + timedelta(minutes=minutes), math.sqrt(s + 19**2) - low_mm, 0.1, 19)
+
+    rs += [at(72, 2.5), at(75, 10.0), at(81), at(87)]
+    _, events = run(rs)
+    assert events[12:14] == ["outlier", "outlier"] and "bobbin_change" not in events

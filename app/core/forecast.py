@@ -416,8 +416,10 @@ def _fold_level(f: Filter, t: datetime, z: float, var_z: float, spec: BobbinSpec
     sigma = math.sqrt(innov_var)
     # Too fast to be yarn drawn: an outlier. Not in a series' first readings: its rate is still a guess (a
     # new bobbin's prior is the loom's last rate, which may be wrong), and a fast loom looks like outliers.
-    if innov < -OUTLIER_SIGMA * sigma and f.readings >= MIN_READINGS:
-        if f.rejected and z <= f.rejected[-1][1] + 3.0 * max(f.rejected[-1][2], math.sqrt(var_z)):
+    if (innov < -OUTLIER_SIGMA * sigma and f.readings >= MIN_READINGS) or (
+            f.readings < MIN_READINGS and _below_the_loom_s_rate(f, z, var_z, dt)):
+        if f.rejected and z <= f.rejected[-1][1] + 3.0 * max(f.rejected[-1][2], math.sqrt(var_z)) and \
+                _drawable(f.rejected[-1], t, z, var_z, spec):
             # Two readings in a row far below the prediction, the second not above the first: not two
             # outliers (1 % of readings each) but a model that is behind (a loom faster than it thought). The
             # level moves to the reading and the rate is opened up to be learned again; the count of outliers
@@ -439,6 +441,30 @@ def _fold_level(f: Filter, t: datetime, z: float, var_z: float, spec: BobbinSpec
         readings=f.readings + 1, rejected=(), stood_since=None, seen_h=f.seen_h + wall_dt, learned=f.learned + 1,
     )
     return Update(new, True)
+
+
+def _drawable(before: tuple[str, float, float], t: datetime, z: float, var_z: float, spec: BobbinSpec) -> bool:
+    """Whether any loom can draw a package from the rejected reading ``before`` (iso time, z, sigma_z) down to
+    ``z`` by ``t``: at most a full package in ``FASTEST_PACKAGE_H``, within 3 sigma of the two readings. A second
+    reading far below the first is not a model behind the loom but another outlier (the forecasting benchmark,
+    seed 7: a reading rejected after a stop, then a gross outlier 9 mm low 3 minutes later; the restart at it
+    taught the series 17 times the loom's rate, and the next plain reading was a false change)."""
+    at, before_z, before_sigma = before
+    dt = max((t - datetime.fromisoformat(at)).total_seconds() / 3600.0, 0.0)
+    full = max(spec.full_radius_mm**2 - spec.core_radius_mm**2, 1.0)
+    return before_z - z <= full / FASTEST_PACKAGE_H * dt + 3.0 * math.sqrt(before_sigma**2 + var_z)
+
+
+def _below_the_loom_s_rate(f: Filter, z: float, var_z: float, dt: float) -> bool:
+    """In a series' first readings (no outlier is rejected there: its own rate is still a guess), a reading is
+    still an outlier where the loom's last rate, known within ``RAN_OUT_RATE_REL``, cannot have drawn the
+    package so far even at its fast end: the same loom draws the same yarn at the same mm^2/h. (A downward
+    gross outlier as a new bobbin's second reading otherwise became its level and taught it five times the
+    loom's rate: the forecasting benchmark, seeds 5-7, most of the false changes left after ``_above_recent``.)"""
+    if not (f.last_rate_known and f.last_rate is not None and f.last_rate < 0):
+        return False
+    fastest = f.s + (1.0 + RAN_OUT_RATE_REL) * f.last_rate * dt
+    return z < fastest - OUTLIER_SIGMA * math.sqrt(f.p_ss + var_z)
 
 
 def replaced(f: Filter, at: datetime) -> Filter:
