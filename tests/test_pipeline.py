@@ -330,3 +330,26 @@ def test_a_box_never_reads_a_narrow_short_outline_without_a_core_as_the_package(
     for bobbin, outcome in zip(scene.bobbins, outcomes, strict=True):
         if isinstance(outcome, BobbinMeasurement) and not set(outcome.flags) & set(UNSOUND):
             assert abs(outcome.radius_mm - bobbin.package_radius_mm) < 1.0, (outcome, bobbin.package_radius_mm)
+
+
+@pytest.mark.parametrize(("kind", "radius_mm", "ratio", "seed"), [
+    ("lab", 26.0, 0.85, 500), ("workshop", 37.0, 0.85, 507), ("lab", 27.0, 0.9, 526)])
+def test_a_nearly_empty_bobbin_s_core_is_measured(true_calibration, kind: str, radius_mm: float, ratio: float,
+                                                   seed: int) -> None:
+    """A few millimetres of yarn left, the reading that matters most: the core tube is 0.85-0.9 of the package's
+    radius (``core_tube.RADIUS_RANGE`` reached 0.75 before, and such a core was never measured: the margin
+    then came from the bobbin type's core radius, not the one on the spindle)."""
+    from dataclasses import replace
+
+    from app.core.vision.measure import BobbinMeasurement, measure_rois
+    from app.simulation.synth import bobbin_roi
+
+    scene, imaging = bench_scene(kind, radius_mm, 600.0, seed=seed)
+    main = replace(scene.bobbins[0], core_radius_mm=ratio * radius_mm)
+    scene = replace(scene, bobbins=[main, *scene.bobbins[1:]])
+    render = render_stereo(true_calibration, scene, imaging)
+    m = measure_rois(render.left, render.right, true_calibration, [Roi(*bobbin_roi(main, true_calibration))])[0]
+    assert isinstance(m, BobbinMeasurement), m
+    assert m.core_source == "measured" and m.core_radius_mm is not None
+    assert abs(m.core_radius_mm - main.core_radius_mm) < tol.CORE_NEAR_EMPTY_MM
+    assert abs(m.radius_mm - radius_mm) < tol.CORE_NEAR_EMPTY_MM

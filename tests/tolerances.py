@@ -72,7 +72,9 @@ FOREIGN_SOUND_MM = 0.9
 # (adding 0.1 mm to every core fails it). Stop 25: 11 of 14 (c005, read in its box grown by 20 %, at 817 mm, outside
 # the working range: +1.11 mm, the worst; the others -0.06 ... +0.39 mm, median +0.023 mm). Each pinned at 1.5 mm,
 # 1.35x the worst: 2.5x would let a core 3 mm off pass; the median pin is what guards the accuracy.
-FOREIGN_MIN_CORES_TIGHT = 11
+# 2026-12-22: 12 of 15 (c009, a nearly empty bobbin: core 0.78 of the package, beyond core_tube.RADIUS_RANGE's 0.75
+# before; +0.045 mm).
+FOREIGN_MIN_CORES_TIGHT = 12
 FOREIGN_CORE_MM = 1.5
 FOREIGN_CORE_MEDIAN_MM = 0.05
 # The median error of the sound readings: measured +0.006 mm (tight) and +0.007 mm (patrol), pinned at 0.05 mm,
@@ -85,3 +87,8 @@ STEP_SHARP_MEAN_PX = 0.02
 STEP_SHARP_SCATTER_PX = 0.12
 STEP_SMEARED_MEAN_PX = 0.1
 STEP_SMEARED_SCATTER_PX = 0.6
+# A nearly empty bobbin's core (core tube 0.85-0.9 of the package's radius; core_tube.RADIUS_RANGE up to 0.92 since
+# 2026-12-22): on 30 renders of bench_scene (seeds 500-529, radius 24-40 mm, ratios 0.6-0.9) the cores at 0.78-0.9
+# measured in 14 of 15, within 0.10 mm (0 of 11 at 0.85-0.9 before); the test's own workshop scene at 600 mm reads
+# -0.20 mm (its lab scenes -0.03 and -0.10). Pinned at 1.5x the worst seen: a core a third of a pixel off fails.
+CORE_NEAR_EMPTY_MM = 0.3

@@ -42,7 +42,13 @@ from app.core.vision.kernels import curve_columns
 
 FloatArray = NDArray[np.float64]
 
-RADIUS_RANGE = (0.12, 0.75)  # the tube's radius as a fraction of the package's
+# The tube's radius as a fraction of the package's. Up to 0.92, not 0.75 (2026-12-22): a bobbin with a few mm of
+# yarn left, the reading that matters most, has a core of 0.8-0.95 of its radius, and with 0.75 such a core was
+# never measured (the margin came from the bobbin type's core radius, not the tube on the spindle). Chosen on 30
+# renders with cores 0.6-0.9 of the package (cores at 0.78-0.9: 14 of 15 measured, within 0.10 mm; 0 of 11 at
+# 0.85-0.9 before), checked on the foreign sample (c009, 0.78: +0.045 mm; no other reading changed) and on 100
+# render boxes (identical). Above about 0.92 the tube's lines come within a pixel or two of the package's own.
+RADIUS_RANGE = (0.12, 0.92)
 STUB_REACH = 0.45  # stub rows: this fraction of the package's height above and below it
 INSET = 0.08  # ... starting this fraction inside it: a side pair's rows stop short of the package's end faces
 # The tube's run starts at the package's end (within this many rows past the inset): a stacked bobbin above or
