@@ -155,3 +155,29 @@ def test_three_sides_on_a_neighbour_do_not_fix_a_circle_that_far_away() -> None:
     assert abs(float(np.mean(wrong[0])) - exact_left.x_ref) > 10.0
     exact_x = exact_right.x_ref + exact_right.slope * (right_left[1] - exact_right.y_ref)
     np.testing.assert_allclose(right_left[0], exact_x, atol=1e-3)
+
+
+def test_a_side_on_a_neighbour_in_one_eye_is_completed_from_the_other_three() -> None:
+    """The right eye's left side located 25 px out (on a neighbour touching the package in that eye's view), none
+    of its alternatives inside: ``consistent_sides`` asks that silhouette for the side where the other three put
+    it (``Silhouette.near``, here the exact line) and takes it; the radius is the true one and the side is marked
+    completed (the debug picture says so)."""
+    plane = np.zeros((4, 4), np.float32)
+    y = np.arange(300.0, 700.0)
+    exact = _exact("right")[0]
+    asked: list[tuple[int, float]] = []
+
+    def near(side: int, xs: np.ndarray, ys: np.ndarray) -> SideFit | None:
+        asked.append((side, float(np.mean(xs - (exact.x_ref + exact.slope * (ys - exact.y_ref))))))
+        if side != 0:
+            return None
+        return SideFit(replace(exact, completed=True), np.full(len(y), exact.x_ref), y, plane)
+
+    left = _silhouette("left", ((0.0,), (0.0,)))
+    right = replace(_silhouette("right", ((-25.0,), (0.0,))), near=near)
+    chosen = consistent_sides(CALIB, left, right, "bisector", GivenBends(set()))
+    assert chosen is not None
+    disagreement, _, right_chosen, solved, picks = chosen
+    assert picks == ((0, 0), (1, 0)) and right_chosen.left.completed
+    assert solved.fit.radius_mm == pytest.approx(RADIUS_MM, abs=0.01) and disagreement < 1.0
+    assert abs(dict(asked)[0]) < 1e-3  # the prediction it was asked about is the exact line

@@ -617,7 +617,9 @@ def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np
             return None
         fit = _locate_side(channels[0], channels, aimed, rows, ("left", "right")[side], eye, min_points, smear)
         colour = channels[1:4] if len(channels) >= 4 else channels[:1]
-        return fit if fit is not None and _beside_is_background(colour, fit, found[side][0], side) else None
+        if fit is None or not _beside_is_background(colour, fit, found[side][0], side):
+            return None
+        return replace(fit, line=replace(fit.line, completed=True))
 
     return replace(Silhouette.of(found[0][:1], found[1][:1], more=lazy), near=near)
 

@@ -192,8 +192,12 @@ def _trace_package(trace: Trace, calib: StereoCalibration, sil_l: Silhouette, si
         for (x, y), line, name in zip(sil.raw_points, (sil.left, sil.right), ("left", "right"), strict=False):
             trace.edge_points(eye.name, x, y)
             rows = np.arange(int(y.min()), int(y.max()) + 1, dtype=np.int64)
+            completed = ", completed from the other three" if line.completed else ""
             trace.line(eye.name, line_in_raw(line, rows, eye), rows.astype(float),
-                       f"{name} side: {line.n_points} rows, rms {line.residual_px:.2f} px", "side")
+                       f"{name} side: {line.n_points} rows, rms {line.residual_px:.2f} px{completed}", "side")
+            if line.completed:
+                trace.note(f"{eye.name} eye: the {name} side located where the other three sides put it (the side "
+                           "found first lies on another object's edge beyond the package)")
         y0, y1 = (int(v) for v in (min(float(y.min()) for _, y in sil.raw_points),
                                    max(float(y.max()) for _, y in sil.raw_points)))
         rows = np.arange(max(y0 - 60, 0), y1 + 60, dtype=np.int64)

@@ -59,6 +59,7 @@ class EdgeLine:
     residual_px: float  # RMS residual of the fit
     bias_px: float = 0.0
     step_width_px: int = 0  # where its eye's silhouette is smeared: the steps' width (``edges.wide_offsets``), px
+    completed: bool = False  # located where the other three sides put it (``silhouettes._completed``)
 
     def homogeneous(self, slope: float | None = None, x_ref: float | None = None) -> FloatArray:
         """(3,) image line l with l . (x, y, 1) = 0."""
