@@ -171,8 +171,11 @@ def _completed(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, b
     evidence, so the completed side must stand on its own: *inside* the located one (the located side was
     beyond the package: an outer edge; texture stripes inside are the outer alternatives' case), on most of
     the located side's rows (``COMPLETED_MIN_ROWS``), straight on its rows (``COMPLETED_MAX_RMS_PX``) and over
-    the package's whole outline (``SideBends.straight``), with the other three straight too. Of the four
-    sides, the one whose completion agrees best is taken."""
+    the package's whole outline (``SideBends.straight``), with the other three straight too; and, checked where
+    it is located (``Silhouette.near``, ``edges._beside_is_background``), with another material between it and
+    the located side than the package inside it, stepping like a boundary of two materials (a texture stripe
+    predicted from three sides one of which is wrong has yarn on both sides and steps a fraction as much). Of
+    the four sides, the one whose completion agrees best is taken."""
     sils = (sil_l, sil_r)
     best = None
     for e, k in ((0, 0), (0, 1), (1, 0), (1, 1)):
