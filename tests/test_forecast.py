@@ -320,20 +320,28 @@ def test_a_loom_standing_through_visits_minutes_apart_is_no_change() -> None:
         assert "bobbin_change" not in _stand_through_visits(flag_at), flag_at
 
 
+SWAP_RATE = FULL / 5.0  # mm^2/h: a package in 5 h
+
+
+def _swap_with_a_low_second_reading() -> list[Reading]:
+    """A loom at ``SWAP_RATE`` read every 6 min: the old bobbin runs out at 1.5 h and stands empty; a full one goes
+    on at 2 h, and its second reading is 16 mm low (indices: 20 readings of the old bobbin, then the new one's)."""
+    from datetime import timedelta
+
+    rs = [Reading(T0 + timedelta(minutes=6 * k), math.sqrt(max(0.3 * FULL - SWAP_RATE * k / 10, 0.0) + 19**2), 0.15,
+                  19) for k in range(20)]
+    new_on = T0 + timedelta(hours=2)
+    for k in range(8):
+        radius = math.sqrt(FULL - SWAP_RATE * k / 10 + 19**2) - (16.0 if k == 1 else 0.0)
+        rs.append(Reading(new_on + timedelta(minutes=6 * k), radius, 0.15, 19))
+    return rs
+
+
 def test_a_downward_outlier_as_a_new_bobbin_s_second_reading_gives_one_change() -> None:
     """The new series has no rate of its own and rejects no outlier yet, so a reading 16 mm low became its
     level; the next plain reading rose above it and was a second change. It is not above the reading before
     the dip, and the dip fell faster than the loom's known rate can draw: one change."""
-    from datetime import timedelta
-
-    rate = FULL / 5.0
-    rs = [Reading(T0 + timedelta(minutes=6 * k), math.sqrt(max(0.3 * FULL - rate * k / 10, 0.0) + 19**2), 0.15, 19)
-          for k in range(20)]  # runs out at 1.5 h and stands empty
-    new_on = T0 + timedelta(hours=2)
-    for k in range(8):
-        radius = math.sqrt(FULL - rate * k / 10 + 19**2) - (16.0 if k == 1 else 0.0)
-        rs.append(Reading(new_on + timedelta(minutes=6 * k), radius, 0.15, 19))
-    events = run(rs)[1]
+    events = run(_swap_with_a_low_second_reading())[1]
     assert events.count("bobbin_change") == 1 and events[20] == "bobbin_change"
 
 
@@ -365,18 +373,9 @@ def test_the_filter_round_trips_through_the_store_s_json() -> None:
 def test_a_new_bobbin_s_downward_outlier_is_rejected_by_the_loom_s_known_rate() -> None:
     """The same swap as above: the reading 16 mm low is rejected at once (the loom's last rate, known within
     20 %, cannot draw that much in 6 minutes even at its fast end), so the level and the rate stay the loom's."""
-    from datetime import timedelta
-
-    rate = FULL / 5.0
-    rs = [Reading(T0 + timedelta(minutes=6 * k), math.sqrt(max(0.3 * FULL - rate * k / 10, 0.0) + 19**2), 0.15, 19)
-          for k in range(20)]
-    new_on = T0 + timedelta(hours=2)
-    for k in range(8):
-        radius = math.sqrt(FULL - rate * k / 10 + 19**2) - (16.0 if k == 1 else 0.0)
-        rs.append(Reading(new_on + timedelta(minutes=6 * k), radius, 0.15, 19))
-    f, events = run(rs)
+    f, events = run(_swap_with_a_low_second_reading())
     assert events[20] == "bobbin_change" and events[21] == "outlier" and events.count("bobbin_change") == 1
-    assert f.v == pytest.approx(-rate, rel=0.1)
+    assert f.v == pytest.approx(-SWAP_RATE, rel=0.1)
 
 
 def test_a_gross_outlier_after_a_rejected_reading_is_no_model_behind() -> None:

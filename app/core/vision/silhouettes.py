@@ -202,8 +202,8 @@ def _completed(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, b
 def _completes(fit: SideFit, located: EdgeLine, side: int) -> bool:
     """Whether a side found near the fourth tangent may stand for the located one (``_completed``)."""
     inward = 1.0 if side == 0 else -1.0
-    moved = fit.line.x_ref + fit.line.slope * (located.y_ref - fit.line.y_ref) - located.x_ref
-    return (inward * moved > ALTERNATIVE_APART_PX and fit.line.n_points >= COMPLETED_MIN_ROWS * located.n_points
+    return (inward * _moved_px(located, fit.line) > ALTERNATIVE_APART_PX
+            and fit.line.n_points >= COMPLETED_MIN_ROWS * located.n_points
             and fit.line.residual_px <= COMPLETED_MAX_RMS_PX)
 
 
@@ -257,9 +257,13 @@ def _shifted(sil: Silhouette, left_pick: int, right_pick: int) -> bool:
         return False
     alts = sil.alternatives
     def moved(k: int, pick: int) -> float:
-        located, other = alts[k][0].line, alts[k][pick].line
-        return other.x_ref + other.slope * (located.y_ref - other.y_ref) - located.x_ref
+        return _moved_px(alts[k][0].line, alts[k][pick].line)
     return moved(0, left_pick) * moved(1, right_pick) > 0
+
+
+def _moved_px(located: EdgeLine, other: EdgeLine) -> float:
+    """How far ``other`` lies to the right of ``located`` at the located line's reference row (px)."""
+    return other.x_ref + other.slope * (located.y_ref - other.y_ref) - located.x_ref
 
 
 MAX_SIDE_COMBINATIONS = 36  # side alternatives solved at most per right-eye candidate
