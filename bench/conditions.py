@@ -3,8 +3,9 @@
     .venv/bin/python -m bench.conditions [--seeds 6] [--first-seed 300] [--out bench/out/conditions.json]
 
 The hidden harder set holds motion blur, unequal exposure of the two eyes, low light, near-uniform yarn, bobbins
-near and far, and more. This renders each of them (``synth.Imaging``'s ``motion_blur_px``, ``exposure``,
-``sharpen``; the scene's yarn and wall) on the same ``bench_scene`` draws, lab and workshop alternating, and
+near and far, backlight, three or four stacked, and more. This renders each of them (``synth.Imaging``'s
+``motion_blur_px``, ``exposure``, ``sharpen``; the scene's yarn, wall, light, distance and stack) on the same
+``bench_scene`` draws, lab and workshop alternating, and
 measures every render once in its target's patrol box with the true calibration, so that what a condition costs
 shows against the plain renders of the same scenes. It is not the harder set: it says which conditions break
 the pipeline on this renderer, and by how much, not how a camera's frames will fare.
@@ -46,6 +47,28 @@ def _yarn(scene: Scene, **fields: Any) -> Scene:
     return replace(scene, bobbins=[replace(scene.bobbins[0], **fields), *scene.bobbins[1:]])
 
 
+def _at_distance(scene: Scene, distance_mm: float) -> Scene:
+    """The whole scene moved along the optical axis so that the target's axis is ``distance_mm`` away, its
+    image position kept (x and y scaled with the depth), the wall kept as far behind it."""
+    scale = distance_mm / scene.bobbins[0].centre_mm[2]
+    moved = [replace(b, centre_mm=(b.centre_mm[0] * scale, b.centre_mm[1] * scale, b.centre_mm[2] * scale))
+             for b in scene.bobbins]
+    behind = scene.background_mm - scene.bobbins[0].centre_mm[2]
+    return replace(scene, bobbins=moved, background_mm=distance_mm + behind)
+
+
+def _stacked(scene: Scene) -> Scene:
+    """The target with a bobbin on the creel peg directly above and below it (three stacked, as creels of three
+    or four hold them), nothing else of the scene changed."""
+    target = scene.bobbins[0]
+    pitch = target.core_length_mm + 20.0
+    x, y, z = target.centre_mm
+    others = [replace(target, centre_mm=(x, y + sign * pitch, z), package_radius_mm=target.package_radius_mm * f,
+                      yarn_rgb=(0.85, 0.92, 0.80)) for sign, f in ((-1.0, 0.8), (1.0, 1.1))]
+    kept = [b for b in scene.bobbins[1:] if abs(b.centre_mm[0] - x) > 2.0 * target.package_radius_mm]
+    return replace(scene, bobbins=[target, *others, *kept])
+
+
 CONDITIONS: dict[str, Change] = {
     "plain": lambda s, i: (s, i),
     "motion blur 3 px": lambda s, i: (s, replace(i, motion_blur_px=3.0)),
@@ -57,6 +80,14 @@ CONDITIONS: dict[str, Change] = {
     "near-uniform yarn": lambda s, i: (_yarn(s, texture_contrast=0.01), i),
     "grey yarn on a grey wall": lambda s, i: (_yarn(replace(s, background_rgb=(0.45, 0.47, 0.50)),
                                                     yarn_rgb=(0.52, 0.53, 0.55), texture_contrast=0.03), i),
+    # Added 2026-12-22, after the sample's frames were tuned on: more of the harder set's conditions.
+    "backlight (bright wall, light behind)": lambda s, i: (replace(s, background_rgb=(0.93, 0.93, 0.90),
+                                                                   light_dir=(0.3, -0.4, 1.0)), i),
+    "light from the camera": lambda s, i: (replace(s, light_dir=(0.0, 0.0, -1.0)), i),
+    "light from the right": lambda s, i: (replace(s, light_dir=(1.0, -0.2, -0.3)), i),
+    "near (430 mm)": lambda s, i: (_at_distance(s, 430.0), i),
+    "far (950 mm)": lambda s, i: (_at_distance(s, 950.0), i),
+    "three stacked": lambda s, i: (_stacked(s), i),
 }
 
 
@@ -76,9 +107,9 @@ def run(seeds: int, first: int) -> dict[str, Any]:
     rows: list[dict[str, Any]] = []
     for seed, kind, radius, distance in draws(seeds, first):
         base_scene, base_imaging = bench_scene(kind, radius, distance, seed)
-        roi = Roi(*bobbin_roi(base_scene.bobbins[0], cal))
         for name, change in CONDITIONS.items():
             scene, imaging = change(base_scene, base_imaging)
+            roi = Roi(*bobbin_roi(scene.bobbins[0], cal))  # the changed scene's: a move changes the box
             render = render_stereo(cal, scene, imaging)
             m = measure_rois(render.left, render.right, cal, [roi])[0]
             row: dict[str, Any] = {"condition": name, "seed": seed, "kind": kind, "radius_mm": round(radius, 2),
