@@ -15,7 +15,7 @@ import numpy as np
 from app.core.vision.camera import Eye
 from app.core.vision.edges import measure_silhouette
 from app.core.vision.measure import Planes
-from app.core.vision.separate import separation
+from app.core.vision.separate import separating_plane, separation, shading_invariant
 from app.core.vision.tone import linear_light, srgb_levels
 from tests import tolerances as tol
 
@@ -76,3 +76,33 @@ def test_one_alternative_of_each_side_lies_on_the_silhouette() -> None:
         offsets = [_offsets(fit.x, truth) for fit in sil.alternatives[k]]
         assert abs(abs(offsets[0]) - STRIPE_IN_PX) < 1.5, offsets  # grey located the stripe: the case at issue
         assert min(abs(o) for o in offsets) < tol.SIDE_ALTERNATIVE_PX, (k, offsets)
+
+
+def test_the_shading_blind_plane_is_flat_over_a_shaded_package() -> None:
+    """Cream yarn whose limb is shaded down to a third of its brightness (light from the camera), on a grey wall:
+    every level of the yarn is the same colour scaled, so the plane orthogonal to it is flat over the package
+    and steps only at the silhouette, where grey steps little and late."""
+    inside = _coverage(*EDGES_PX)
+    centre, half = 0.5 * sum(EDGES_PX), 0.5 * (EDGES_PX[1] - EDGES_PX[0])
+    cos = np.sqrt(np.clip(1.0 - ((np.arange(W) - centre) / half) ** 2, 0.0, 1.0))
+    shading = 0.3 + 0.7 * cos  # ambient plus Lambert, the normal turning away towards each limb
+    planes = []
+    for wall, yarn in zip(WALL_BGR, YARN_BGR, strict=True):
+        lw, ly = linear_light(np.array(wall)), linear_light(np.array(yarn))
+        planes.append(np.tile(lw * (1.0 - inside) + ly * shading * inside, (H, 1)))
+    lin = cv2.GaussianBlur(np.stack(planes, axis=2).astype(np.float32), (0, 0), 0.8)
+    image = np.clip(np.round(srgb_levels(lin)), 0, 255).astype(np.uint8)
+    p = Planes(image)
+    rows = np.arange(20, H - 20, dtype=np.int64)
+    guess = np.full(len(rows), EDGES_PX[1] - 3.0)
+    sep = shading_invariant(p[1:4], rows, guess, "right")
+    assert sep is not None and sep.colour_snr > 5.0, sep
+    plane = separating_plane(p[1:4], sep, (20, H - 21), (0, W - 1))
+    row = linear_light(plane[H // 2].astype(np.float64))
+    package = row[int(EDGES_PX[0]) + 3:int(EDGES_PX[1]) - 2]  # all of it, the shaded limbs included
+    wall = row[int(EDGES_PX[1]) + 4:]
+    assert np.ptp(package) < 0.1 * (wall.mean() - package.mean()), (np.ptp(package), wall.mean(), package.mean())
+    half_level = 0.5 * (package.mean() + wall.mean())
+    crossing = float(np.interp(half_level, row[int(EDGES_PX[1]) - 3:int(EDGES_PX[1]) + 4],
+                               np.arange(int(EDGES_PX[1]) - 3, int(EDGES_PX[1]) + 4)))
+    assert abs(crossing - EDGES_PX[1]) < tol.LIMB_FIT_PX, crossing

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from app.core.vision.camera import Eye
 from app.core.vision.kernels import level_crossings, median, ransac_votes, row_profiles
 from app.core.vision.limb import dark_limb_shift
-from app.core.vision.separate import MIN_SEPARATION, separating_plane, separation
+from app.core.vision.separate import MIN_SEPARATION, Separation, separating_plane, separation, shading_invariant
 from app.core.vision.solver import EdgeLine
 from app.core.vision.tone import linear_light
 
@@ -482,12 +482,14 @@ def _apart_px(a: EdgeLine, b: EdgeLine) -> float:
 
 
 def _separating(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess: FloatArray, side: str,
-                aim: slice) -> NDArray[np.float32] | None:
-    """The plane that separates the yarn from the wall beside one side best (``separate``), where it
-    separates them at all; None for a grey image."""
+                aim: slice, invariant: bool = False) -> NDArray[np.float32] | None:
+    """The plane that separates the yarn from the wall beside one side best (``separate.separation``), or with
+    ``invariant`` the one blind to the yarn's shading (``separate.shading_invariant``), where it separates them
+    at all; None for a grey image."""
     if len(channels) < 4:
         return None
-    sep = separation(channels[0], channels[1:4], rows[aim], guess[aim], side)
+    sep: Separation | None = (shading_invariant(channels[1:4], rows[aim], guess[aim], side) if invariant
+                              else separation(channels[0], channels[1:4], rows[aim], guess[aim], side))
     if sep is None or sep.colour_snr < MIN_SEPARATION:
         return None
     columns = (int(np.floor(guess.min())) - PLANE_MARGIN_PX, int(np.ceil(guess.max())) + PLANE_MARGIN_PX)
@@ -509,11 +511,14 @@ class SideFit:
 
 
 def _locate_side(plane: NDArray[np.float32], refine_on: Sequence[NDArray[np.float32]], fit_raw: EdgeLine,
-                 rows: NDArray[np.int64], side: str, eye: Eye, min_points: int, smear_px: int = 0) -> SideFit | None:
+                 rows: NDArray[np.int64], side: str, eye: Eye, min_points: int, smear_px: int = 0,
+                 blind: Callable[[FloatArray, FloatArray], float | None] | None = None) -> SideFit | None:
     """Second pass around the aimed line ``fit_raw``: the clear step nearest it on every row, on the first
     plane of ``refine_on`` that shows it on most rows (grey's full resolution before a colour plane's 4:2:0
     chroma), then the dark-limb correction and the rectified line fit. ``smear_px``: the width of the eye's
-    smeared steps (``measure_silhouette``), whose plateaus are sampled beyond them (``wide_offsets``)."""
+    smeared steps (``measure_silhouette``), whose plateaus are sampled beyond them (``wide_offsets``).
+    ``blind``: where the side sits on the plane blind to the yarn's shading, relative to edge points, asked only
+    where the limb model would move a grey side outwards (``limb.dark_limb_shift``)."""
     predicted = np.asarray(fit_raw.slope * (rows - fit_raw.y_ref) + fit_raw.x_ref, np.float64)
     offsets = wide_offsets(smear_px) if smear_px >= WIDE_STEP_PX else None
     second, refined = None, plane
@@ -525,7 +530,8 @@ def _locate_side(plane: NDArray[np.float32], refine_on: Sequence[NDArray[np.floa
     if second is None or len(second.x) < min_points:
         return None
     outward = -1 if side == "left" else 1
-    shift = dark_limb_shift(refined, second.x, second.y, outward)
+    confirm = None if blind is None or refined is not plane else (lambda: blind(second.x, second.y))
+    shift = dark_limb_shift(refined, second.x, second.y, outward, confirm)
     x = second.x + outward * shift
     rx, ry = eye.rectify(x, second.y)
     line = fit_edge_line(rx, ry, min_points, contrast=second.contrast)
@@ -547,15 +553,28 @@ def _side_fits(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64],
     aim_points = max(min_points // AIM_ROW_STEP, 6)
     fits: list[SideFit] = []
 
-    def add(aimed: tuple[NDArray[np.float32], EdgeLine] | None, refine_on: Sequence[NDArray[np.float32]]) -> None:
+    def add(aimed: tuple[NDArray[np.float32], EdgeLine] | None, refine_on: Sequence[NDArray[np.float32]],
+            blind: Callable[[FloatArray, FloatArray], float | None] | None = None) -> None:
         if aimed is None:
             return
-        fit = _locate_side(aimed[0], refine_on or [aimed[0]], aimed[1], rows, side, eye, min_points, smear_px)
+        fit = _locate_side(aimed[0], refine_on or [aimed[0]], aimed[1], rows, side, eye, min_points, smear_px, blind)
         if fit is not None and all(_apart_px(fit.line, other.line) > ALTERNATIVE_APART_PX for other in fits):
             fits.append(fit)
 
+    def blind_offset(x: FloatArray, y: FloatArray) -> float | None:
+        """How far outside edge points (x, y) the side lies on the plane blind to the yarn's shading (px, the
+        median over rows), where yarn and wall differ in hue enough to locate it there; else None."""
+        plane = _separating(channels, rows, guess, side, aim, invariant=True)
+        blind = None if plane is None else _aim([plane], rows[aim], guess[aim], side, aim_points, *scan)
+        fit = None if blind is None else _locate_side(blind[0], [blind[0]], blind[1], rows, side, eye, min_points)
+        if fit is None:
+            return None
+        order = np.argsort(fit.y)
+        outward = -1 if side == "left" else 1
+        return median(outward * (np.interp(y, fit.y[order], fit.x[order]) - x))
+
     aimed = _aim(channels, rows[aim], guess[aim], side, aim_points, *scan)
-    add(aimed, [])
+    add(aimed, [], blind_offset if len(channels) >= 4 else None)
 
     def more() -> list[SideFit]:
         # Lines outside the located one: the texture of a package near its limb is squeezed into stripes

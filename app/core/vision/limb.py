@@ -32,6 +32,7 @@ inside (figures in docs/benchmarks.md).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +48,12 @@ DIP_WINDOW_PX = (-0.5, 3.0)  # where a dark limb's dip lies, relative to the loc
 DIP_MIN = 1.0  # grey levels: a dip must be at least this deep ...
 DIP_MIN_FRACTION = 0.05  # ... and this fraction of the step
 SEARCH_PX = 2.5  # the silhouette is searched this far either side of the located edge
+# A limb as dark as the wall shows no dip (light from the camera darkens both limbs to the ambient level, the
+# wall's level or near it): the limb model is then trusted only where it moves the side at least this far out
+# and the plane blind to the yarn's shading (``separate.shading_invariant``) puts the side that far out too.
+# Either cue alone misleads: the model alone moved cluttered Table 1 scenes (module docstring), and the blind
+# plane, mostly chroma that JPEG keeps at half resolution, scatters by about 1 px about the silhouette.
+SHADED_OUTWARD_PX = 0.6
 _FINE_PX = 0.05
 _BLURS_PX = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2, 1.4)  # Gaussian sigma: optics, pixel area, JPEG, row alignment
 
@@ -151,13 +158,24 @@ def fit_limb_edge(profile: FloatArray) -> tuple[float, float] | None:
     return float(_SHIFTS[j] + np.clip(frac, -0.5, 0.5) * _FINE_PX), _BLURS_PX[i]
 
 
-def dark_limb_shift(channel: NDArray[np.float32], x: FloatArray, y: FloatArray, outward: int) -> float:
+def dark_limb_shift(channel: NDArray[np.float32], x: FloatArray, y: FloatArray, outward: int,
+                    confirm: Callable[[], float | None] | None = None) -> float:
     """How far (px, + outwards) the silhouette lies from the located edge points; 0.0 unless the profile
-    shows a dark limb (see the module docstring)."""
+    shows a dark limb (see the module docstring), or, with ``confirm``, the limb model puts the silhouette at
+    least ``SHADED_OUTWARD_PX`` further out and ``confirm()`` (where the side lies on a plane blind to the yarn's
+    shading, px outwards of the points) says so too."""
     if len(x) < 8:
         return 0.0
     profile = edge_spread(channel, x, y, outward)
-    if not limb_dip(profile).is_dark_limb:
+    dark = limb_dip(profile).is_dark_limb
+    if not dark and confirm is None:
         return 0.0
     fit = fit_limb_edge(profile)
-    return 0.0 if fit is None else fit[0]
+    if fit is None:
+        return 0.0
+    if dark:
+        return fit[0]
+    if fit[0] < SHADED_OUTWARD_PX:
+        return 0.0
+    seen = confirm() if confirm is not None else None
+    return fit[0] if seen is not None and seen >= SHADED_OUTWARD_PX else 0.0

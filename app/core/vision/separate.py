@@ -20,6 +20,14 @@ So, per side, from samples of the package well inside the coarse outline and of 
   step in it; it is written back through the sRGB curve as a plane of levels, so that the edge model
   (``edges``), which decodes levels to linear light, finds the step's centre unchanged.
 
+A second combination is blind to the yarn's shading (``shading_invariant``): the component of the colour
+orthogonal to the yarn's own colour direction. Shading scales a Lambertian surface's linear colour (the limb
+of a package lit from the camera falls to the ambient level within a few pixels of its silhouette), so that
+component is zero over the whole package however it is lit, and the wall's hue alone makes the step; a pixel
+that mixes the two is the mixture's share of the wall, so the step's centre is the silhouette. It is an
+alternative for the side where yarn and wall differ in hue (bench.conditions, light from the camera:
+docs/benchmarks.md).
+
 Pure numpy; arrays are (H, W) float32 planes of levels (0-255) as ``measure.Planes`` gives them.
 """
 
@@ -86,6 +94,28 @@ def separation(grey: NDArray[np.float32], colour: Sequence[NDArray[np.float32]],
     weights = np.linalg.solve(pooled, mu_out - mu_in)
     p_in, p_out = inside @ weights, outside @ weights
     return Separation(weights, float(p_in.mean()), float(p_out.mean()), _snr(p_in, p_out), _snr(grey_in, grey_out))
+
+
+def shading_invariant(colour: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess: FloatArray,
+                      side: str) -> Separation | None:
+    """The colour combination orthogonal to the package's mean linear colour, aimed at the wall's (``w = mu_wall
+    - (mu_wall . u) u``, ``u`` the package's unit colour), beside one side: zero on the package at any shading,
+    the wall's hue difference elsewhere. ``colour_snr`` is its step over the pooled spread of the strips along
+    it; ``grey_snr`` is not computed (0). None where the strips run off the image or the package is black."""
+    outward = -1 if side == "left" else 1
+    w = colour[0].shape[1]
+    if np.any(guess + outward * STRIP_PX[1] < 0) or np.any(guess + outward * STRIP_PX[1] > w - 1):
+        return None
+    inside = np.stack([linear_light(_strip(c, rows, guess, outward, -1)) for c in colour], axis=1)
+    outside = np.stack([linear_light(_strip(c, rows, guess, outward, 1)) for c in colour], axis=1)
+    mu_in, mu_out = inside.mean(axis=0), outside.mean(axis=0)
+    norm = float(np.linalg.norm(mu_in))
+    if norm < 1e-4:
+        return None
+    u = mu_in / norm
+    weights = mu_out - (mu_out @ u) * u
+    p_in, p_out = inside @ weights, outside @ weights
+    return Separation(weights, float(p_in.mean()), float(p_out.mean()), _snr(p_in, p_out), 0.0)
 
 
 def separating_plane(colour: Sequence[NDArray[np.float32]], sep: Separation, rows: tuple[int, int],
