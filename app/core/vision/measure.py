@@ -811,7 +811,7 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     # The same bobbin in the right eye lies along the same rows, shifted left by its disparity.
     right_cands = locate_bobbins(right, prep.template, roi=epipolar_band(roi, prep.calib, options.search_range_mm),
                                  min_score=0.5 * options.min_match_score)
-    cands = locate_bobbins(left, prep.template, roi=roi)
+    cands = _whole_first(locate_bobbins(left, prep.template, roi=roi), left.shape, trace)
     where = ','.join(map(str, roi.as_list()))
     errors: list[str] = []
     for cand in cands[:3]:  # best score first; fall back when the best cannot be measured
@@ -824,7 +824,7 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
         errors.append("no closed bobbin outline")
     # Issue 10: where no closed cell can be measured (photographed backgrounds, shadows, a neighbour in the
     # box), the package is looked for as a pair of straight sides, and the right eye along its rectified rows.
-    pairs = _not_stubs(locate_pairs(left, roi=roi), cands, errors, trace)
+    pairs = _whole_first(_not_stubs(locate_pairs(left, roi=roi), cands, errors, trace), left.shape, trace)
     for cand in pairs[:ROI_PAIR_TRIES]:
         band, span = rectified_band(cand.bbox, prep.calib, options.search_range_mm)
         if trace is not None:
@@ -836,6 +836,28 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     if not pairs:
         errors.append("no pair of straight package sides")
     raise NoBobbinError(f"no measurable bobbin in ROI {where}: {'; '.join(errors)}")
+
+
+CUT_PX = 2  # an outline within this many pixels of the image's edge is cut by it
+
+
+def _whole_first(cands: list[Candidate], shape: tuple[int, ...], trace: Trace | None) -> list[Candidate]:
+    """``cands`` (best score first) with the outlines the image border cuts moved after the whole ones, each
+    group in its order. A spindle's box is drawn around its whole bobbin, and part of a package cut by the
+    image border outlines as well as a whole one (a cut rectangle has no far side to miss) but cannot be measured
+    as one: near the camera (bench.conditions, 430 mm) the bobbin stacked above the target, cut by the image's
+    top, scored 1.00 in the target's box and was read as its radius, 9 mm off (flagged, but a reading)."""
+    height, width = shape[:2]
+
+    def cut(c: Candidate) -> bool:
+        x, y, w, h = c.bbox
+        return x <= CUT_PX or y <= CUT_PX or x + w >= width - CUT_PX or y + h >= height - CUT_PX
+
+    ordered = [c for c in cands if not cut(c)] + [c for c in cands if cut(c)]
+    if trace is not None and ordered[:1] != cands[:1]:
+        trace.note(f"outline {','.join(map(str, cands[0].bbox))} (score {cands[0].score:.2f}) is cut by the image "
+                   "border: the whole outlines are tried first")
+    return ordered
 
 
 STUB_CELL_SCORE = 0.9  # a cell this like the bobbin template is one package's outline
