@@ -811,7 +811,7 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     # The same bobbin in the right eye lies along the same rows, shifted left by its disparity.
     right_cands = locate_bobbins(right, prep.template, roi=epipolar_band(roi, prep.calib, options.search_range_mm),
                                  min_score=0.5 * options.min_match_score)
-    cands = _whole_first(locate_bobbins(left, prep.template, roi=roi), left.shape, trace)
+    cands = _whole_first(locate_bobbins(left, prep.template, roi=roi), roi, left.shape, trace)
     where = ','.join(map(str, roi.as_list()))
     errors: list[str] = []
     for cand in cands[:3]:  # best score first; fall back when the best cannot be measured
@@ -824,7 +824,7 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
         errors.append("no closed bobbin outline")
     # Issue 10: where no closed cell can be measured (photographed backgrounds, shadows, a neighbour in the
     # box), the package is looked for as a pair of straight sides, and the right eye along its rectified rows.
-    pairs = _whole_first(_not_stubs(locate_pairs(left, roi=roi), cands, errors, trace), left.shape, trace)
+    pairs = _whole_first(_not_stubs(locate_pairs(left, roi=roi), cands, errors, trace), roi, left.shape, trace)
     for cand in pairs[:ROI_PAIR_TRIES]:
         band, span = rectified_band(cand.bbox, prep.calib, options.search_range_mm)
         if trace is not None:
@@ -838,25 +838,31 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     raise NoBobbinError(f"no measurable bobbin in ROI {where}: {'; '.join(errors)}")
 
 
-CUT_PX = 2  # an outline within this many pixels of the image's edge is cut by it
+CUT_PX = 2  # an outline within this many pixels of the image's edge, or of its box's top or bottom, is cut by it
 
 
-def _whole_first(cands: list[Candidate], shape: tuple[int, ...], trace: Trace | None) -> list[Candidate]:
-    """``cands`` (best score first) with the outlines the image border cuts moved after the whole ones, each
-    group in its order. A spindle's box is drawn around its whole bobbin, and part of a package cut by the
-    image border outlines as well as a whole one (a cut rectangle has no far side to miss) but cannot be measured
-    as one: near the camera (bench.conditions, 430 mm) the bobbin stacked above the target, cut by the image's
-    top, scored 1.00 in the target's box and was read as its radius, 9 mm off (flagged, but a reading)."""
+def _whole_first(cands: list[Candidate], roi: Roi, shape: tuple[int, ...], trace: Trace | None) -> list[Candidate]:
+    """``cands`` (best score first) with each outline that is cut, by the image border or by the box's top or
+    bottom, moved after the whole ones taller than it; otherwise in their order. A spindle's box is drawn around
+    its whole bobbin, and a strip of the bobbin stacked above or below it, cut off by the image or by the box,
+    outlines as well as a whole package (a cut rectangle has no far side to miss) but is not the spindle's: near
+    the camera (bench.conditions, 430 mm) such strips scored 1.00 in the target's box and were read as its radius
+    (103.4 mm for 92.0, 69.0 for 73.9; flagged, but readings). Only behind a taller whole outline: in a tight box a
+    stacked target whose core stubs are hidden is cut by the box itself, and the texture cells inside it are whole.
+    The box's sides are left out: a tight box's sides always touch the package."""
     height, width = shape[:2]
 
     def cut(c: Candidate) -> bool:
         x, y, w, h = c.bbox
-        return x <= CUT_PX or y <= CUT_PX or x + w >= width - CUT_PX or y + h >= height - CUT_PX
+        return (x <= CUT_PX or y <= CUT_PX or x + w >= width - CUT_PX or y + h >= height - CUT_PX
+                or y <= roi.y + CUT_PX or y + h >= roi.y + roi.h - CUT_PX)
 
-    ordered = [c for c in cands if not cut(c)] + [c for c in cands if cut(c)]
+    tallest_whole = max((c.bbox[3] for c in cands if not cut(c)), default=0)
+    demoted = [c for c in cands if cut(c) and c.bbox[3] < tallest_whole]
+    ordered = [c for c in cands if c not in demoted] + demoted
     if trace is not None and ordered[:1] != cands[:1]:
         trace.note(f"outline {','.join(map(str, cands[0].bbox))} (score {cands[0].score:.2f}) is cut by the image "
-                   "border: the whole outlines are tried first")
+                   "border or the box: the whole outlines taller than it are tried first")
     return ordered
 
 
