@@ -355,26 +355,28 @@ def test_a_nearly_empty_bobbin_s_core_is_measured(true_calibration, kind: str, r
     assert abs(m.radius_mm - radius_mm) < tol.CORE_NEAR_EMPTY_MM
 
 
-def test_a_bobbin_cut_by_the_image_border_is_not_read_for_the_whole_one_in_the_box(true_calibration) -> None:
-    """Near the camera (bench.conditions' workshop scene 302 moved to 430 mm) the target's patrol box reaches the
-    image's top, where the bobbin stacked above shows as a strip cut by the border. That strip outlined as well
-    as a whole package (a cut rectangle has no far side to miss), ranked first and was read as the target's
-    radius: 103.4 mm for 92.0. Outlines the border cuts are tried after the whole ones (``measure._whole_first``):
-    now the target's own."""
+@pytest.mark.parametrize(("seed", "kind", "at_image_top"), [(302, "workshop", True), (310, "workshop", False)])
+def test_a_strip_of_a_cut_bobbin_is_not_read_for_the_whole_one_in_the_box(true_calibration, seed: int, kind: str,
+                                                                          at_image_top: bool) -> None:
+    """Near the camera (bench.conditions' workshop scenes 302 and 310 moved to 430 mm) the target's patrol box holds a
+    strip of the bobbin stacked above, cut by the image's top (302) or by the box's own top (310). The strip outlined
+    as well as a whole package (a cut rectangle has no far side to miss), ranked first and was read as the target's
+    radius: 103.4 mm for 92.0, 69.0 for 73.9. Cut outlines are tried after the whole ones taller than them
+    (``measure._whole_first``): now the target's own."""
     from dataclasses import replace
 
     from app.core.vision.measure import BobbinMeasurement, measure_rois
     from app.simulation.synth import bobbin_roi
 
-    rng = np.random.default_rng(302)  # bench.conditions' draw for seed 302
+    rng = np.random.default_rng(seed)  # bench.conditions' draw for this seed
     radius, distance = float(rng.uniform(35, 110)), float(rng.uniform(480, 820))
-    scene, imaging = bench_scene("workshop", radius, distance, seed=302)
+    scene, imaging = bench_scene(kind, radius, distance, seed=seed)
     scale = 430.0 / distance
     scene = replace(scene, bobbins=[replace(b, centre_mm=tuple(c * scale for c in b.centre_mm)) for b in scene.bobbins],
                     background_mm=scene.background_mm + 430.0 - distance)
     render = render_stereo(true_calibration, scene, imaging)
     roi = Roi(*bobbin_roi(scene.bobbins[0], true_calibration))
-    assert roi.y == 0  # the box does reach the border
+    assert (roi.y == 0) == at_image_top
     outcome = measure_rois(render.left, render.right, true_calibration, [roi])[0]
     assert isinstance(outcome, BobbinMeasurement), outcome
     assert abs(outcome.radius_mm - radius) < tol.PIPELINE_WORKSHOP_MM, (outcome.radius_mm, radius)
