@@ -259,7 +259,7 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
     for e, rows, left_c, right_c in picked:
         order = np.argsort(rows)
         sil = measure_silhouette(planes[e], rows[order], left_c[order], right_c[order], eyes[e],
-                                 min_points=min(MIN_RUN_ROWS, len(rows)), outline_px=AIM_PX)
+                                 min_points=min(MIN_RUN_ROWS, len(rows)), outline_px=AIM_PX, shaded=False)
         if sil is None:
             return TubeSearch(radius, rows_held, None, f"{('left', 'right')[e]} eye: the tube's lines do not fit")
         sils.append(sil)

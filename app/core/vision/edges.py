@@ -545,10 +545,11 @@ def _locate_side(plane: NDArray[np.float32], refine_on: Sequence[NDArray[np.floa
 
 
 def _side_fits(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess: FloatArray, side: str,
-               scan: tuple[int, int], eye: Eye, min_points: int, smear_px: int = 0
+               scan: tuple[int, int], eye: Eye, min_points: int, smear_px: int = 0, shaded: bool = True
                ) -> tuple[list[SideFit], Callable[[], list[SideFit]]]:
     """The located line of one side (in a list: empty where none), and a function that adds every other line
-    the side may be and returns them all, the located one first (``measure_silhouette``)."""
+    the side may be and returns them all, the located one first (``measure_silhouette``; ``shaded``: the located
+    line may be moved by the limb model on the shading-blind plane's word, ``limb.dark_limb_shift``)."""
     aim = slice(None, None, AIM_ROW_STEP)  # the first pass only aims the second: every third row is enough
     aim_points = max(min_points // AIM_ROW_STEP, 6)
     fits: list[SideFit] = []
@@ -574,7 +575,7 @@ def _side_fits(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64],
         return median(outward * (np.interp(y, fit.y[order], fit.x[order]) - x))
 
     aimed = _aim(channels, rows[aim], guess[aim], side, aim_points, *scan)
-    add(aimed, [], blind_offset if len(channels) >= 4 else None)
+    add(aimed, [], blind_offset if shaded and len(channels) >= 4 else None)
 
     def more() -> list[SideFit]:
         # Lines outside the located one: the texture of a package near its limb is squeezed into stripes
@@ -598,7 +599,7 @@ def _side_fits(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64],
 
 def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess_left: FloatArray,
                        guess_right: FloatArray, eye: Eye, min_points: int = MIN_ROWS,
-                       outline_px: int | None = None) -> Silhouette | None:
+                       outline_px: int | None = None, shaded: bool = True) -> Silhouette | None:
     """Both silhouette lines of an object from coarse raw-image outline positions on ``rows``.
 
     ``channels``: the image as float32 planes (grey first, then colour channels), all (H, W), of ``eye``;
@@ -613,16 +614,21 @@ def measure_silhouette(channels: Sequence[NDArray[np.float32]], rows: NDArray[np
     on the plane that best separates the yarn from the wall in colour (``separate``). These are the side's
     alternatives (``Silhouette.alternatives``), found only when first asked for; which line is the
     silhouette only the other eye can tell (``silhouettes.consistent_sides``).
+
+    ``shaded``: a side located on a limb as dark as the wall may be moved out by the limb model where the plane
+    blind to the yarn's shading says so (``limb.dark_limb_shift``); for a package's sides, not a core tube's stub
+    of a few dozen rows, whose median profile and colour strips are too short to say it (foreign sample c007:
+    its core 0.02 mm small without, 0.11 mm large with).
     """
     scan = (SCAN_IN_PX, SCAN_OUT_PX) if outline_px is None else (outline_px, outline_px + 4)
-    sides = _both_sides(channels, rows, (guess_left, guess_right), scan, eye, min_points, 0)
+    sides = _both_sides(channels, rows, (guess_left, guess_right), scan, eye, min_points, 0, shaded)
     if sides is None:
         return None
     # Both sides smeared: the eye's image is smeared or out of focus (WIDE_STEP_PX), not a limb shaded.
     located_left, located_right = sides[0][0][0], sides[0][1][0]
     smear = min(located_left.width_px, located_right.width_px)
     if smear >= WIDE_STEP_PX:
-        sides = _both_sides(channels, rows, (guess_left, guess_right), scan, eye, min_points, smear) or sides
+        sides = _both_sides(channels, rows, (guess_left, guess_right), scan, eye, min_points, smear, shaded) or sides
     found, extend = sides
     # The alternatives cost as much as the located sides again; they are found only when asked for.
     lazy = _Alternatives(lambda: (tuple(extend[0]()), tuple(extend[1]())))
@@ -700,13 +706,14 @@ def colour_step(planes: Sequence[NDArray[np.float32]], x: FloatArray, y: FloatAr
 
 def _both_sides(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64],
                 guesses: tuple[FloatArray, FloatArray], scan: tuple[int, int], eye: Eye, min_points: int,
-                smear_px: int) -> tuple[list[list[SideFit]], list[Callable[[], list[SideFit]]]] | None:
+                smear_px: int, shaded: bool = True
+                ) -> tuple[list[list[SideFit]], list[Callable[[], list[SideFit]]]] | None:
     """Per side (left, right): its located lines and the function that adds its alternatives; None where a side
     has no line at all."""
     found: list[list[SideFit]] = []
     extend: list[Callable[[], list[SideFit]]] = []
     for side, guess in zip(("left", "right"), guesses, strict=True):
-        fits, more = _side_fits(channels, rows, guess, side, scan, eye, min_points, smear_px)
+        fits, more = _side_fits(channels, rows, guess, side, scan, eye, min_points, smear_px, shaded)
         if not fits:  # nothing located on grey and colour: the alternatives are all there is
             fits = more()
             if not fits:
