@@ -374,7 +374,7 @@ def test_a_strip_of_a_cut_bobbin_is_not_read_for_the_whole_one_in_the_box(true_c
     scale = 430.0 / distance
     scene = replace(scene, bobbins=[replace(b, centre_mm=tuple(c * scale for c in b.centre_mm)) for b in scene.bobbins],
                     background_mm=scene.background_mm + 430.0 - distance)
-    render = render_stereo(true_calibration, scene, imaging)
+    render = render_stereo(true_calibration, scene, replace(imaging, supersample=2))  # half the render's cost
     roi = Roi(*bobbin_roi(scene.bobbins[0], true_calibration))
     assert (roi.y == 0) == at_image_top
     outcome = measure_rois(render.left, render.right, true_calibration, [roi])[0]
