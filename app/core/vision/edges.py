@@ -566,8 +566,9 @@ def _side_fits(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64],
         """How far outside edge points (x, y) the side lies on the plane blind to the yarn's shading (px, the
         median over rows), where yarn and wall differ in hue enough to locate it there; else None."""
         plane = _separating(channels, rows, guess, side, aim, invariant=True)
-        blind = None if plane is None else _aim([plane], rows[aim], guess[aim], side, aim_points, *scan)
-        fit = None if blind is None else _locate_side(blind[0], [blind[0]], blind[1], rows, side, eye, min_points)
+        aimed_blind = None if plane is None else _aim([plane], rows[aim], guess[aim], side, aim_points, *scan)
+        fit = None if aimed_blind is None else _locate_side(aimed_blind[0], [aimed_blind[0]], aimed_blind[1], rows,
+                                                             side, eye, min_points)
         if fit is None:
             return None
         order = np.argsort(fit.y)

@@ -858,9 +858,10 @@ def _whole_first(cands: list[Candidate], roi: Roi, shape: tuple[int, ...], trace
                 or y <= roi.y + CUT_PX or y + h >= roi.y + roi.h - CUT_PX)
 
     tallest_whole = max((c.bbox[3] for c in cands if not cut(c)), default=0)
-    demoted = [c for c in cands if cut(c) and c.bbox[3] < tallest_whole]
-    ordered = [c for c in cands if c not in demoted] + demoted
-    if trace is not None and ordered[:1] != cands[:1]:
+    behind = [cut(c) and c.bbox[3] < tallest_whole for c in cands]  # by position: candidates hold arrays
+    ordered = [c for c, b in zip(cands, behind, strict=True) if not b]
+    ordered += [c for c, b in zip(cands, behind, strict=True) if b]
+    if trace is not None and ordered and ordered[0] is not cands[0]:
         trace.note(f"outline {','.join(map(str, cands[0].bbox))} (score {cands[0].score:.2f}) is cut by the image "
                    "border or the box: the whole outlines taller than it are tried first")
     return ordered
