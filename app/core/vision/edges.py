@@ -476,9 +476,15 @@ MAX_OUTER_LINES = 2  # lines looked for outside the located one, each outside th
 OUTER_SUPPORT = 0.5  # ... each on at least this fraction of the rows: a silhouette runs the package's length
 
 
+def moved_px(located: EdgeLine, other: EdgeLine) -> float:
+    """How far near-vertical line ``other`` lies to the right of ``located`` at the located line's reference row
+    (px; negative: to its left)."""
+    return other.x_ref + other.slope * (located.y_ref - other.y_ref) - located.x_ref
+
+
 def _apart_px(a: EdgeLine, b: EdgeLine) -> float:
     """How far two near-vertical lines lie apart at the first one's reference row (px)."""
-    return abs(a.x_ref - (b.x_ref + b.slope * (a.y_ref - b.y_ref)))
+    return abs(moved_px(a, b))
 
 
 def _separating(channels: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess: FloatArray, side: str,

@@ -838,7 +838,7 @@ def _measure_roi(roi: Roi, left: NDArray[np.uint8], right: NDArray[np.uint8], pr
     raise NoBobbinError(f"no measurable bobbin in ROI {where}: {'; '.join(errors)}")
 
 
-CUT_PX = 2  # an outline within this many pixels of the image's edge, or of its box's top or bottom, is cut by it
+CUT_PX = 3  # an outline less than this many pixels from the image's edge, or from its box's top or bottom, is cut
 
 
 def _whole_first(cands: list[Candidate], roi: Roi, shape: tuple[int, ...], trace: Trace | None) -> list[Candidate]:
@@ -853,9 +853,9 @@ def _whole_first(cands: list[Candidate], roi: Roi, shape: tuple[int, ...], trace
     height, width = shape[:2]
 
     def cut(c: Candidate) -> bool:
-        x, y, w, h = c.bbox
-        return (x <= CUT_PX or y <= CUT_PX or x + w >= width - CUT_PX or y + h >= height - CUT_PX
-                or y <= roi.y + CUT_PX or y + h >= roi.y + roi.h - CUT_PX)
+        _, y, _, h = c.bbox
+        return (_near_border([c.package], (width, height), CUT_PX)
+                or y < roi.y + CUT_PX or y + h > roi.y + roi.h - CUT_PX)
 
     tallest_whole = max((c.bbox[3] for c in cands if not cut(c)), default=0)
     behind = [cut(c) and c.bbox[3] < tallest_whole for c in cands]  # by position: candidates hold arrays

@@ -24,9 +24,10 @@ A second combination is blind to the yarn's shading (``shading_invariant``): the
 orthogonal to the yarn's own colour direction. Shading scales a Lambertian surface's linear colour (the limb
 of a package lit from the camera falls to the ambient level within a few pixels of its silhouette), so that
 component is zero over the whole package however it is lit, and the wall's hue alone makes the step; a pixel
-that mixes the two is the mixture's share of the wall, so the step's centre is the silhouette. It is an
-alternative for the side where yarn and wall differ in hue (bench.conditions, light from the camera:
-docs/benchmarks.md).
+that mixes the two is the mixture's share of the wall, so the step's centre is the silhouette. It only
+confirms the dark-limb model's move of a side (``limb.dark_limb_shift``), never locates one: being mostly chroma,
+which JPEG keeps at half resolution, it scatters by about 1 px about the silhouette (bench.conditions, light from
+the camera: docs/benchmarks.md).
 
 Pure numpy; arrays are (H, W) float32 planes of levels (0-255) as ``measure.Planes`` gives them.
 """
@@ -77,17 +78,29 @@ def _snr(inside: FloatArray, outside: FloatArray) -> float:
     return float(abs(np.mean(outside) - np.mean(inside)) / max(pooled, 1e-9))
 
 
+def _linear_strips(colour: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], guess: FloatArray,
+                   side: str) -> tuple[FloatArray, FloatArray] | None:
+    """(package, wall) samples beside one side in linear light, (M, channels) each, from the strips ``STRIP_PX``
+    inside and outside the coarse positions ``guess`` on ``rows``; None where the strips run off the image."""
+    outward = -1 if side == "left" else 1
+    w = colour[0].shape[1]
+    if np.any(guess + outward * STRIP_PX[1] < 0) or np.any(guess + outward * STRIP_PX[1] > w - 1):
+        return None
+    inside = np.stack([linear_light(_strip(c, rows, guess, outward, -1)) for c in colour], axis=1)
+    outside = np.stack([linear_light(_strip(c, rows, guess, outward, 1)) for c in colour], axis=1)
+    return inside, outside
+
+
 def separation(grey: NDArray[np.float32], colour: Sequence[NDArray[np.float32]], rows: NDArray[np.int64],
                guess: FloatArray, side: str) -> Separation | None:
     """The discriminant of package against wall beside one side, from coarse positions ``guess`` (N,) on
     ``rows`` (N,); ``colour``: the B, G, R planes. None where the strips run off the image."""
-    outward = -1 if side == "left" else 1
-    w = grey.shape[1]
-    if np.any(guess + outward * STRIP_PX[1] < 0) or np.any(guess + outward * STRIP_PX[1] > w - 1):
+    samples = _linear_strips(colour, rows, guess, side)
+    if samples is None:
         return None
+    inside, outside = samples
+    outward = -1 if side == "left" else 1
     grey_in, grey_out = _strip(grey, rows, guess, outward, -1), _strip(grey, rows, guess, outward, 1)
-    inside = np.stack([linear_light(_strip(c, rows, guess, outward, -1)) for c in colour], axis=1)
-    outside = np.stack([linear_light(_strip(c, rows, guess, outward, 1)) for c in colour], axis=1)
     mu_in, mu_out = inside.mean(axis=0), outside.mean(axis=0)
     pooled = 0.5 * (np.cov(inside, rowvar=False) + np.cov(outside, rowvar=False))
     pooled += RIDGE * np.eye(len(colour))
@@ -102,12 +115,10 @@ def shading_invariant(colour: Sequence[NDArray[np.float32]], rows: NDArray[np.in
     - (mu_wall . u) u``, ``u`` the package's unit colour), beside one side: zero on the package at any shading,
     the wall's hue difference elsewhere. ``colour_snr`` is its step over the pooled spread of the strips along
     it; ``grey_snr`` is not computed (0). None where the strips run off the image or the package is black."""
-    outward = -1 if side == "left" else 1
-    w = colour[0].shape[1]
-    if np.any(guess + outward * STRIP_PX[1] < 0) or np.any(guess + outward * STRIP_PX[1] > w - 1):
+    samples = _linear_strips(colour, rows, guess, side)
+    if samples is None:
         return None
-    inside = np.stack([linear_light(_strip(c, rows, guess, outward, -1)) for c in colour], axis=1)
-    outside = np.stack([linear_light(_strip(c, rows, guess, outward, 1)) for c in colour], axis=1)
+    inside, outside = samples
     mu_in, mu_out = inside.mean(axis=0), outside.mean(axis=0)
     norm = float(np.linalg.norm(mu_in))
     if norm < 1e-4:

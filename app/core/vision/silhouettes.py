@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.core.vision.camera import Eye, StereoCalibration
-from app.core.vision.edges import ALTERNATIVE_APART_PX, SideFit, Silhouette, measure_silhouette
+from app.core.vision.edges import ALTERNATIVE_APART_PX, SideFit, Silhouette, measure_silhouette, moved_px
 from app.core.vision.errors import VisionError
 from app.core.vision.localise import Region
 from app.core.vision.solver import CircleFit, EdgeLine, fit_circle_with_covariance
@@ -202,7 +202,7 @@ def _completed(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, b
 def _completes(fit: SideFit, located: EdgeLine, side: int) -> bool:
     """Whether a side found near the fourth tangent may stand for the located one (``_completed``)."""
     inward = 1.0 if side == 0 else -1.0
-    return (inward * _moved_px(located, fit.line) > ALTERNATIVE_APART_PX
+    return (inward * moved_px(located, fit.line) > ALTERNATIVE_APART_PX
             and fit.line.n_points >= COMPLETED_MIN_ROWS * located.n_points
             and fit.line.residual_px <= COMPLETED_MAX_RMS_PX)
 
@@ -257,13 +257,8 @@ def _shifted(sil: Silhouette, left_pick: int, right_pick: int) -> bool:
         return False
     alts = sil.alternatives
     def moved(k: int, pick: int) -> float:
-        return _moved_px(alts[k][0].line, alts[k][pick].line)
+        return moved_px(alts[k][0].line, alts[k][pick].line)
     return moved(0, left_pick) * moved(1, right_pick) > 0
-
-
-def _moved_px(located: EdgeLine, other: EdgeLine) -> float:
-    """How far ``other`` lies to the right of ``located`` at the located line's reference row (px)."""
-    return other.x_ref + other.slope * (located.y_ref - other.y_ref) - located.x_ref
 
 
 MAX_SIDE_COMBINATIONS = 36  # side alternatives solved at most per right-eye candidate
