@@ -24,7 +24,7 @@ from tests.worker_scenes import STATIONS, TRUTH, Recording, make_recording, writ
 from worker.capture import Capture
 from worker.plan import load_plan
 from worker.queue import DurableQueue
-from worker.watchdog import Policy
+from worker.watchdog import Policy, backoff_s
 
 SPINDLES = len(TRUTH)
 
@@ -275,7 +275,7 @@ def test_source_that_fails_then_recovers_and_bad_frames_are_skipped(recording: R
 
 
 def _folder_replay(tmp_path: Path, frames: list[np.ndarray | bytes], stations: list[str | None],
-                   loop: bool = True, shared_memory: bool = True) -> Capture:
+                   loop: bool = True, shared_memory: bool = True, policy: Policy | None = None) -> Capture:
     """A capture replaying a folder of frames (arrays as PNG, bytes as a JPEG file) with its manifest."""
     folder = tmp_path / "frames"
     folder.mkdir()
@@ -286,8 +286,8 @@ def _folder_replay(tmp_path: Path, frames: list[np.ndarray | bytes], stations: l
             cv2.imwrite(str(folder / f"f{i:02d}.png"), frame)
     write_manifest(folder / "stations.json", stations)
     plan_path = write_plan(tmp_path, folder, camera={"settle_frames": 0, "replay_loop": loop})
-    return Capture(load_plan(plan_path), Policy(frame_timeout_s=5, startup_grace_s=5, backoff_base_s=0.2,
-                                                backoff_max_s=0.5), shared_memory=shared_memory)
+    policy = policy or Policy(frame_timeout_s=5, startup_grace_s=5, backoff_base_s=0.2, backoff_max_s=0.5)
+    return Capture(load_plan(plan_path), policy, shared_memory=shared_memory)
 
 
 def _kill_child(capture: Capture) -> None:
@@ -341,6 +341,28 @@ def test_a_replay_without_frames_of_the_station_gives_none(recording: Recording,
         assert _take_all(capture, "M1-B", 1, 6) == []
         _wait(lambda: "no frame of station M1-B" in (capture.last_problem or ""), 30, "the reason")
     finally:
+        capture.stop()
+
+
+def test_the_next_station_does_not_wait_out_the_backoff_of_the_one_before(recording: Recording, tmp_path: Path
+                                                                            ) -> None:
+    """Three failed attempts at a station the replay never visited back the camera off for 8 s; the next
+    station's frames come at once all the same (stop 28's CI: the failures at M1-A delayed the attempt
+    past M1-B's visit, and M1-B's spindles got no reading in the second patrol)."""
+    policy = Policy(frame_timeout_s=5, startup_grace_s=5, backoff_base_s=2, backoff_max_s=60)
+    capture = _folder_replay(tmp_path, recording.frames["M1-B"][1:4], ["M1-B"] * 3, policy=policy)
+    capture.start()
+    stop = threading.Event()
+    try:
+        threading.Thread(target=lambda: (_wait(lambda: capture._state.failures >= 3, 60, "three failures"),
+                                         stop.set()), daemon=True).start()
+        assert list(capture.take("M1-A", 1, 60, stop)) == []
+        assert capture.camera_state == "failed" and backoff_s(capture._state.failures, policy) >= 8
+        t0 = time.monotonic()
+        got = _take_all(capture, "M1-B", 2, 5)
+        assert [f.station for f in got] == ["M1-B", "M1-B"], f"after {time.monotonic() - t0:.1f} s"
+    finally:
+        stop.set()
         capture.stop()
 
 

@@ -26,6 +26,15 @@ def test_exponential_backoff_while_the_camera_is_gone() -> None:
     assert decide(down, 108.0, P) == Action.RESTART
 
 
+def test_a_new_station_is_one_more_attempt_at_once() -> None:
+    failed = CaptureState(running=False, opened_at=None, last_frame_at=None, failures=4, last_attempt_at=100.0,
+                          failed_at_station="M1-A")
+    assert decide(failed, 101.0, P, "M1-A") == Action.WAIT  # still at the station it failed at: back off
+    assert decide(failed, 101.0, P, "M1-B") == Action.RESTART  # moved on: the failure may have been M1-A's
+    at_open = CaptureState(running=False, opened_at=None, last_frame_at=None, failures=4, last_attempt_at=100.0)
+    assert decide(at_open, 101.0, P, "M1-B") == Action.WAIT  # failed before any station was asked: the camera's
+
+
 def test_report_on_change_and_heartbeat() -> None:
     assert should_report(None, "streaming", None, 0.0, P)
     assert not should_report("streaming", "streaming", 0.0, 29.0, P)

@@ -78,6 +78,7 @@ class Capture:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._supervise, name="capture-supervisor", daemon=True)
         self._request = 0
+        self._station: str | None = None  # the station of the latest take(): a failure there is its failure
         # Kept here, not in the child, so that they survive its restarts (issue 13: each restart let one
         # frozen frame through, and a replay started again at its first frame).
         self._recent: deque[bytes] = deque(maxlen=FROZEN_WINDOW)
@@ -188,7 +189,7 @@ class Capture:
                 self._set_state(CameraState.RUNNING)
         if self._proc is not None and not self._proc.is_alive():
             self._mark_failed(now, self.last_problem or f"capture process exited ({self._proc.exitcode})")
-        action = decide(self._state, now, self.policy)
+        action = decide(self._state, now, self.policy, self._station)
         if action is Action.RESTART:
             if self._proc is not None:  # stuck: no frame for too long; restart at once (backoff is for failed opens)
                 age = now - (self._state.last_frame_at or self._state.opened_at or now)
@@ -211,7 +212,7 @@ class Capture:
     def _mark_failed(self, now: float, problem: str) -> None:
         self._kill()
         failures = 0 if self._got_frame_since_start else self._state.failures + 1
-        self._state = CaptureState(False, None, self._state.last_frame_at, max(failures, 1), now)
+        self._state = CaptureState(False, None, self._state.last_frame_at, max(failures, 1), now, self._station)
         self.last_problem = self._failure = problem
         self._set_state(CameraState.FAILED, problem)
 
@@ -249,7 +250,9 @@ class Capture:
         """Up to ``count`` good frames of ``station`` (newer than this call), as they arrive; fewer when the
         camera gives nothing within ``timeout_s`` of the last frame or ``stop`` is set. A capture restarted
         meanwhile is asked again for what is still missing."""
-        self._request += 1
+        with self._lock:
+            self._request += 1
+            self._station = station
         request, remaining = self._request, count
         asked_generation = -1
         deadline = time.time() + timeout_s

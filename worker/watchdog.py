@@ -35,6 +35,9 @@ class CaptureState:
     last_frame_at: float | None
     failures: int  # consecutive failed starts (reset by a frame)
     last_attempt_at: float | None
+    # The station the capture was asked for when it last failed (None: it failed before any was asked). A
+    # replay that has no frame of a station fails there and nowhere else.
+    failed_at_station: str | None = None
 
 
 def backoff_s(failures: int, policy: Policy) -> float:
@@ -44,9 +47,19 @@ def backoff_s(failures: int, policy: Policy) -> float:
     return min(policy.backoff_base_s * 2 ** (failures - 1), policy.backoff_max_s)
 
 
-def decide(state: CaptureState, now: float, policy: Policy) -> Action:
-    """What the supervisor does now."""
+def decide(state: CaptureState, now: float, policy: Policy, station: str | None = None) -> Action:
+    """What the supervisor does now; ``station``: the one the worker is asking frames of.
+
+    A failed camera waits out its backoff, unless the worker has moved on from the station it failed at:
+    the backoff spares a camera that is gone from being opened again and again at one station, and a new
+    station is one more attempt, at once. Without that, failures at one station (a replay without its
+    frames, four attempts in 10 s) pushed the next attempt 8 s into the next station's visit, and on a
+    loaded machine past its end: that station lost its readings to the one before.
+    """
     if not state.running:
+        if (state.failures > 0 and state.failed_at_station is not None and station is not None
+                and station != state.failed_at_station):
+            return Action.RESTART
         since = now - state.last_attempt_at if state.last_attempt_at is not None else float("inf")
         return Action.RESTART if since >= backoff_s(state.failures, policy) else Action.WAIT
     if state.last_frame_at is not None and (state.opened_at is None or state.last_frame_at >= state.opened_at):
