@@ -294,6 +294,31 @@ def test_a_second_swap_within_one_gap_is_found_with_the_loom_s_last_rate() -> No
     assert events[6:] == ["bobbin_change", "pending", "bobbin_change"]
 
 
+def test_a_series_reopened_by_a_model_behind_restart_still_knows_its_loom_s_rate() -> None:
+    """A fast loom (a package an hour) on its second bobbin; a flagged reading 8 mm high lifts the level, the
+    next two far below it restart the series with its rate reopened to 50 %. Then the robot charges for 75 min:
+    the bobbin (half a package, 30 min left) runs out and a third is drawn below the old level. The series has
+    learned from three intervals, so its own rate, reopened, is not known; the loom's (known, and not disputed
+    by the series' own estimate) says the old bobbin ran out. (The forecasting benchmark, seed 5, spindle 22:
+    with the series' own rate only, the swap was never found.)"""
+    from datetime import timedelta
+
+    rate = FULL / 1.0
+
+    def at(h: float, s: float, flags: tuple[str, ...] = (), above_mm: float = 0.0) -> Reading:
+        return Reading(T0 + timedelta(hours=h), math.sqrt(max(s, 0.0) + 19**2) + above_mm, 0.05, 19, flags)
+
+    rs = [at(k / 10, 0.9 * FULL - rate * k / 10) for k in range(6)]  # the first bobbin, 0.9 to 0.4
+    rs += [at(h, FULL - rate * (h - 1.0)) for h in (1.0, 1.1, 1.2, 1.3)]  # the second, swapped at 1.0 h
+    rs += [at(1.4, FULL - rate * 0.4, ("partial_occlusion",), above_mm=8.0)]
+    rs += [at(h, FULL - rate * (h - 1.0)) for h in (1.45, 1.5)]
+    rs += [at(h, FULL - rate * (h - 2.3)) for h in (2.75, 2.85)]  # the third, on at 2.3 h
+    f, events = run(rs)
+    assert events[6] == "bobbin_change" and events[10:13] == ["stood", "outlier", "restart"]
+    assert events[13:] == ["pending", "bobbin_change"]
+    assert f.changes == 2
+
+
 def _stand_through_visits(flag_at: int | None) -> list[str]:
     """A loom drawing a package in 9 h, read every 6 min, stands from 2 h on, read every 4 min while it stands
     (each visit's drop is within the noise, so no single interval says it stands)."""

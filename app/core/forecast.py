@@ -292,10 +292,14 @@ def _known_rate(f: Filter) -> float | None:
     one interval; or, before the series has learned its own from two, the loom's last (``last_rate``) where
     that was so known. A fast loom can empty a new bobbin and take a third within one charging gap: the series
     then one reading old has no rate of its own, but its loom's is the one it had a reading ago (same yarn,
-    same package: the same mm^2/h). None otherwise."""
+    same package: the same mm^2/h). The loom's counts too after the series has learned, where its own rate was
+    reopened (a restart on two readings far below the prediction opens it to 50 %) and its own estimate is
+    within ``RAN_OUT_RATE_REL`` of the loom's: it does not dispute it (the forecasting benchmark, seed 5: a swap
+    in a charging gap on such a series was never found). None otherwise."""
     if _own_rate_known(f):
         return f.v
-    if f.learned < 2 and f.last_rate_known and f.last_rate is not None and f.last_rate < 0:
+    if f.last_rate_known and f.last_rate is not None and f.last_rate < 0 and (
+            f.learned < 2 or abs(f.v - f.last_rate) <= RAN_OUT_RATE_REL * -f.last_rate):
         return f.last_rate
     return None
 
