@@ -73,8 +73,10 @@ FOREIGN_SOUND_MM = 0.9
 # the working range: +1.11 mm, the worst; the others -0.06 ... +0.39 mm, median +0.023 mm). Each pinned at 1.5 mm,
 # 1.35x the worst: 2.5x would let a core 3 mm off pass; the median pin is what guards the accuracy.
 # 2026-12-22: 12 of 15 (c009, a nearly empty bobbin: core 0.78 of the package, beyond core_tube.RADIUS_RANGE's 0.75
-# before; +0.045 mm).
-FOREIGN_MIN_CORES_TIGHT = 12
+# before; +0.045 mm). Later on 2026-12-22: 13 of 15 (c004, +0.006 mm: the right eye had taken texture lines on the
+# yarn below a side pair that spans only the package's middle for the tube, 10 mm off; core_tube now reads the
+# same end of the tube in both eyes where it can).
+FOREIGN_MIN_CORES_TIGHT = 13
 FOREIGN_CORE_MM = 1.5
 FOREIGN_CORE_MEDIAN_MM = 0.05
 # The median error of the sound readings: measured +0.006 mm (tight) and +0.007 mm (patrol), pinned at 0.05 mm,

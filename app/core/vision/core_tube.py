@@ -200,27 +200,28 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
     for e, (x, y, w, h) in enumerate(packages):
         img_h = planes[e][0].shape[0]
         reach, inset = int(STUB_REACH * h), int(INSET * h)
-        for rows in (np.arange(y + inset, max(y - reach, 1), -1, dtype=np.int64),
-                     np.arange(y + h - inset, min(y + h + reach, img_h - 1), dtype=np.int64)):
+        for end, rows in enumerate((np.arange(y + inset, max(y - reach, 1), -1, dtype=np.int64),
+                                    np.arange(y + h - inset, min(y + h + reach, img_h - 1), dtype=np.int64))):
             if len(rows) < MIN_RUN_ROWS:
                 continue
             x0, x1 = max(x - 16, 1), min(x + w + 16, planes[e][0].shape[1] - 1)
-            stubs.append((e, rows, x0, _gradient_band(planes[e], rows, x0, x1), int(START_WITHIN * h) + SETTLE_ROWS))
+            stubs.append((e, end, rows, x0, _gradient_band(planes[e], rows, x0, x1),
+                          int(START_WITHIN * h) + SETTLE_ROWS))
     if not stubs:
         return TubeSearch(0.0, 0, None, "no rows above or below the package in either eye")
     half = 2.0 * package_radius_mm + distance * 0.25  # generator lines long enough to cover the stub rows
-    step_maps = [_step_map(stub[3], _texture_level(stub[3])) for stub in stubs]
+    step_maps = [_step_map(stub[4], _texture_level(stub[4])) for stub in stubs]
     Picked = list[tuple[int, NDArray[np.int64], FloatArray, FloatArray]]
 
     def scores(candidates: FloatArray) -> tuple[int, float, Picked]:
         """The first of ``candidates`` (R,) whose weakest line has the longest run: (run, radius, per eye its
         best stub's rows and predicted columns). A stub may be hidden (the creel, the next bobbin): per eye
         the better stub counts. All radii in one array pass per stub."""
-        held = np.zeros((2, len(candidates)), np.int64)
-        chosen: list[list[tuple[NDArray[np.int64], FloatArray, FloatArray] | None]] = [[None] * len(candidates)
-                                                                                       for _ in range(2)]
+        held = np.zeros((2, 2, len(candidates)), np.int64)  # per eye and end (top, bottom): the run
+        chosen: list[list[list[tuple[NDArray[np.int64], FloatArray, FloatArray] | None]]] = [
+            [[None] * len(candidates) for _ in range(2)] for _ in range(2)]
         projected: dict[int, tuple[FloatArray, NDArray[np.bool_]]] = {}  # per eye: (R, 2, n, 2) and valid
-        for (e, rows, x0, _, start_within), steps in zip(stubs, step_maps, strict=True):
+        for (e, end, rows, x0, _, start_within), steps in zip(stubs, step_maps, strict=True):
             if e not in projected:
                 gens, valid = _generators(axis_point_mm, axis_dir, candidates, eyes[e].centre_mm, half, 64)
                 uv = eyes[e].project(gens.reshape(-1, 3)).reshape(len(candidates), 2, -1, 2)
@@ -232,14 +233,24 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
             starts, lengths = _longest_runs(_hits(steps, x0, cols.reshape(-1, len(rows))), start_within)
             starts, ends = starts.reshape(-1, 2), (starts + lengths).reshape(-1, 2)
             first, last = starts.max(axis=1), ends.min(axis=1)
-            better = valid & (last - first > held[e])
-            held[e] = np.where(better, last - first, held[e])
-            for i in np.flatnonzero(better):
-                chosen[e][i] = (rows[first[i]:last[i]], cols[i, 0, first[i]:last[i]], cols[i, 1, first[i]:last[i]])
-        both = [chosen[0][i] is not None and chosen[1][i] is not None for i in range(len(candidates))]
-        run = np.where(both, np.minimum(held[0], held[1]), 0)
+            held[e, end] = np.where(valid, np.maximum(last - first, 0), 0)
+            for i in np.flatnonzero(held[e, end] > 0):
+                chosen[e][end][i] = (rows[first[i]:last[i]], cols[i, 0, first[i]:last[i]],
+                                     cols[i, 1, first[i]:last[i]])
+        # Both eyes see the same stub unless something hides it from one (the creel, the next bobbin): where
+        # one end holds a run in both eyes it is that end's, else per eye the better end (foreign sample c004:
+        # its side pair spans the package's middle rows only, and the right eye's "bottom stub" rows fell on
+        # the yarn's texture lines, 10 mm off the tube the left eye read at the top).
+        same = held.min(axis=0)  # (2 ends, R)
+        same_end = np.argmax(same, axis=0)
+        same_run = same.max(axis=0)
+        per_eye_end = np.argmax(held, axis=1)  # (2 eyes, R)
+        mixed_run = held.max(axis=1).min(axis=0)
+        use_same = same_run >= MIN_RUN_ROWS
+        run = np.where(use_same, same_run, mixed_run)
         k = int(np.argmax(run))
-        picks = chosen[0][k], chosen[1][k]
+        ends = (same_end[k], same_end[k]) if use_same[k] else (per_eye_end[0, k], per_eye_end[1, k])
+        picks = chosen[0][ends[0]][k], chosen[1][ends[1]][k]
         picked = [] if picks[0] is None or picks[1] is None else [(0, *picks[0]), (1, *picks[1])]
         return int(run[k]), float(candidates[k]), picked
 
