@@ -249,8 +249,9 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
         use_same = same_run >= MIN_RUN_ROWS
         run = np.where(use_same, same_run, mixed_run)
         k = int(np.argmax(run))
-        ends = (same_end[k], same_end[k]) if use_same[k] else (per_eye_end[0, k], per_eye_end[1, k])
-        picks = chosen[0][ends[0]][k], chosen[1][ends[1]][k]
+        end_l, end_r = ((int(same_end[k]), int(same_end[k])) if use_same[k]
+                        else (int(per_eye_end[0, k]), int(per_eye_end[1, k])))
+        picks = chosen[0][end_l][k], chosen[1][end_r][k]
         picked = [] if picks[0] is None or picks[1] is None else [(0, *picks[0]), (1, *picks[1])]
         return int(run[k]), float(candidates[k]), picked
 
