@@ -11,8 +11,9 @@ shows against the plain renders of the same scenes. It is not the harder set: it
 the pipeline on this renderer, and by how much, not how a camera's frames will fare.
 
 Per condition: how many renders give a reading, how many of those are sound (no ``shape_inconsistent``, no
-``left_right_disagree``), the sound readings' MAE and worst error, the share of readings within 3 sigma, and
-readings more than 1 mm wrong without an unsound flag.
+``left_right_disagree``), the sound readings' MAE and worst error, the share of readings within 3 sigma,
+readings more than 1 mm wrong without an unsound flag, and of the readings that measured their core tube, how
+many did and their core MAE and worst core error.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ import numpy as np
 from app.core.vision.errors import VisionError
 from app.core.vision.localise import Roi
 from app.core.vision.measure import measure_rois
-from app.core.vocabulary import UNSOUND  # a reading without these is "sound"
+from app.core.vocabulary import UNSOUND, CoreSource  # a reading without UNSOUND flags is "sound"
 from app.simulation.synth import Imaging, Scene, bench_scene, bobbin_roi, hbvcam_truth, render_stereo
 
 Change = Callable[[Scene, Imaging], tuple[Scene, Imaging]]
@@ -119,6 +120,8 @@ def run(seeds: int, first: int) -> dict[str, Any]:
             else:
                 row.update(err_mm=round(m.radius_mm - radius, 4), sigma_mm=round(m.uncertainty_mm, 4),
                            flags=[str(f) for f in m.flags])
+                if m.core_source == CoreSource.MEASURED and m.core_radius_mm is not None:
+                    row["core_err_mm"] = round(m.core_radius_mm - scene.bobbins[0].core_radius_mm, 4)
             print(json.dumps(row), flush=True)
             rows.append(row)
     return {"date": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()}, {os.cpu_count()} cores",
@@ -130,21 +133,26 @@ def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     measured = [r for r in rows if "err_mm" in r]
     sound = [r for r in measured if not UNSOUND & set(r["flags"])]
     z = [abs(r["err_mm"]) / max(r["sigma_mm"], 1e-9) for r in measured]
+    cores = [r["core_err_mm"] for r in measured if "core_err_mm" in r]  # the core tube measured, any reading
     return {
         "n": len(rows), "measured": len(measured), "sound": len(sound),
         "sound_mae_mm": round(statistics.fmean(abs(r["err_mm"]) for r in sound), 3) if sound else None,
         "sound_max_mm": round(max(abs(r["err_mm"]) for r in sound), 3) if sound else None,
         "within_3_sigma": round(sum(v <= 3.0 for v in z) / len(z), 2) if z else None,
         "sound_wrong_by_1mm": sum(abs(r["err_mm"]) > 1.0 for r in sound),
+        "cores": len(cores), "core_mae_mm": round(statistics.fmean(abs(c) for c in cores), 3) if cores else None,
+        "core_max_mm": round(max(abs(c) for c in cores), 3) if cores else None,
     }
 
 
 def table(result: dict[str, Any]) -> str:
-    lines = ["| condition | measured | sound | sound MAE mm | sound max mm | within 3 sigma | sound, wrong > 1 mm |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| condition | measured | sound | sound MAE mm | sound max mm | within 3 sigma | sound, wrong > 1 mm "
+             "| cores measured | core MAE mm | core max mm |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for name, s in result["summary"].items():
         lines.append(f"| {name} | {s['measured']}/{s['n']} | {s['sound']} | {s['sound_mae_mm']} | "
-                     f"{s['sound_max_mm']} | {s['within_3_sigma']} | {s['sound_wrong_by_1mm']} |")
+                     f"{s['sound_max_mm']} | {s['within_3_sigma']} | {s['sound_wrong_by_1mm']} | {s['cores']} | "
+                     f"{s['core_mae_mm']} | {s['core_max_mm']} |")
     return "\n".join(lines)
 
 
