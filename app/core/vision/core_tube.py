@@ -215,8 +215,9 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
 
     def scores(candidates: FloatArray) -> tuple[int, float, Picked]:
         """The first of ``candidates`` (R,) whose weakest line has the longest run: (run, radius, per eye its
-        best stub's rows and predicted columns). A stub may be hidden (the creel, the next bobbin): per eye
-        the better stub counts. All radii in one array pass per stub."""
+        stub's rows and predicted columns). Both eyes' stub at the same end where one end holds
+        ``MIN_RUN_ROWS`` in both; else, a stub hidden from one eye (the creel, the next bobbin), per eye the
+        better end. All radii in one array pass per stub."""
         held = np.zeros((2, 2, len(candidates)), np.int64)  # per eye and end (top, bottom): the run
         chosen: list[list[list[tuple[NDArray[np.int64], FloatArray, FloatArray] | None]]] = [
             [[None] * len(candidates) for _ in range(2)] for _ in range(2)]
