@@ -355,6 +355,36 @@ def test_a_nearly_empty_bobbin_s_core_is_measured(true_calibration, kind: str, r
     assert abs(m.radius_mm - radius_mm) < tol.CORE_NEAR_EMPTY_MM
 
 
+@pytest.mark.parametrize("seed", [300, 304])
+def test_the_bobbin_below_on_the_same_peg_is_not_read_for_the_core_tube(true_calibration, seed: int) -> None:
+    """Near the camera (bench.conditions' workshop scenes 300 and 304 moved to 430 mm) the package of the bobbin
+    stacked below on the same peg runs the stub's rows to the image's bottom: four lines about the axis, at its
+    radius, on 172 rows against the tube's 31. The longest run won, and a core of 62 mm was read in a 77 mm bobbin
+    (+39 mm, a sound reading; seed 300: +56 mm). Lines that last to the edge of the search, with a smaller radius
+    holding four lines too, now leave the core unmeasured (``core_tube.find_core_tube``): a core, where one is
+    read, is the tube's."""
+    from dataclasses import replace
+
+    from app.core.vision.measure import BobbinMeasurement, measure_rois
+    from app.core.vocabulary import Flag
+    from app.simulation.synth import bobbin_roi
+
+    rng = np.random.default_rng(seed)  # bench.conditions' draw for this seed
+    radius, distance = float(rng.uniform(35, 110)), float(rng.uniform(480, 820))
+    scene, imaging = bench_scene("workshop", radius, distance, seed=seed)
+    scale = 430.0 / distance
+    scene = replace(scene, bobbins=[replace(b, centre_mm=tuple(c * scale for c in b.centre_mm)) for b in scene.bobbins],
+                    background_mm=scene.background_mm + 430.0 - distance)
+    render = render_stereo(true_calibration, scene, replace(imaging, supersample=2))  # half the render's cost
+    outcome = measure_rois(render.left, render.right, true_calibration,
+                           [Roi(*bobbin_roi(scene.bobbins[0], true_calibration))])[0]
+    assert isinstance(outcome, BobbinMeasurement), outcome
+    if outcome.core_radius_mm is None:
+        assert Flag.CORE_NOT_VISIBLE in outcome.flags
+    else:
+        assert abs(outcome.core_radius_mm - scene.bobbins[0].core_radius_mm) < tol.CORE_MM, outcome.core_radius_mm
+
+
 @pytest.mark.parametrize(("seed", "kind", "at_image_top"), [(302, "workshop", True), (310, "workshop", False)])
 def test_a_strip_of_a_cut_bobbin_is_not_read_for_the_whole_one_in_the_box(true_calibration, seed: int, kind: str,
                                                                           at_image_top: bool) -> None:

@@ -209,15 +209,18 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
                           int(START_WITHIN * h) + SETTLE_ROWS))
     if not stubs:
         return TubeSearch(0.0, 0, None, "no rows above or below the package in either eye")
+    search_end = {(e, end): int(rows[-1]) for e, end, rows, *_ in stubs}  # each stub's outermost row searched
     half = 2.0 * package_radius_mm + distance * 0.25  # generator lines long enough to cover the stub rows
     step_maps = [_step_map(stub[4], _texture_level(stub[4])) for stub in stubs]
     Picked = list[tuple[int, NDArray[np.int64], FloatArray, FloatArray]]
 
-    def scores(candidates: FloatArray) -> tuple[int, float, Picked]:
+    def scores(candidates: FloatArray) -> tuple[int, float, Picked, float | None]:
         """The first of ``candidates`` (R,) whose weakest line has the longest run: (run, radius, per eye its
         stub's rows and predicted columns). Both eyes' stub at the same end where one end holds
         ``MIN_RUN_ROWS`` in both; else, a stub hidden from one eye (the creel, the next bobbin), per eye the
-        better end. All radii in one array pass per stub."""
+        better end. The fourth element: where the winning run reaches its stub's outermost searched row (runs
+        off the image, or past the reach) and a smaller radius holds ``MIN_RUN_ROWS`` too, that smaller radius,
+        else None. All radii in one array pass per stub."""
         held = np.zeros((2, 2, len(candidates)), np.int64)  # per eye and end (top, bottom): the run
         chosen: list[list[list[tuple[NDArray[np.int64], FloatArray, FloatArray] | None]]] = [
             [[None] * len(candidates) for _ in range(2)] for _ in range(2)]
@@ -254,10 +257,24 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
                         else (int(per_eye_end[0, k]), int(per_eye_end[1, k])))
         picks = chosen[0][end_l][k], chosen[1][end_r][k]
         picked = [] if picks[0] is None or picks[1] is None else [(0, *picks[0]), (1, *picks[1])]
-        return int(run[k]), float(candidates[k]), picked
+        runs_off = any(pick is not None and int(pick[0][-1]) == search_end[(e, end)]
+                       for e, (pick, end) in enumerate(((picks[0], end_l), (picks[1], end_r))))
+        inner = np.flatnonzero(run[:k] >= MIN_RUN_ROWS)
+        inner_radius = float(candidates[inner[0]]) if runs_off and len(inner) else None
+        return int(run[k]), float(candidates[k]), picked, inner_radius
 
     # Coarse to fine: every 2 px of radius, then every half pixel around the best.
-    best: tuple[int, float, Picked] | None = scores(radii[::4]) if len(radii) else None
+    best: tuple[int, float, Picked, float | None] | None = scores(radii[::4]) if len(radii) else None
+    if best is not None and best[0] >= MIN_RUN_ROWS and best[3] is not None:
+        # A tube's stub ends: lines that last to the edge of the search may belong to something longer, the
+        # package of the bobbin below or above on the same peg (the project's renders at 430 mm: 172 rows at
+        # 62 mm, read as the core of a 77 mm bobbin, while the tube held 31 rows at 23 mm). Or the tube itself,
+        # cut by the image, and texture holding four lines further in (as on foreign c014: 21 rows at 13 mm
+        # inside its 23.6 mm tube). The radii cannot tell which; a wrong core is worse than none.
+        return TubeSearch(best[1], best[0], None,
+                          f"the longest run ({best[1]:.1f} mm, {best[0]} rows) lasts to the edge of the search and "
+                          f"{best[3]:.1f} mm further in holds {MIN_RUN_ROWS} rows too: another package on the same "
+                          "peg, or a tube cut by the image; the core is not measured")
     if best is not None and best[0] > 0:
         fine = scores(best[1] + step_mm * np.arange(-4, 5))
         if fine[0] > best[0]:
@@ -267,7 +284,7 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
         return TubeSearch(0.0 if best is None else best[1], run, None,
                           f"no radius about the axis puts a step on all four tube lines for {MIN_RUN_ROWS} rows "
                           f"(best {run} rows)")
-    rows_held, radius, picked = best
+    rows_held, radius, picked, _ = best
     sils: list[Silhouette] = []
     for e, rows, left_c, right_c in picked:
         order = np.argsort(rows)
