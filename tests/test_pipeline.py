@@ -355,13 +355,13 @@ def test_a_nearly_empty_bobbin_s_core_is_measured(true_calibration, kind: str, r
     assert abs(m.radius_mm - radius_mm) < tol.CORE_NEAR_EMPTY_MM
 
 
-@pytest.mark.parametrize("seed", [300, 304])
+@pytest.mark.parametrize("seed", [300, 304, 316])
 def test_the_bobbin_below_on_the_same_peg_is_not_read_for_the_core_tube(true_calibration, seed: int) -> None:
-    """Near the camera (bench.conditions' workshop scenes 300 and 304 moved to 430 mm) the package of the bobbin
-    stacked below on the same peg runs the stub's rows to the image's bottom: four lines about the axis, at its
-    radius, on 172 rows against the tube's 31. The longest run won, and a core of 62 mm was read in a 77 mm bobbin
-    (+39 mm, a sound reading; seed 300: +56 mm). Lines that last to the edge of the search, with a smaller radius
-    holding four lines too, now leave the core unmeasured (``core_tube.find_core_tube``): a core, where one is
+    """Near the camera (bench.conditions' workshop scenes moved to 430 mm) the package of the bobbin stacked below
+    (or above, 316) on the same peg runs the stub's rows to the image's border: four lines about the axis, at its
+    radius, on 172 rows against the tube's 31 (304). The longest run won, and a core of 62 mm was read in a 77 mm
+    bobbin (+39 mm, a sound reading; 300: +56 mm; 316, whose tube is hidden: +43 mm, sound). Lines that last to
+    the edge of the search now leave the core unmeasured (``core_tube.find_core_tube``): a core, where one is
     read, is the tube's."""
     from dataclasses import replace
 

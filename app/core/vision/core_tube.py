@@ -214,13 +214,12 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
     step_maps = [_step_map(stub[4], _texture_level(stub[4])) for stub in stubs]
     Picked = list[tuple[int, NDArray[np.int64], FloatArray, FloatArray]]
 
-    def scores(candidates: FloatArray) -> tuple[int, float, Picked, float | None]:
+    def scores(candidates: FloatArray) -> tuple[int, float, Picked, bool]:
         """The first of ``candidates`` (R,) whose weakest line has the longest run: (run, radius, per eye its
         stub's rows and predicted columns). Both eyes' stub at the same end where one end holds
         ``MIN_RUN_ROWS`` in both; else, a stub hidden from one eye (the creel, the next bobbin), per eye the
-        better end. The fourth element: where the winning run reaches its stub's outermost searched row (runs
-        off the image, or past the reach) and a smaller radius holds ``MIN_RUN_ROWS`` too, that smaller radius,
-        else None. All radii in one array pass per stub."""
+        better end. The fourth element: whether the winning run lasts to its stub's outermost searched row (off
+        the image, or to the reach). All radii in one array pass per stub."""
         held = np.zeros((2, 2, len(candidates)), np.int64)  # per eye and end (top, bottom): the run
         chosen: list[list[list[tuple[NDArray[np.int64], FloatArray, FloatArray] | None]]] = [
             [[None] * len(candidates) for _ in range(2)] for _ in range(2)]
@@ -259,22 +258,21 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
         picked = [] if picks[0] is None or picks[1] is None else [(0, *picks[0]), (1, *picks[1])]
         runs_off = any(pick is not None and int(pick[0][-1]) == search_end[(e, end)]
                        for e, (pick, end) in enumerate(((picks[0], end_l), (picks[1], end_r))))
-        inner = np.flatnonzero(run[:k] >= MIN_RUN_ROWS)
-        inner_radius = float(candidates[inner[0]]) if runs_off and len(inner) else None
-        return int(run[k]), float(candidates[k]), picked, inner_radius
+        return int(run[k]), float(candidates[k]), picked, runs_off
 
     # Coarse to fine: every 2 px of radius, then every half pixel around the best.
-    best: tuple[int, float, Picked, float | None] | None = scores(radii[::4]) if len(radii) else None
-    if best is not None and best[0] >= MIN_RUN_ROWS and best[3] is not None:
-        # A tube's stub ends: lines that last to the edge of the search may belong to something longer, the
-        # package of the bobbin below or above on the same peg (the project's renders at 430 mm: 172 rows at
-        # 62 mm, read as the core of a 77 mm bobbin, while the tube held 31 rows at 23 mm). Or the tube itself,
-        # cut by the image, and texture holding four lines further in (as on foreign c014: 21 rows at 13 mm
-        # inside its 23.6 mm tube). The radii cannot tell which; a wrong core is worse than none.
+    best: tuple[int, float, Picked, bool] | None = scores(radii[::4]) if len(radii) else None
+    if best is not None and best[0] >= MIN_RUN_ROWS and best[3]:
+        # A tube's stub ends; lines that last to the edge of the search (the image's border, or the stub's
+        # reach) may belong to something longer: the package of the bobbin below or above on the same peg. On
+        # the project's renders at 430 mm that package was read as the core, 39-56 mm off (172 rows at 62 mm
+        # against the tube's 31 at 23 mm; on one render the tube was hidden and the package was all there was).
+        # It may also be the tube itself, cut by the image (foreign c008 in its box grown by 30 %: a core
+        # 0.01 mm off is lost). The radii cannot tell which, and a wrong core is worse than none.
         return TubeSearch(best[1], best[0], None,
-                          f"the longest run ({best[1]:.1f} mm, {best[0]} rows) lasts to the edge of the search and "
-                          f"{best[3]:.1f} mm further in holds {MIN_RUN_ROWS} rows too: another package on the same "
-                          "peg, or a tube cut by the image; the core is not measured")
+                          f"the longest run ({best[1]:.1f} mm, {best[0]} rows) lasts to the edge of the search: "
+                          "another bobbin's package on the same peg, or a tube cut by the image; the core is not "
+                          "measured")
     if best is not None and best[0] > 0:
         fine = scores(best[1] + step_mm * np.arange(-4, 5))
         if fine[0] > best[0]:
