@@ -19,7 +19,10 @@ the same radius. So:
    of the line (``STEP_RATIO``), and the longest run of such rows that both lines of an eye share and that
    starts near the package's end (``START_WITHIN``, ``SETTLE_ROWS``: a stacked bobbin is coaxial too, but
    beyond a gap);
-3. the radius whose *weakest* line has the longest run wins, if that run is long enough to fit;
+3. the radius whose *weakest* line has the longest run wins, if that run is long enough to fit, both eyes
+   on the same end of the tube where one end holds such a run in both; where the winning run lasts to the
+   edge of the search (the image's border, or the reach) no core is read: a coaxial bobbin's package, too
+   close to show the gap that ``START_WITHIN`` looks for, runs on where a stub ends;
 4. the lines are then located to a fraction of a pixel by the ordinary silhouette fit (``edges``), aimed
    within ``AIM_PX`` of the prediction, on the rows of the runs; ``measure`` solves them with the axis
    fixed, as before, and keeps the core only where both eyes agree on its radius.
