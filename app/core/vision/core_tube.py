@@ -274,8 +274,7 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
         # 0.01 mm off is lost). The radii cannot tell which, and a wrong core is worse than none.
         return TubeSearch(best[1], best[0], None,
                           f"the longest run ({best[1]:.1f} mm, {best[0]} rows) lasts to the edge of the search: "
-                          "another bobbin's package on the same peg, or a tube cut by the image; the core is not "
-                          "measured")
+                          "another bobbin's package on the same peg, or a tube cut by the image; no core is read")
     if best is not None and best[0] > 0:
         fine = scores(best[1] + step_mm * np.arange(-4, 5))
         if fine[0] > best[0]:
