@@ -94,3 +94,29 @@ def test_frame_windows_cover_the_frame_and_hold_every_narrow_package(width: int)
     half = min(WINDOW_PX, width) // 2
     for x0 in range(0, width - half + 1, 7):
         assert any(r.x <= x0 and x0 + half <= r.x + r.w for r in windows), x0
+
+
+def _pair(x0: float, x1: float, y0: int, y1: int, coverage: float = 0.9):  # type: ignore[no-untyped-def]
+    """A side pair with clean sides and a closing end face, on rows y0 .. y1 (reduced pixels)."""
+    from app.core.vision.side_pairs import Evidence, _Pair
+    from app.core.vision.sides import Side
+
+    return _Pair(Side(0.0, x0, y0, y1, 0.9), Side(0.0, x1, y0, y1, 0.9), y0, y1, Evidence(0.9, coverage, 0.8, 0.0))
+
+
+def test_a_core_stub_stands_beyond_one_package_s_end() -> None:
+    """A narrower coaxial pair just above a closed package is its core stub, and no package candidate. It is no
+    stub where the wider pair cannot be one package's outline beside it: where it is taller than the wider pair,
+    where most of its rows lie among the wider pair's, or where the wider pair's sides run on well past the rows
+    they share (foreign c001 and c005 in boxes grown by 15-30 %: on grass, pairs of a post's side and a
+    neighbour's, closed by the texture, demoted the package beside them as their stub)."""
+    from app.core.vision.side_pairs import _with_cores
+
+    def kept(*pairs):  # type: ignore[no-untyped-def]
+        return sorted((p.left.x_mid, p.evidence.core) for p in _with_cores(list(pairs)))
+
+    assert kept(_pair(100.0, 700.0, 300, 500), _pair(350.0, 450.0, 240, 305)) == [(100.0, 1.0)]
+    package = _pair(250.0, 550.0, 100, 310)
+    assert kept(_pair(100.0, 700.0, 300, 420), package) == [(100.0, 0.0), (250.0, 0.0)]  # taller
+    assert kept(_pair(100.0, 700.0, 200, 500), package) == [(100.0, 0.0), (250.0, 0.0)]  # mostly inside
+    assert kept(_pair(100.0, 700.0, 300, 700, coverage=0.45), package) == [(100.0, 0.0), (250.0, 0.0)]

@@ -50,13 +50,15 @@ SIDE_ALTERNATIVE_PX = 0.05
 # 2026-12-20 (stop 25): a box that gives nothing is searched again grown by 10 and 20 % (measure.ROI_RETRY_GROWS):
 # tight 14 (c005), grown by 15 % 12 (c000), all sound. 2026-12-22: a side completed from the other three
 # (silhouettes._completed: the right eye's left side of c009 on a neighbour) gives c009 in both: tight 15, grown 13.
+# 2026-12-24: a core stub stands beyond one package's end (side_pairs._core_of): c005 grown by 15 % is no longer
+# demoted as the stub of a post-to-neighbour pair on grass: grown 14, all sound.
 FOREIGN_MIN_MEASURED_TIGHT = 15
-FOREIGN_MIN_MEASURED_PATROL = 13
+FOREIGN_MIN_MEASURED_PATROL = 14
 FOREIGN_MIN_SOUND_TIGHT = 15
 # Whole frames (no box): the target found, sound, in 12 of 16 (bench/foreign.py, 2026-12-20: 8 before the window
 # search, measure.frame_windows); pinned at the count, so that losing one frame fails.
 FOREIGN_MIN_MEASURED_WHOLE = 12
-FOREIGN_MIN_SOUND_PATROL = 13
+FOREIGN_MIN_SOUND_PATROL = 14
 # |error| <= 3 sigma, of the readings: measured 13 of 13 (tight) and 11 of 11 (patrol; 14 of 14 and 12 of 12 at
 # stop 25) since the located sides' bias enters the sigma (edges.located_bias_px; 12 of 13 and 10 of 11 before:
 # c015 at 5.2 sigma). Pinned at 0.95, so that one reading out fails either mode.

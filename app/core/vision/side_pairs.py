@@ -199,6 +199,8 @@ def _with_cores(pairs: list[_Pair]) -> list[_Pair]:
             for k, p in enumerate(pairs) if not is_stub[k]]
 
 
+OUTLINE_COVERAGE = 0.6  # a pair whose sides share less of their rows (``Evidence.coverage``) has no stub (``_core_of``)
+STUB_INSIDE_SHARE = 0.5  # at most this share of a core stub's rows lies among its package's rows (``_core_of``)
 CLEAN_STUB_SIDES = 0.8  # a stub whose sides hold on this share of its rows is evidence of a core (``Evidence.core``)
 CLOSED_PACKAGE_ENDS = 0.5  # an end face closes a pair this well (``_end_closures``): the pair is one object's outline
 
@@ -212,13 +214,15 @@ def _closed_package(pair: _Pair) -> bool:
 
 def _core_of(pairs: list[_Pair]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """(i, j) where pair ``j`` is pair ``i``'s core tube: narrower (0.12-0.7 of its width), on the same axis (within
-    0.05 of its width), just above or below it. Every pair against every other at once (issue 11: one call per
-    pair of pairs took 0.2 s of a box's left-eye search), row-major in (i, j)."""
+    0.05 of its width), just above or below it, and beyond its end (the comment on ``shorter``). Every pair against
+    every other at once (issue 11: one call per pair of pairs took 0.2 s of a box's left-eye search), row-major in
+    (i, j)."""
     left = _SideArrays.of([p.left for p in pairs])
     right = _SideArrays.of([p.right for p in pairs])
     every = np.arange(len(pairs))
     y0 = np.array([p.y0 for p in pairs], np.int64)
     y1 = np.array([p.y1 for p in pairs], np.int64)
+    coverage = np.array([p.evidence.coverage for p in pairs], float)
     mid = 0.5 * (y0 + y1)
     width = right.x_at(every, mid) - left.x_at(every, mid)
     # First as (n, n) matrices, which are cheap: [i, j] where j may be i's stub (narrower, ending near one of i's
@@ -232,7 +236,17 @@ def _core_of(pairs: list[_Pair]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     narrower = (0.12 * width[i] <= width[j]) & (width[j] <= 0.7 * width[i])
     above = (y0[j] < y0[i]) & (y0[i] - reach <= y1[j]) & (y1[j] <= y0[i] + reach)
     below = (y1[j] > y1[i]) & (y1[i] - reach <= y0[j]) & (y0[j] <= y1[i] + reach)
-    keep = narrower & (above | below)
+    # A stub stands beyond one package's end. It is no taller than the package (a tube stands out by a fraction
+    # of the package's height), most of its rows lie outside the package's, and the package's sides share most
+    # of their rows (sides that run on well past them are a post's or a neighbour's, no one outline). Else the
+    # wide pair spans two objects and the narrow one may be the package: foreign c001 and c005 in boxes grown by
+    # 15-30 %, where on grass pairs of a post's side and a neighbour's, closed by the texture, demoted the
+    # package beside them as their stub.
+    shorter = y1[j] - y0[j] <= y1[i] - y0[i]
+    inside = np.maximum(0, np.minimum(y1[i], y1[j]) - np.maximum(y0[i], y0[j]) + 1)
+    beyond = inside <= STUB_INSIDE_SHARE * (y1[j] - y0[j] + 1)
+    outline = coverage[i] >= OUTLINE_COVERAGE
+    keep = narrower & (above | below) & shorter & beyond & outline
     i, j, above, reach = i[keep], j[keep], above[keep], reach[keep]
     y = np.where(above, y1[j], y0[j]).astype(float)
     axis = 0.5 * (left.x_at(i, y) + right.x_at(i, y))
