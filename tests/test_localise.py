@@ -108,8 +108,8 @@ def test_a_core_stub_stands_beyond_one_package_s_end() -> None:
     """A narrower coaxial pair just above a closed package is its core stub, and no package candidate. It is no
     stub where the wider pair cannot be one package's outline beside it: where it is taller than the wider pair,
     where most of its rows lie among the wider pair's, or where the wider pair's sides run on well past the rows
-    they share (foreign c001 and c005 in boxes grown by 15-30 %: on grass and gravel, pairs of a post's side and a
-    neighbour's, closed by the texture, demoted the package beside them as their stub)."""
+    they share (foreign c001 and c005 in boxes grown by 15-30 %: on grass and gravel, pairs of a post's and a
+    neighbour's sides, or two neighbours', closed by the texture, demoted the package between them as their stub)."""
     from app.core.vision.side_pairs import _with_cores
 
     def kept(*pairs):  # type: ignore[no-untyped-def]

@@ -51,7 +51,7 @@ SIDE_ALTERNATIVE_PX = 0.05
 # tight 14 (c005), grown by 15 % 12 (c000), all sound. 2026-12-22: a side completed from the other three
 # (silhouettes._completed: the right eye's left side of c009 on a neighbour) gives c009 in both: tight 15, grown 13.
 # 2026-12-24: a core stub stands beyond one package's end (side_pairs._core_of): c005 grown by 15 % is no longer
-# demoted as the stub of a post-to-neighbour pair on gravel: grown 14, all sound.
+# demoted as the stub of a pair of its neighbours' sides on gravel: grown 14, all sound.
 FOREIGN_MIN_MEASURED_TIGHT = 15
 FOREIGN_MIN_MEASURED_PATROL = 14
 FOREIGN_MIN_SOUND_TIGHT = 15

@@ -240,8 +240,8 @@ def _core_of(pairs: list[_Pair]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     # of the package's height), most of its rows lie outside the package's, and the package's sides share most
     # of their rows (sides that run on well past them are a post's or a neighbour's, no one outline). Else the
     # wide pair spans two objects and the narrow one may be the package: foreign c001 and c005 in boxes grown by
-    # 15-30 %, where on grass and gravel pairs of a post's side and a neighbour's, closed by the texture, demoted the
-    # package beside them as their stub.
+    # 15-30 %, where on grass and gravel pairs of a post's and a neighbour's sides (or two neighbours'), closed by
+    # the texture, demoted the package between them as their stub.
     shorter = y1[j] - y0[j] <= y1[i] - y0[i]
     inside = np.maximum(0, np.minimum(y1[i], y1[j]) - np.maximum(y0[i], y0[j]) + 1)
     beyond = inside <= STUB_INSIDE_SHARE * (y1[j] - y0[j] + 1)
