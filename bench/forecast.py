@@ -1,6 +1,7 @@
 """Forecast accuracy, change detection and update cost on simulated spindle histories.
 
     .venv/bin/python -m bench.forecast [--scenario patrol|gentle] [--spindles 200] [--hours 48] [--seed 5]
+                                       [--mes] [--configured-core-offset-mm D]
 
 ``patrol`` (the default, issue 12): the conditions of a real patrol (``app.simulation.patrol``): readings
 every 2-15 min with charging gaps, loom stops (breaks, knots, maintenance, shift changes), speed changes,
@@ -14,11 +15,15 @@ out (s = 0); whether the 95 % interval holds it. By the time the bobbin has been
 min) and with or without a stop ahead; "clean" instants: over an hour of history and no stop from an hour
 before to the run-out. Bobbin changes: a swap detected at its first or second reading counts; later is a miss;
 any other detection is a false change.
+
+``--configured-core-offset-mm D``: the spindles are configured with a core D mm off the tube they hold (a bobbin
+type's nominal core against the tube on the creel); the readings that measure their core measure the real one.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import platform
 import time
@@ -170,14 +175,19 @@ def main() -> None:
     parser.add_argument("--hours", type=float, default=48.0)
     parser.add_argument("--seed", type=int, default=5)
     parser.add_argument("--mes", action="store_true", help="the loom's state is known from the MES as well")
+    parser.add_argument("--configured-core-offset-mm", type=float, default=0.0,
+                        help="the spindles' configured core lies this far from the tube's (mm)")
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     if args.scenario == "patrol":
         histories = [patrol.history(rng, patrol.spec_for(rng), T0, args.hours) for _ in range(args.spindles)]
     else:
         histories = gentle(rng, args.spindles)
+    for h in histories:  # made with the true core; only what the forecaster is told changes
+        h.spec = dataclasses.replace(h.spec, core_radius_mm=h.spec.core_radius_mm + args.configured_core_offset_mm)
     summary = {"date": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()}, Python "
                f"{platform.python_version()}", "scenario": args.scenario, "seed": args.seed, "mes": args.mes,
+               "configured_core_offset_mm": args.configured_core_offset_mm,
                **evaluate(histories, args.mes)}
     print(json.dumps(summary, indent=1))
 

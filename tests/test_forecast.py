@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from datetime import UTC, datetime
 
@@ -420,3 +421,17 @@ def test_a_gross_outlier_after_a_rejected_reading_is_no_model_behind() -> None:
     rs += [at(72, 2.5), at(75, 10.0), at(81), at(87)]
     _, events = run(rs)
     assert events[12:14] == ["outlier", "outlier"] and "bobbin_change" not in events
+
+
+def test_a_measured_core_other_than_the_configured_one_does_not_move_the_level() -> None:
+    """The level is R^2 less the configured core's square on every reading: a reading that also measured its core
+    (21 mm on a spindle configured with 19 mm) keeps the same level as without it. Taking the measured core there
+    moved the level by 19^2 - 21^2 = -80 mm^2 and back on the ~15 % of readings that measure it, which near the end
+    of a package is a rise of several mm: the benchmark's false changes went from 10 to 96 with the configured core
+    2 mm under the tube (docs/benchmarks.md)."""
+    truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 8)])
+    plain = readings(truth, np.arange(0, 7.5, 5 / 60), 0.05, np.random.default_rng(3))
+    cored = [dataclasses.replace(r, core_radius_mm=21.0) if k % 7 == 3 else r for k, r in enumerate(plain)]
+    (f_plain, events_plain), (f_cored, events_cored) = run(plain), run(cored)
+    assert events_cored == events_plain and "bobbin_change" not in events_cored
+    assert f_cored.s == f_plain.s and f_cored.v == f_plain.v

@@ -77,6 +77,8 @@ class Reading:
     measured_at: datetime
     radius_mm: float
     uncertainty_mm: float
+    # The core where the reading measured it. The level does not use it (``observe``: the configured core on every
+    # reading); it is what learning each spindle's tube would start from (docs/benchmarks.md, 2026-12-24).
     core_radius_mm: float | None = None
     flags: tuple[str, ...] = ()
 
@@ -174,7 +176,11 @@ def _predict(f: Filter, t: datetime) -> tuple[float, float, float, float, float]
 def observe(f: Filter, r: Reading, spec: BobbinSpec) -> Update:
     """Fold one reading into the model (O(1), no history). What the MES said of the loom is in the filter
     (``machine_state``)."""
-    core = r.core_radius_mm if r.core_radius_mm is not None else spec.core_radius_mm
+    # The level is R^2 less the configured core's square for every reading, also where the reading measured its
+    # core: on the ~15 % of readings that do, a core other than the configured one would move the level by
+    # (r_spec^2 - r_measured^2) and back, and a configured core 2 mm smaller than the tube took the benchmark's
+    # false changes from 10 to 96 (docs/benchmarks.md). The configured core also marks where the yarn runs out.
+    core = spec.core_radius_mm
     z = r.radius_mm**2 - core**2
     var_z = (2 * max(r.radius_mm, core) * max(r.uncertainty_mm, 0.01)) ** 2
     if set(r.flags) & DISTRUSTED:
