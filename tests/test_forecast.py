@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
 
 import numpy as np
 import pytest
 
-from app.core.forecast import Filter, Reading, forecast, observe, replaced
+from app.core.forecast import TUBE_PRIOR, Filter, Reading, forecast, observe, replaced, tube_mm
 from app.core.yarn import BobbinSpec
 from app.simulation.histories import Segment, SpindleTruth, readings
 
@@ -423,15 +423,26 @@ def test_a_gross_outlier_after_a_rejected_reading_is_no_model_behind() -> None:
     assert events[12:14] == ["outlier", "outlier"] and "bobbin_change" not in events
 
 
-def test_a_measured_core_other_than_the_configured_one_does_not_move_the_level() -> None:
-    """The level is R^2 less the configured core's square on every reading: a reading that also measured its core
-    (21 mm on a spindle configured with 19 mm) keeps the same level as without it. Taking the measured core there
-    moved the level by 19^2 - 21^2 = -80 mm^2 and back on the ~15 % of readings that measure it, which near the end
-    of a package is a rise of several mm: the benchmark's false changes went from 10 to 96 with the configured core
-    2 mm under the tube (docs/benchmarks.md)."""
+def test_the_spindle_s_tube_is_learned_from_the_measured_cores() -> None:
+    """A spindle configured with a 19 mm core holds a 21 mm tube, measured on one reading in seven. The tube is
+    learned (the configured core counting as ``TUBE_PRIOR`` readings), the level moves with it so that no reading
+    jumps (taking each reading's own core into its level moved it by 19^2 - 21^2 = -80 mm^2 and back: with the
+    configured core 2 mm under the tube the benchmark's false changes went from 10 to 96, docs/benchmarks.md), the
+    margin is to the learned tube, and the yarn is forecast to run out sooner than at the configured core. A core
+    misread by more than ``TUBE_GATE_MM`` is not taken."""
     truth = SpindleTruth(SPEC, T0, [Segment(0, -FULL / 8)])
-    plain = readings(truth, np.arange(0, 7.5, 5 / 60), 0.05, np.random.default_rng(3))
+    plain = [dataclasses.replace(r, core_radius_mm=None)
+             for r in readings(truth, np.arange(0, 6.0, 5 / 60), 0.05, np.random.default_rng(3))]
     cored = [dataclasses.replace(r, core_radius_mm=21.0) if k % 7 == 3 else r for k, r in enumerate(plain)]
     (f_plain, events_plain), (f_cored, events_cored) = run(plain), run(cored)
-    assert events_cored == events_plain and "bobbin_change" not in events_cored
-    assert f_cored.s == f_plain.s and f_cored.v == f_plain.v
+    assert "bobbin_change" not in events_cored and events_cored.count("accepted") == events_plain.count("accepted")
+    n = sum(r.core_radius_mm is not None for r in cored)
+    assert tube_mm(f_cored, SPEC) == pytest.approx((TUBE_PRIOR * 19 + n * 21) / (TUBE_PRIOR + n))
+    now = plain[-1].measured_at
+    fc_plain, fc_cored = forecast(f_plain, SPEC, now), forecast(f_cored, SPEC, now)
+    radius = math.sqrt(f_cored.s + tube_mm(f_cored, SPEC) ** 2)
+    assert radius == pytest.approx(math.sqrt(f_plain.s + 19**2), abs=0.05)  # the same package, read the same
+    assert fc_cored.margin_mm == pytest.approx(radius - tube_mm(f_cored, SPEC))
+    assert fc_cored.empty_at is not None and fc_plain.empty_at is not None and fc_cored.empty_at < fc_plain.empty_at
+    misread = run([*cored, dataclasses.replace(plain[-1], measured_at=now + timedelta(minutes=5), core_radius_mm=30.0)])
+    assert misread[0].cores == f_cored.cores

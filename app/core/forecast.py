@@ -77,9 +77,7 @@ class Reading:
     measured_at: datetime
     radius_mm: float
     uncertainty_mm: float
-    # The core where the reading measured it. The level does not use it (``observe``: the configured core on every
-    # reading); it is what learning each spindle's tube would start from (docs/benchmarks.md, 2026-12-24).
-    core_radius_mm: float | None = None
+    core_radius_mm: float | None = None  # where the reading measured it: what the spindle's tube is learned from
     flags: tuple[str, ...] = ()
 
 
@@ -114,6 +112,10 @@ class Filter:
     mes_seen: bool = False
     last_rate_known: bool = False  # last_rate was known within RAN_OUT_RATE_REL (see _known_rate)
     recent: tuple[tuple[str, float, float], ...] = ()  # the series' last accepted readings (iso time, z, var_z)
+    # The spindle's tube as its readings measured it: the sum and count of the measured cores taken (``_tube``).
+    # Kept across bobbin changes (a spindle holds one tube type); the level's zero is at this core.
+    core_sum_mm: float = 0.0
+    cores: int = 0
 
 
 @dataclass(frozen=True)
@@ -158,7 +160,8 @@ def _restart(f: Filter, t: datetime, z: float, var_z: float, change: bool) -> Fi
     return Filter(t=t, s=z, v=v0, p_ss=var_z, p_sv=0.0, p_vv=p_vv, readings=1, series_start=t,
                   last_rate=prior_rate, changes=f.changes + int(change), outliers=f.outliers,
                   seen_h=f.seen_h, down_h=f.down_h, stops=f.stops, machine_stood_since=f.machine_stood_since,
-                  mes_seen=f.mes_seen, last_rate_known=_running_rate_known(f), recent=((t.isoformat(), z, var_z),))
+                  mes_seen=f.mes_seen, last_rate_known=_running_rate_known(f), recent=((t.isoformat(), z, var_z),),
+                  core_sum_mm=f.core_sum_mm, cores=f.cores)
 
 
 def _predict(f: Filter, t: datetime) -> tuple[float, float, float, float, float]:
@@ -173,14 +176,46 @@ def _predict(f: Filter, t: datetime) -> tuple[float, float, float, float, float]
     return s, f.v, p_ss, p_sv, p_vv
 
 
+TUBE_GATE_MM = 2.0  # a measured core this far from the tube learned from three or more is not taken (a misread)
+TUBE_PRIOR = 3  # the configured core counts as this many measurements until the readings' own outweigh it
+
+
+def tube_mm(f: Filter, spec: BobbinSpec) -> float:
+    """The spindle's tube radius (mm): the configured core, moved towards the measured ones as they come (a mean
+    in which the configured core counts ``TUBE_PRIOR`` times)."""
+    return (TUBE_PRIOR * spec.core_radius_mm + f.core_sum_mm) / (TUBE_PRIOR + f.cores)
+
+
+def _learn_tube(f: Filter, measured_mm: float | None, spec: BobbinSpec) -> Filter:
+    """``f`` with a measured core taken into its tube, every stored level moved with the tube's square so that
+    each still reads the same radius (z = R^2 - r_tube^2); unchanged where none was measured or it is a misread
+    (``TUBE_GATE_MM`` from a tube learned from ``TUBE_PRIOR`` or more)."""
+    if measured_mm is None or measured_mm <= 0.0:
+        return f
+    before = tube_mm(f, spec)
+    if f.cores >= TUBE_PRIOR and abs(measured_mm - before) > TUBE_GATE_MM:
+        return f
+    f = replace(f, core_sum_mm=f.core_sum_mm + measured_mm, cores=f.cores + 1)
+    shift = before**2 - tube_mm(f, spec) ** 2
+    if f.t is None or shift == 0.0:
+        return f
+
+    def moved(entries: tuple[tuple[str, float, float], ...]) -> tuple[tuple[str, float, float], ...]:
+        return tuple((at, z + shift, var) for at, z, var in entries)
+
+    pending = None if f.pending is None else (f.pending[0], f.pending[1] + shift, f.pending[2])
+    return replace(f, s=f.s + shift, pending=pending, rejected=moved(f.rejected), recent=moved(f.recent))
+
+
 def observe(f: Filter, r: Reading, spec: BobbinSpec) -> Update:
     """Fold one reading into the model (O(1), no history). What the MES said of the loom is in the filter
     (``machine_state``)."""
-    # The level is R^2 less the configured core's square for every reading, also where the reading measured its
-    # core: on the ~15 % of readings that do, a core other than the configured one would move the level by
-    # (r_spec^2 - r_measured^2) and back, and a configured core 2 mm smaller than the tube took the benchmark's
-    # false changes from 10 to 96 (docs/benchmarks.md). The configured core also marks where the yarn runs out.
-    core = spec.core_radius_mm
+    # The level is R^2 less the spindle's tube's square for every reading: the tube learned from the readings that
+    # measured it (``_tube``; the configured core until one has), not the reading's own core. On the ~15 % of
+    # readings that measure it, their own core would move the level by (r_tube^2 - r_measured^2) and back, and a
+    # configured core 2 mm under the tube took the benchmark's false changes from 10 to 96 (docs/benchmarks.md).
+    f = _learn_tube(f, r.core_radius_mm, spec)
+    core = tube_mm(f, spec)
     z = r.radius_mm**2 - core**2
     var_z = (2 * max(r.radius_mm, core) * max(r.uncertainty_mm, 0.01)) ** 2
     if set(r.flags) & DISTRUSTED:
@@ -481,7 +516,8 @@ def replaced(f: Filter, at: datetime) -> Filter:
     """An operator recorded a bobbin change: the next reading starts a new series."""
     return Filter(last_rate=_running_rate(f), changes=f.changes + 1, outliers=f.outliers, series_start=at,
                   seen_h=f.seen_h, down_h=f.down_h, stops=f.stops, machine_stood_since=f.machine_stood_since,
-                  mes_seen=f.mes_seen, last_rate_known=_running_rate_known(f))
+                  mes_seen=f.mes_seen, last_rate_known=_running_rate_known(f), core_sum_mm=f.core_sum_mm,
+                  cores=f.cores)
 
 
 def machine_state(f: Filter, running: bool, since: datetime) -> Filter:
@@ -555,7 +591,7 @@ def forecast(f: Filter, spec: BobbinSpec, now: datetime) -> Forecast:
     if f.t is None:
         return Forecast(PredictionState.INSUFFICIENT_DATA, None, None, None, None, None, None, None, None, 0, f.changes,
                         f.outliers)
-    core = spec.core_radius_mm
+    core = tube_mm(f, spec)
     radius = math.sqrt(max(f.s, 0.0) + core**2)
     rate = f.v if f.learned >= 1 and f.v < 0 and math.sqrt(f.p_vv) < RATE_KNOWN_REL * -f.v else None
     if rate is None and f.last_rate is not None and f.last_rate < 0 and f.learned < 2:
@@ -601,7 +637,7 @@ def to_json(f: Filter) -> dict[str, object]:
         "down_h": f.down_h, "stops": f.stops,
         "machine_stood_since": f.machine_stood_since.isoformat() if f.machine_stood_since else None,
         "hold_h": f.hold_h, "learned": f.learned, "mes_seen": f.mes_seen, "last_rate_known": f.last_rate_known,
-        "recent": [list(r) for r in f.recent],
+        "recent": [list(r) for r in f.recent], "core_sum_mm": f.core_sum_mm, "cores": f.cores,
     }
 
 
@@ -638,7 +674,7 @@ def from_json(data: dict[str, object] | None) -> Filter:
         stops=int(optional("stops")), machine_stood_since=when("machine_stood_since"), hold_h=optional("hold_h"),
         learned=int(optional("learned")) if "learned" in data else int(num("readings")),
         mes_seen=bool(data.get("mes_seen", False)), last_rate_known=bool(data.get("last_rate_known", False)),
-        recent=_triples(data.get("recent")),
+        recent=_triples(data.get("recent")), core_sum_mm=optional("core_sum_mm"), cores=int(optional("cores")),
     )
 
 
