@@ -188,3 +188,39 @@ def test_camera_health_rule() -> None:
     assert "no good frame in the 61 s" in camera_problem(report, now, 60.0)
     report, now = _report("stopped", frame_s=5.0)  # stopped on purpose, frames fresh: not a camera fault
     assert camera_problem(report, now, 60.0) is None
+
+
+def test_the_margin_is_to_the_spindle_s_learned_tube() -> None:
+    """Where the spindle's readings have measured its tube, the MES margin is to that tube (the core the run-out is
+    forecast at) for every reading, not to the bobbin type's core on readings that did not measure it."""
+    from dataclasses import dataclass, field
+    from datetime import UTC, datetime
+
+    from app.core import forecast as fc
+    from app.core.views import margin_view
+
+    @dataclass
+    class State:
+        measurement_id: int = 1
+        measured_at: datetime = datetime(2026, 1, 1, tzinfo=UTC)
+        radius_mm: float = 60.0
+        core_radius_mm: float | None = None
+        uncertainty_mm: float = 0.05
+        flags: list[str] = field(default_factory=list)
+        method: str = "geometric"
+        source: str = "patrol"
+        shape: str | None = None
+        half_angle_deg: float | None = None
+
+    layout = load_layout(ROOT / "app" / "examples" / "layout.yaml")
+    sid = "L06-12-4"
+    spec = layout.spindles[sid].spec
+    now = datetime(2026, 1, 1, 0, 1, tzinfo=UTC)
+    plain = margin_view(layout, sid, State(), now, 3600, fc.Filter())
+    assert plain.margin_mm == pytest.approx(60.0 - spec.core_radius_mm)
+    learned = fc.Filter(core_sum_mm=10 * (spec.core_radius_mm + 2.0), cores=10)
+    tube = fc.tube_mm(learned, spec)
+    assert tube > spec.core_radius_mm + 1.5
+    view = margin_view(layout, sid, State(), now, 3600, learned)
+    assert view.margin_mm == pytest.approx(60.0 - tube, abs=1e-3)
+    assert view.core_radius_mm == pytest.approx(tube, abs=1e-3)

@@ -553,6 +553,7 @@ class Forecast:
     # Where the run-out line starts: the time and s (mm^2) the crossings are counted from (the last reading,
     # after the hours the loom stood; or now, for a loom standing now). None without a rate.
     line_from: tuple[datetime, float] | None = None
+    tube_mm: float | None = None  # the spindle's tube where its readings have measured it (``tube_mm``), else None
 
 
 def downtime_share(f: Filter) -> float:
@@ -588,10 +589,11 @@ def forecast(f: Filter, spec: BobbinSpec, now: datetime) -> Forecast:
     at the core); statuses and the schedule's safety lead take care of "before". A standing loom's spindle
     gets the run-out if it restarts now (state ``stopped``); the MES's word that it stands (``machine_state``)
     holds the forecast still from then."""
+    core = tube_mm(f, spec)
+    tube = core if f.cores else None
     if f.t is None:
         return Forecast(PredictionState.INSUFFICIENT_DATA, None, None, None, None, None, None, None, None, 0, f.changes,
-                        f.outliers)
-    core = tube_mm(f, spec)
+                        f.outliers, tube_mm=tube)
     radius = math.sqrt(max(f.s, 0.0) + core**2)
     rate = f.v if f.learned >= 1 and f.v < 0 and math.sqrt(f.p_vv) < RATE_KNOWN_REL * -f.v else None
     if rate is None and f.last_rate is not None and f.last_rate < 0 and f.learned < 2:
@@ -623,7 +625,7 @@ def forecast(f: Filter, spec: BobbinSpec, now: datetime) -> Forecast:
         crit_at = _crossing(f, rate, full * spec.critical_pct / 100.0, start, s_start, var_s, var_v)[0]
         line_from = (start, s_start)
     return Forecast(state, radius - core, rate, g_per_h, m_per_min, empty_at, interval, low_at, crit_at,
-                    f.readings, f.changes, f.outliers, line_from=line_from)
+                    f.readings, f.changes, f.outliers, line_from=line_from, tube_mm=tube)
 
 
 def to_json(f: Filter) -> dict[str, object]:

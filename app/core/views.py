@@ -61,9 +61,11 @@ def margin_view(layout: Layout, spindle_id: str, state: StateView | None, now: d
                 ) -> MarginPublic:
     """The MES view of one spindle from its latest state, the layout's bobbin type and its run-out model
     (pure); ``forecast``: the model's forecast, already computed at ``now``."""
-    view = _margin_view(layout, spindle_id, state, now, stale_after_s)
+    f = None
     if forecast is not None or model is not None:
         f = forecast or fc.forecast(model or fc.Filter(), layout.spindles[spindle_id].spec, now)
+    view = _margin_view(layout, spindle_id, state, now, stale_after_s, None if f is None else f.tube_mm)
+    if f is not None:
         view.prediction_state = f.state
         view.predicted_empty_at = f.empty_at
         view.predicted_empty_interval = list(f.empty_interval) if f.empty_interval else None
@@ -71,7 +73,10 @@ def margin_view(layout: Layout, spindle_id: str, state: StateView | None, now: d
 
 
 def _margin_view(layout: Layout, spindle_id: str, state: StateView | None, now: datetime,
-                 stale_after_s: float) -> MarginPublic:
+                 stale_after_s: float, tube_mm: float | None = None) -> MarginPublic:
+    """``tube_mm``: the spindle's tube as its readings measured it (``forecast.tube_mm``), which the margin is
+    taken to where known: the same core for every reading, and the one the run-out is forecast at. Else the
+    latest reading's measured core, else the bobbin type's."""
     sp = layout.spindles[spindle_id]
     if state is None:
         return MarginPublic(spindle=spindle_id, machine=sp.machine_id, position=sp.position, status=Status.UNKNOWN,
@@ -80,7 +85,8 @@ def _margin_view(layout: Layout, spindle_id: str, state: StateView | None, now: 
                             age_s=None, method=None, source=None, flags=[])
     measured_at = as_utc(state.measured_at)
     age = max((now - measured_at).total_seconds(), 0.0)
-    core = state.core_radius_mm if state.core_radius_mm is not None else sp.spec.core_radius_mm
+    core = tube_mm if tube_mm is not None else (
+        state.core_radius_mm if state.core_radius_mm is not None else sp.spec.core_radius_mm)
     margin = state.radius_mm - core
     pct = margin_pct(state.radius_mm, core, sp.spec)
     mass = remaining_mass_g(state.radius_mm, core, sp.spec, state.half_angle_deg)

@@ -134,7 +134,8 @@ def chart(spindle_id: str, layout: LayoutDep, session: SessionDep, _caller: Read
         line = ChartForecast(f.line_from[0], f.line_from[1], f.empty_at, earliest, latest)
         # Run-out in view when it is within the window's length ahead; a far one is cut at the edge.
         end = max(end, min(latest or f.empty_at, now + timedelta(hours=hours)))
-    svg = spindle_chart(readings, found, sp.spec.core_radius_mm, sp.spec.full_radius_mm, line, start, end,
+    core = f.tube_mm if f.tube_mm is not None else sp.spec.core_radius_mm  # the forecast's s is to the tube
+    svg = spindle_chart(readings, found, core, sp.spec.full_radius_mm, line, start, end,
                         f"{spindle_id}: package radius over the last {hours:g} h, with the forecast")
     return Response(svg, media_type="image/svg+xml", headers={"Cache-Control": "no-cache"})
 
