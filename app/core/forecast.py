@@ -112,8 +112,8 @@ class Filter:
     mes_seen: bool = False
     last_rate_known: bool = False  # last_rate was known within RAN_OUT_RATE_REL (see _known_rate)
     recent: tuple[tuple[str, float, float], ...] = ()  # the series' last accepted readings (iso time, z, var_z)
-    # The spindle's tube as its readings measured it: the sum and count of the measured cores taken (``_tube``).
-    # Kept across bobbin changes (a spindle holds one tube type); the level's zero is at this core.
+    # The spindle's tube as its readings measured it: the sum and count of the measured cores taken (``tube_mm``,
+    # ``_learn_tube``). Kept across bobbin changes (a spindle holds one tube type); the level's zero is at this core.
     core_sum_mm: float = 0.0
     cores: int = 0
 
@@ -211,9 +211,10 @@ def observe(f: Filter, r: Reading, spec: BobbinSpec) -> Update:
     """Fold one reading into the model (O(1), no history). What the MES said of the loom is in the filter
     (``machine_state``)."""
     # The level is R^2 less the spindle's tube's square for every reading: the tube learned from the readings that
-    # measured it (``_tube``; the configured core until one has), not the reading's own core. On the ~15 % of
-    # readings that measure it, their own core would move the level by (r_tube^2 - r_measured^2) and back, and a
-    # configured core 2 mm under the tube took the benchmark's false changes from 10 to 96 (docs/benchmarks.md).
+    # measured it (``_learn_tube``, ``tube_mm``; the configured core until one has), not the reading's own core. On
+    # the ~15 % of readings that measure it, their own core would move the level by (r_tube^2 - r_measured^2) and
+    # back, and a configured core 2 mm under the tube took the benchmark's false changes from 10 to 96
+    # (docs/benchmarks.md).
     f = _learn_tube(f, r.core_radius_mm, spec)
     core = tube_mm(f, spec)
     z = r.radius_mm**2 - core**2
