@@ -48,9 +48,10 @@ services:
     group_add:
       - video
     # Decoded frames go from the capture process to the worker through shared memory: 4 slots of 12 MB for the
-    # 3840x1080 camera (worker/ring.py). Docker's default /dev/shm is 64 MB; the worker falls back to a slower
-    # pipe, with a warning, where it cannot have them.
-    shm_size: 128m
+    # 3840x1080 camera (worker/ring.py), and from the worker to its measuring processes, one slot more than
+    # there are processes (worker/measuring.py; 62 MB for the most, 4). Docker's default /dev/shm is 64 MB;
+    # the worker falls back to slower paths, with a warning, where it cannot have them.
+    shm_size: 192m
     stop_signal: SIGTERM
     stop_grace_period: 30s  # the worker flushes its queue on SIGTERM
     restart: unless-stopped

@@ -507,7 +507,8 @@ def cmd_worker(args: argparse.Namespace) -> int:
         logging.getLogger("yarn_margin.worker").warning(
             "YARN_WORKER_KEY is not set: the API will refuse the measurements unless it accepts them without a key")
     worker = Worker.assemble(plan, args.api or settings.api_url, settings.worker_key, worker_id,
-                             args.queue or settings.queue_path, patrols=args.patrols, flush_s=args.flush_s)
+                             args.queue or settings.queue_path, patrols=args.patrols, flush_s=args.flush_s,
+                             measure_processes=settings.measure_processes)
     return worker.run()
 
 

@@ -162,6 +162,8 @@ class WorkerSettings(_YarnSettings):
                                   description="the worker's name in heartbeats and client ids (default: host name)")
     queue_path: Path = Field(default=Path("data/worker-queue.db"),
                              description="the worker's durable outbound queue (SQLite file)")
+    measure_processes: int = Field(default_factory=lambda: min(os.cpu_count() or 1, 4), ge=1, le=16,
+                                   description="processes measuring frames side by side; 1: in the worker's own")
 
     _check_patrol = field_validator("patrol")(_existing_file)
 

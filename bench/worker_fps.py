@@ -4,8 +4,9 @@
 
 A 3840x1080 MJPG AVI of a station with four bobbins (two creel columns of two stacked bobbins, distinct
 sensor noise per frame) is written with cv2.VideoWriter, then replayed through the worker's own code
-path: the capture child process decodes it (``worker.capture``), the main process measures the four ROIs
-of every frame (``measure_rois``), fuses per station and puts the readings into a real durable queue.
+path: the capture child process decodes it (``worker.capture``), the measuring processes measure the four
+ROIs of every frame (``worker.measuring``, ``--measure-processes``; 1: the main process, ``measure_rois``), the
+main process fuses per station and puts the readings into a real durable queue.
 Also timed apart: decoding alone (``cv2.VideoCapture.read``) and measuring alone, on one thread each.
 """
 
@@ -58,7 +59,13 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--frames", type=int, default=60)
     parser.add_argument("--per-station", type=int, default=5)
+    parser.add_argument("--measure-processes", type=int, default=None,
+                        help="measuring processes (YARN_MEASURE_PROCESSES; default: its default, one per core)")
     args = parser.parse_args()
+    from app.settings import WorkerSettings
+
+    processes = args.measure_processes or WorkerSettings.model_fields["measure_processes"].get_default(
+        call_default_factory=True)
     from worker.plan import load_plan
     from worker.runner import Worker
 
@@ -92,8 +99,9 @@ def main() -> None:
                                                            for i, r in enumerate(rois)]}]}
         (folder / "plan.yaml").write_text(yaml.safe_dump(plan_doc))
         worker = Worker.assemble(load_plan(folder / "plan.yaml"), "http://127.0.0.1:9", None, "bench",
-                                 folder / "queue.db")
+                                 folder / "queue.db", measure_processes=processes)
         worker.capture.start()
+        worker._start_measuring()
         station = worker.plan.stations[0]
         worker.run_station(station)  # warm-up: process start, first decode
         stations = max(1, args.frames // args.per_station - 1)
@@ -101,9 +109,12 @@ def main() -> None:
         queued = sum(worker.run_station(station) for _ in range(stations))
         e2e_s = (time.perf_counter() - t0) / (stations * args.per_station)
         worker.capture.stop()
+        if worker.measurer is not None:
+            worker.measurer.stop()
         worker.queue.close()
     result = {
         "date": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
+        "measure_processes": processes if worker.measurer is not None or processes == 1 else "1 (fell back)",
         "frames_end_to_end": stations * args.per_station, "readings_queued": queued,
         "fps_end_to_end": round(1 / e2e_s, 2), "ms_per_frame_end_to_end": round(e2e_s * 1000, 1),
         "ms_decode_per_frame": round(decode_s * 1000, 1),

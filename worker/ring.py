@@ -85,12 +85,16 @@ class FrameRing:
         view[...] = frame
         return Slot(index, tuple(frame.shape), str(frame.dtype))
 
-    def read(self, slot: Slot) -> NDArray[np.generic]:
-        """A copy of the frame in ``slot`` (the parent): the slot may be written again once this returns."""
+    def view(self, slot: Slot) -> NDArray[np.generic]:
+        """The frame in ``slot`` itself, not a copy (a measuring process, ``worker.measuring``): valid until the
+        slot is written again, which its writer does only after the reader is done with it."""
         if not 0 <= slot.index < self.slots:
             raise ValueError(f"slot {slot.index} is not one of the ring's {self.slots}")
-        view = np.ndarray(slot.shape, np.dtype(slot.dtype), buffer=self._shm.buf, offset=slot.index * self.slot_bytes)
-        return view.copy()
+        return np.ndarray(slot.shape, np.dtype(slot.dtype), buffer=self._shm.buf, offset=slot.index * self.slot_bytes)
+
+    def read(self, slot: Slot) -> NDArray[np.generic]:
+        """A copy of the frame in ``slot`` (the parent): the slot may be written again once this returns."""
+        return self.view(slot).copy()
 
     def close(self) -> None:
         """Let go of the block; the parent also removes it (a child's exit never does)."""

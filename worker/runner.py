@@ -32,6 +32,7 @@ from app.core.vision.measure import BobbinMeasurement, MeasureOptions, measure_r
 from app.core.vocabulary import CameraState, Source
 from worker.capture import Capture, CapturedFrame
 from worker.fuse import fuse
+from worker.measuring import MeasurePool, MeasurerBroken, Outcome, Ticket
 from worker.plan import PatrolPlan, Station
 from worker.queue import DurableQueue
 from worker.sender import Sender
@@ -86,7 +87,9 @@ class Worker:
 
     def __init__(self, plan: PatrolPlan, queue: DurableQueue, capture: FrameSource, sender: Delivery,
                  worker_id: str, patrols: int | None = None, flush_s: float = 10.0,
-                 policy: Policy | None = None) -> None:
+                 policy: Policy | None = None, measure_processes: int = 1) -> None:
+        """``measure_processes``: frames measured side by side in that many processes of their own
+        (``worker.measuring``); 1 measures in this process."""
         self.plan = plan
         self.worker_id = worker_id
         self.patrols = patrols
@@ -109,16 +112,19 @@ class Worker:
         self.options = MeasureOptions()
         self._kernels_ready = threading.Event()  # cleared while ``run``'s warm-up gets the edge search's kernels
         self._kernels_ready.set()
+        self.measurer = MeasurePool(measure_processes) if measure_processes > 1 else None
 
     @classmethod
     def assemble(cls, plan: PatrolPlan, api_url: str, api_key: str | None, worker_id: str, queue_path: Path,
-                 patrols: int | None = None, flush_s: float = 10.0, policy: Policy | None = None) -> Worker:
+                 patrols: int | None = None, flush_s: float = 10.0, policy: Policy | None = None,
+                 measure_processes: int = 1) -> Worker:
         """The worker as ``yarn-margin worker`` runs it: the camera in a supervised process
-        (``worker.capture``), readings delivered over HTTP from the durable queue (``worker.sender``)."""
+        (``worker.capture``), readings delivered over HTTP from the durable queue (``worker.sender``), frames
+        measured in ``measure_processes`` processes (``YARN_MEASURE_PROCESSES``)."""
         policy = policy or plan.camera.watchdog_policy()
         return cls(plan, DurableQueue(queue_path), Capture(plan, policy),
                    Sender(api_url, api_key, worker_id, queue_path, policy=policy), worker_id, patrols, flush_s,
-                   policy)
+                   policy, measure_processes)
 
     # -- reporting --------------------------------------------------------------------------------
     def heartbeat(self) -> dict[str, Any]:
@@ -161,6 +167,7 @@ class Worker:
             self._kernels_ready.clear()
             threading.Thread(target=self._warm_up_kernels, name="kernels-warm-up", daemon=True).start()
             self.capture.start()
+            self._start_measuring()
         try:
             if self.patrols == 0:
                 pass  # deliver what is queued, nothing else
@@ -174,6 +181,8 @@ class Worker:
                 self._control.shutdown()
                 self._control.server_close()
             self.capture.stop()
+            if self.measurer is not None:
+                self.measurer.stop()
             left = self.sender.stop(self.flush_s)
             self.queue.close()
         if left:
@@ -183,6 +192,17 @@ class Worker:
                  self.worker_id, self.stations_done, self.measurements_queued, self.sender.delivered,
                  self.sender.rejected)
         return 3 if left and self.patrols is not None else 0  # forever-mode: what is left waits for next time
+
+    def _start_measuring(self) -> None:
+        """Spawn the measuring processes now, while the camera opens, for frames of the camera's size."""
+        if self.measurer is None:
+            return
+        cam = self.plan.camera
+        try:
+            self.measurer.start(cam.width * cam.height * 3)  # a decoded BGR side-by-side frame
+        except OSError as exc:
+            self.measurer = None
+            log.warning("cannot measure in processes of their own (%s); measuring in the worker's process", exc)
 
     def _warm_up_kernels(self) -> None:
         try:
@@ -244,6 +264,29 @@ class Worker:
         times: list[float] = []
         frames = 0
         timeout = self.policy.frame_timeout_s + self.policy.startup_grace_s
+        # Frames in flight in the measuring processes, oldest first: (the spindles measured, the ticket). Which
+        # spindles a frame measures is decided when it is submitted, from the frames collected by then.
+        in_flight: collections.deque[tuple[list[int], Ticket]] = collections.deque()
+
+        def record(live: list[int], outcomes: list[Outcome]) -> None:
+            for k, outcome in zip(live, outcomes, strict=True):
+                view = station.spindles[k]
+                tried[view.spindle] += 1
+                if isinstance(outcome, VisionError):
+                    reasons[view.spindle] = str(outcome)
+                else:
+                    readings[view.spindle].append(outcome)
+
+        def collect_oldest() -> None:
+            live, ticket = in_flight.popleft()
+            assert self.measurer is not None
+            try:
+                record(live, self.measurer.result(ticket))
+            except VisionError as exc:
+                self._error(f"station {station.id}: frame not measurable: {exc}")
+            except MeasurerBroken as exc:
+                self._error(f"station {station.id}: frame not measured: {exc}")
+
         for item in self.capture.take(station.id, fusion.frames, timeout, self.stop_event):
             frames += 1
             times.append(item.captured_at)
@@ -252,19 +295,18 @@ class Worker:
             if not live:
                 continue
             self._await_kernels()
+            if self.measurer is not None and self._submit(item.frame, calib, [rois[k] for k in live], live,
+                                                          in_flight, collect_oldest):
+                continue
             try:
                 left, right = split_side_by_side(item.frame, swap=self.plan.camera.swap_halves)
                 outcomes = measure_rois(left, right, calib, [rois[k] for k in live], self.options)
             except VisionError as exc:
                 self._error(f"station {station.id}: frame not measurable: {exc}")
                 continue
-            for k, outcome in zip(live, outcomes, strict=True):
-                view = station.spindles[k]
-                tried[view.spindle] += 1
-                if isinstance(outcome, VisionError):
-                    reasons[view.spindle] = str(outcome)
-                else:
-                    readings[view.spindle].append(outcome)
+            record(live, outcomes)
+        while in_flight:
+            collect_oldest()
         if frames == 0:
             if not self.stop_event.is_set():
                 self._error(f"station {station.id}: no frame from the camera ({self.capture.camera_state})")
@@ -296,6 +338,26 @@ class Worker:
         log.info("station %s: %d frames, %d of %d spindles queued (%d waiting)", station.id, frames, queued,
                  len(station.spindles), len(self.queue))
         return queued
+
+    def _submit(self, frame: Any, calib: StereoCalibration, rois: list[Any], live: list[int],
+                in_flight: collections.deque[tuple[list[int], Ticket]], collect_oldest: Callable[[], None]) -> bool:
+        """Hand ``frame`` to the measuring processes (collecting the oldest frame first where they are full);
+        False where they cannot be started (shared memory too small): the caller measures it here, and so
+        does every later frame."""
+        assert self.measurer is not None
+        while len(in_flight) >= self.measurer.capacity:
+            collect_oldest()
+        try:
+            ticket = self.measurer.submit(frame, self.plan.camera.swap_halves, calib, rois, self.options)
+        except OSError as exc:
+            while in_flight:
+                collect_oldest()
+            self.measurer.stop()
+            self.measurer = None
+            log.warning("cannot measure in processes of their own (%s); measuring in the worker's process", exc)
+            return False
+        in_flight.append((live, ticket))
+        return True
 
     # -- HTTP trigger -----------------------------------------------------------------------------
     def _start_control(self) -> None:
