@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 
 from app.core.vision.camera import Eye, StereoCalibration
 from app.core.vision.edges import Silhouette, measure_silhouette
-from app.core.vision.kernels import curve_columns
+from app.core.vision.kernels import curve_columns, row_profiles
 
 FloatArray = NDArray[np.float64]
 
@@ -129,13 +129,14 @@ def _columns_of(uv: FloatArray, rows: NDArray[np.int64]) -> FloatArray:
 def _gradient_band(planes: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], x0: int, x1: int) -> FloatArray:
     """(len(rows), x1 - x0) strongest absolute horizontal gradient over the planes, on ``rows`` (the
     [1, 2, 1] mean of three rows) and columns x0 .. x1 - 1."""
-    h, w = planes[0].shape
+    w = planes[0].shape[1]
     assert x0 >= 1 and x1 <= w - 1, (x0, x1, w)  # the caller keeps a column either side inside the image
-    cols = slice(x0 - 1, x1 + 1)  # a slice, not an index array: only the band's columns are copied
-    up, dn = np.clip(rows - 1, 0, h - 1), np.clip(rows + 1, 0, h - 1)
+    # The row means in one compiled pass per plane (``kernels.row_profiles``, the same float32 sums as numpy's):
+    # gathering three rows of every plane with index arrays cost 1 ms a band (issue 11).
+    starts = np.full(len(rows), x0 - 1, np.int64)
     best = np.zeros((len(rows), x1 - x0))
     for plane in planes:
-        prof = (plane[up, cols] + 2.0 * plane[rows, cols] + plane[dn, cols]).astype(np.float64) / 4.0
+        prof = row_profiles(plane, rows, starts, x1 - x0 + 2, False)
         best = np.maximum(best, np.abs(0.5 * (prof[:, 2:] - prof[:, :-2])))
     return best
 
