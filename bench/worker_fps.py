@@ -102,6 +102,8 @@ def main() -> None:
                                  folder / "queue.db", measure_processes=processes)
         worker.capture.start()
         worker._start_measuring()
+        if worker.measurer is not None:
+            worker.measurer.wait_ready(120)
         station = worker.plan.stations[0]
         worker.run_station(station)  # warm-up: process start, first decode
         stations = max(1, args.frames // args.per_station - 1)

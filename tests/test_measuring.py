@@ -36,6 +36,8 @@ def _queued(tmp_path: Path, recording: Recording, processes: int) -> dict[str, d
     worker = Worker(plan, DurableQueue(queue_path), InProcessFrames(recording),
                     Sender("http://127.0.0.1:9", None, "w", queue_path), "w", measure_processes=processes)
     worker.capture.start()
+    worker._start_measuring()
+    assert worker.measurer is None or worker.measurer.wait_ready(120)
     try:
         for station in plan.stations:
             worker.run_station(station)

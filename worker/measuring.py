@@ -24,7 +24,7 @@ import contextlib
 import logging
 import multiprocessing as mp
 from collections import deque
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
@@ -74,6 +74,11 @@ def _attach(name: str, slots: int, slot_bytes: int) -> None:
         kernel_cache.warm_up()
 
 
+def _ready() -> bool:
+    """A process is up: imported, attached, its kernels loaded."""
+    return _ring is not None
+
+
 def _measure(slot: Slot, swap: bool, calib: StereoCalibration, rois: tuple[Roi, ...],
              options: MeasureOptions) -> list[Outcome]:
     """One frame's boxes measured on a view of its slot (nothing kept of it: the outcomes hold no pixels)."""
@@ -98,10 +103,31 @@ class MeasurePool:
         self._executor: ProcessPoolExecutor | None = None
         self._ring: FrameRing | None = None
         self._in_flight: deque[Ticket] = deque()
+        self._pings: list[Future[bool]] = []
 
     @property
     def started(self) -> bool:
         return self._executor is not None
+
+    @property
+    def ready(self) -> bool:
+        """Started, and at least one process is up (a process starts in 1-3 s: imports, kernels). Until then the
+        worker measures in its own process rather than wait."""
+        if self._executor is None:
+            return False
+        if any(p.done() and not p.exception() for p in self._pings):
+            return True
+        if self._pings and all(p.done() for p in self._pings):  # every process failed to start
+            problem = self._pings[0].exception()
+            log.error("the measuring processes did not start (%s: %s); measuring in the worker's process, and "
+                      "trying again after the next station", type(problem).__name__, problem)
+            self.stop()
+        return False
+
+    def wait_ready(self, timeout_s: float) -> bool:
+        """Until every process is up (or ``timeout_s``); whether they are."""
+        wait(self._pings, timeout=timeout_s)
+        return self._executor is not None and all(p.done() and not p.exception() for p in self._pings)
 
     def start(self, frame_bytes: int) -> None:
         """Create the ring for frames of ``frame_bytes`` and spawn the processes. OSError where shared memory
@@ -110,6 +136,9 @@ class MeasurePool:
         self._ring = FrameRing.create(self.capacity, frame_bytes)
         self._executor = ProcessPoolExecutor(self.processes, mp_context=self._ctx, initializer=_attach,
                                              initargs=(self._ring.name, self.capacity, frame_bytes))
+        # One ping per process: the executor spawns a process per task while none is idle, and runs each
+        # process's initializer before its first task.
+        self._pings = [self._executor.submit(_ready) for _ in range(self.processes)]
         log.info("measuring in %d processes (%d frames in flight, %d MB of shared memory)", self.processes,
                  self.capacity, self.capacity * frame_bytes // 2**20)
 
@@ -171,6 +200,7 @@ class MeasurePool:
         """Stop the processes and remove the ring. Frames still in flight are lost (the one being measured in
         each process is waited for, well under a second)."""
         executor, self._executor = self._executor, None
+        self._pings = []
         for ticket in self._in_flight:
             ticket.lost = True
         self._in_flight.clear()

@@ -167,7 +167,6 @@ class Worker:
             self._kernels_ready.clear()
             threading.Thread(target=self._warm_up_kernels, name="kernels-warm-up", daemon=True).start()
             self.capture.start()
-            self._start_measuring()
         try:
             if self.patrols == 0:
                 pass  # deliver what is queued, nothing else
@@ -194,8 +193,11 @@ class Worker:
         return 3 if left and self.patrols is not None else 0  # forever-mode: what is left waits for next time
 
     def _start_measuring(self) -> None:
-        """Spawn the measuring processes now, while the camera opens, for frames of the camera's size."""
-        if self.measurer is None:
+        """Spawn the measuring processes for frames of the camera's size. Done after the first station, not at
+        the start: two processes importing (about 3 s of CPU) beside the API's start and the camera's first
+        frames delayed `serve --demo`'s first readings by a second on two cores; until they are up, frames are
+        measured in this process."""
+        if self.measurer is None or self.measurer.started:
             return
         cam = self.plan.camera
         try:
@@ -295,8 +297,8 @@ class Worker:
             if not live:
                 continue
             self._await_kernels()
-            if self.measurer is not None and self._submit(item.frame, calib, [rois[k] for k in live], live,
-                                                          in_flight, collect_oldest):
+            pooled = self.measurer is not None and self.measurer.ready
+            if pooled and self._submit(item.frame, calib, [rois[k] for k in live], live, in_flight, collect_oldest):
                 continue
             try:
                 left, right = split_side_by_side(item.frame, swap=self.plan.camera.swap_halves)
@@ -307,6 +309,7 @@ class Worker:
             record(live, outcomes)
         while in_flight:
             collect_oldest()
+        self._start_measuring()
         if frames == 0:
             if not self.stop_event.is_set():
                 self._error(f"station {station.id}: no frame from the camera ({self.capture.camera_state})")
