@@ -21,6 +21,7 @@ What can go wrong, and what happens:
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import logging
 import multiprocessing as mp
 from collections import deque
@@ -69,9 +70,23 @@ def _attach(name: str, slots: int, slot_bytes: int) -> None:
     from app.lifeline import die_with_parent
 
     die_with_parent()
+    _keep_freed_memory()
     _ring = FrameRing.attach(name, slots, slot_bytes)
     with contextlib.suppress(Exception):  # a failed warm-up costs the first frame its compile, no more
         kernel_cache.warm_up()
+
+
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters (malloc.h)
+
+
+def _keep_freed_memory() -> None:
+    """Let glibc keep a frame's freed buffers for the next frame instead of handing them back to the system: each
+    frame allocates about 100 MB of float planes, and faulting fresh pages in cost 4 of every 5 ms of a plane's
+    conversion (docs/benchmarks.md, 2026-12-22). Nothing happens where there is no glibc."""
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(M_MMAP_THRESHOLD, 256 * 2**20)  # buffers up to 256 MB from the heap, not fresh mmaps
+        libc.mallopt(M_TRIM_THRESHOLD, 1024 * 2**20)  # and the heap not trimmed below 1 GB of free space
 
 
 def _ready() -> bool:
