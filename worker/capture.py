@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import multiprocessing as mp
+import os
 import queue
 import threading
 import time
@@ -111,7 +112,7 @@ class Capture:
         spec = None if self._ring is None else RingSpec(self._ring.name, self._ring.slots, self._ring.slot_bytes)
         proc = self._ctx.Process(target=capture_main, name="capture",
                                  args=(self.plan, self._control, self._frames, self._status, self._clock,
-                                       self._resume_at, spec),
+                                       self._resume_at, spec, os.getpid()),
                                  daemon=True)
         proc.start()
         self._proc = proc

@@ -84,11 +84,11 @@ class RingSpec:
 
 
 def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock: Any, start_at: int = 0,
-                 ring_spec: RingSpec | None = None) -> None:
+                 ring_spec: RingSpec | None = None, parent_pid: int | None = None) -> None:
     """Entry point of the capture process. ``clock`` (shared double) gets the time of every good frame;
     ``start_at``: the source position to resume at (a replay after a restart); ``ring_spec``: the
     shared-memory ring to hand frames over in (without it, frames go through the queue themselves)."""
-    die_with_parent()  # issue 13: an orphaned capture would keep the camera device open
+    die_with_parent(parent_pid=parent_pid)  # issue 13: an orphaned capture would keep the camera device open
     from worker.sources import EndOfRecording, SourceError, make_source
 
     cam = plan.camera

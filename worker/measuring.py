@@ -24,6 +24,7 @@ import contextlib
 import ctypes
 import logging
 import multiprocessing as mp
+import os
 from collections import deque
 from concurrent.futures import Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -62,14 +63,14 @@ class Ticket:
 _ring: FrameRing | None = None
 
 
-def _attach(name: str, slots: int, slot_bytes: int) -> None:
+def _attach(parent_pid: int, name: str, slots: int, slot_bytes: int) -> None:
     """Each process's start: die with the worker (even by kill -9, ``app.lifeline``), attach to the ring, load the
     edge kernels (compiled once per machine, ``app.kernel_cache``)."""
     global _ring
     from app import kernel_cache
     from app.lifeline import die_with_parent
 
-    die_with_parent()
+    die_with_parent(parent_pid=parent_pid)
     _keep_freed_memory()
     _ring = FrameRing.attach(name, slots, slot_bytes)
     with contextlib.suppress(Exception):  # a failed warm-up costs the first frame its compile, no more
@@ -150,7 +151,7 @@ class MeasurePool:
         self.stop()
         self._ring = FrameRing.create(self.capacity, frame_bytes)
         self._executor = ProcessPoolExecutor(self.processes, mp_context=self._ctx, initializer=_attach,
-                                             initargs=(self._ring.name, self.capacity, frame_bytes))
+                                             initargs=(os.getpid(), self._ring.name, self.capacity, frame_bytes))
         # One ping per process: the executor spawns a process per task while none is idle, and runs each
         # process's initializer before its first task.
         self._pings = [self._executor.submit(_ready) for _ in range(self.processes)]
