@@ -158,6 +158,10 @@ class MeasurePool:
         log.info("measuring in %d processes (%d frames in flight, %d MB of shared memory)", self.processes,
                  self.capacity, self.capacity * frame_bytes // 2**20)
 
+    def fits(self, frame: NDArray[np.uint8]) -> bool:
+        """Whether ``frame`` fits the ring's slots (else ``submit`` builds the pool again, with nothing in flight)."""
+        return self._ring is not None and frame.nbytes <= self._ring.slot_bytes
+
     def submit(self, frame: NDArray[np.uint8], swap: bool, calib: StereoCalibration, rois: list[Roi],
                options: MeasureOptions) -> Ticket:
         """Queue ``frame``'s boxes for measuring. The caller keeps at most ``capacity`` tickets uncollected

@@ -348,8 +348,8 @@ class Worker:
         False where they cannot be started (shared memory too small): the caller measures it here, and so
         does every later frame."""
         assert self.measurer is not None
-        while len(in_flight) >= self.measurer.capacity:
-            collect_oldest()
+        while in_flight and (len(in_flight) >= self.measurer.capacity or not self.measurer.fits(frame)):
+            collect_oldest()  # a frame larger than the slots (never from one camera) rebuilds the pool: drained first
         try:
             ticket = self.measurer.submit(frame, self.plan.camera.swap_halves, calib, rois, self.options)
         except OSError as exc:
