@@ -360,3 +360,21 @@ def test_median_is_numpys_median() -> None:
             assert got == want or (np.isnan(got) and np.isnan(want)), (n, kind, got, want)
     assert np.isnan(median(np.array([])))
     assert median(np.array([[3, 1], [2, 4]])) == 2.5  # any shape, any dtype: its values
+
+
+def test_the_tone_curve_s_table_is_the_curve_itself() -> None:
+    """``tone.linear_light`` looks whole levels up in a table (issue 11): the same values, bit for bit, as the
+    power it replaced, and values between levels still computed."""
+
+    def _inverse_curve(levels: np.ndarray) -> np.ndarray:  # the expression before the table
+        c = np.clip(np.asarray(levels, float) / 255.0, 0.0, 1.0)
+        return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+    rng = np.random.default_rng(3)
+    whole = rng.integers(0, 256, (120, 90)).astype(np.float32).astype(np.float64)
+    assert np.array_equal(linear_light(whole), _inverse_curve(whole))
+    assert np.array_equal(linear_light(np.arange(256.0)), _inverse_curve(np.arange(256.0)))
+    between = whole + rng.uniform(-0.5, 0.5, whole.shape)
+    assert np.array_equal(linear_light(between), _inverse_curve(between))
+    outside = np.concatenate([whole.ravel(), [-3.0, 300.0]])  # clipped, as before
+    assert np.array_equal(linear_light(outside), _inverse_curve(outside))

@@ -14,10 +14,25 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 
-def linear_light(levels: FloatArray) -> FloatArray:
-    """Camera levels (0-255, sRGB-encoded) to linear light (0-1): the inverse sRGB transfer curve."""
+def _inverse_curve(levels: FloatArray) -> FloatArray:
     c = np.clip(np.asarray(levels, float) / 255.0, 0.0, 1.0)
     return np.asarray(np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4), np.float64)
+
+
+_LINEAR_OF_LEVEL = _inverse_curve(np.arange(256.0))  # the curve at every whole level: the same values, bit for bit
+
+
+def linear_light(levels: FloatArray) -> FloatArray:
+    """Camera levels (0-255, sRGB-encoded) to linear light (0-1): the inverse sRGB transfer curve.
+
+    An image's own samples are whole levels: those are looked up in the curve's table (the power costs 20 ns a
+    value, and the blind plane of one side converts 40,000-120,000 of them; issue 11); anything else (row means,
+    interpolated values) is computed."""
+    a = np.asarray(levels, float)
+    whole = a.astype(np.int64)
+    if a.size >= 64 and np.array_equal(whole, a) and whole.min() >= 0 and whole.max() <= 255:
+        return _LINEAR_OF_LEVEL[whole]
+    return _inverse_curve(a)
 
 
 def srgb_levels(linear: FloatArray) -> FloatArray:
