@@ -29,6 +29,7 @@ from tests.tolerances import (
     FOREIGN_CORE_MEDIAN_MM,
     FOREIGN_CORE_MM,
     FOREIGN_MIN_CORES_TIGHT,
+    FOREIGN_MIN_CORES_WHOLE,
     FOREIGN_MIN_MEASURED_PATROL,
     FOREIGN_MIN_MEASURED_TIGHT,
     FOREIGN_MIN_MEASURED_WHOLE,
@@ -132,8 +133,8 @@ def test_foreign_sample_patrol_roi(patrol: dict[str, Any]) -> None:
 
 @pytest.fixture(scope="module")
 def whole(foreign_calibration) -> dict[str, Any]:
-    """Per frame: the whole frame's reading of the target (or the error), and the bobbins it reported that are
-    none of the frame's."""
+    """Per frame: the whole frame's reading of the target (or the error), the bobbins it reported that are none
+    of the frame's, and every reading of one of the frame's bobbins (target, neighbour, stacked) with its truth."""
     from app.core.vision.errors import NoBobbinError, VisionError
     from app.core.vision.measure import measure_stereo
     from bench.foreign import is_of
@@ -145,11 +146,13 @@ def whole(foreign_calibration) -> dict[str, Any]:
         try:
             found = measure_stereo(left, right, foreign_calibration).bobbins
         except VisionError as exc:
-            out[case["id"]] = (exc, [])
+            out[case["id"]] = (exc, [], [])
             continue
         target = [m for m in found if is_of(m, case["bobbins"][0])]
         false = [m for m in found if not any(is_of(m, b) for b in case["bobbins"])]
-        out[case["id"]] = (target[0] if target else NoBobbinError("target not among the bobbins reported"), false)
+        known = [(m, b) for m in found for b in case["bobbins"] if is_of(m, b)]
+        out[case["id"]] = (target[0] if target else NoBobbinError("target not among the bobbins reported"), false,
+                           known)
     return out
 
 
@@ -162,7 +165,7 @@ def test_foreign_sample_whole_frame(whole: dict[str, Any]) -> None:
     _check({k: v[0] for k, v in whole.items()}, FOREIGN_MIN_MEASURED_WHOLE, FOREIGN_MIN_MEASURED_WHOLE)
     # Each reading names its package's box (not the window that found it): most of it is the target's package.
     truth = {c["id"]: c for c in _cases()}
-    for k, (m, _) in whole.items():
+    for k, (m, *_) in whole.items():
         if isinstance(m, VisionError):
             continue
         x, y, w, h = m.roi
@@ -171,6 +174,21 @@ def test_foreign_sample_whole_frame(whole: dict[str, Any]) -> None:
         assert inter >= 0.6 * w * h, (k, m.roi, truth[k]["package_roi"])
     false_sound = {k: [round(m.radius_mm, 1) for m in v[1] if not UNSOUND & set(m.flags)] for k, v in whole.items()}
     assert not any(false_sound.values()), f"sound readings of no bobbin in the frame: {false_sound}"
+
+
+@WHOLE
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    "known defect (2026-12-24): in the whole frame, c009's neighbour reads a 31.5 mm 'tube' on brick joints 74-96 "
+    "rows above its package's located top (its own is 19.4 mm), with no unsound flag; a rule from the package's "
+    "located end lost correct cores (docs/benchmarks.md)"))
+def test_foreign_sample_whole_frame_cores(whole: dict[str, Any]) -> None:
+    """Every core the whole frames measure, of any of the frame's bobbins, is near its truth: a neighbour's core is
+    a margin the MES reads too (c009's neighbour read a 31.5 mm "tube" on the brick wall above its 19.4 mm one)."""
+    cores = {f"{k}:{b['role']}": round(m.core_radius_mm - b["core_radius_mm"], 3) for k, v in whole.items()
+             for m, b in v[2] if m.core_source == "measured" and m.core_radius_mm is not None}
+    wrong = {k: err for k, err in cores.items() if abs(err) > FOREIGN_CORE_MM}
+    assert len(cores) - len(wrong) >= FOREIGN_MIN_CORES_WHOLE, cores
+    assert not wrong, f"cores off by more than {FOREIGN_CORE_MM} mm: {wrong}"
 
 
 @PATROL

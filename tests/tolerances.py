@@ -80,6 +80,10 @@ FOREIGN_SOUND_MM = 0.9
 # same end of the tube in both eyes where it can).
 FOREIGN_MIN_CORES_TIGHT = 13
 FOREIGN_CORE_MM = 1.5
+# Whole frames (2026-12-24): 13 cores measured among the readings of the frames' bobbins (targets and neighbours),
+# 12 within 0.40 mm and c009's neighbour 12 mm off (a known defect, the test is an expected failure until it is
+# mended); the floor is one less than the 12, so that a core lost is seen, not a wrong one bought back.
+FOREIGN_MIN_CORES_WHOLE = 11
 FOREIGN_CORE_MEDIAN_MM = 0.05
 # The median error of the sound readings: measured +0.006 mm (tight) and +0.007 mm (patrol), pinned at 0.05 mm,
 # so that adding 0.1 mm to every radius fails (checked by doing it).
