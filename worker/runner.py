@@ -193,10 +193,10 @@ class Worker:
         return 3 if left and self.patrols is not None else 0  # forever-mode: what is left waits for next time
 
     def _start_measuring(self) -> None:
-        """Spawn the measuring processes for frames of the camera's size. Done after the first station, not at
-        the start: two processes importing (about 3 s of CPU) beside the API's start and the camera's first
-        frames delayed `serve --demo`'s first readings by a second on two cores; until they are up, frames are
-        measured in this process."""
+        """Spawn the measuring processes for frames of the camera's size. Done after the first station that had
+        frames, not at the start: two processes importing (about 3 s of CPU) beside the API's start and the
+        camera's first frames delayed `serve --demo`'s first readings by a second on two cores; until they are
+        up, frames are measured in this process."""
         if self.measurer is None or self.measurer.started:
             return
         cam = self.plan.camera
@@ -309,7 +309,11 @@ class Worker:
             record(live, outcomes)
         while in_flight:
             collect_oldest()
-        self._start_measuring()
+        if frames:
+            # Only once the camera delivers: started at a station that got none, the processes' imports land on the
+            # next station's first seconds, when a restarting camera needs the CPU (tests/test_worker.py,
+            # fault scenario wrong_station, whose camera limits are 5 s).
+            self._start_measuring()
         if frames == 0:
             if not self.stop_event.is_set():
                 self._error(f"station {station.id}: no frame from the camera ({self.capture.camera_state})")
