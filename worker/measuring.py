@@ -9,7 +9,8 @@ memcpy of 12 MB) and sends only the slot, the calibration, the boxes and the opt
 measures a view of the slot and returns the outcomes, one per box (a ``BobbinMeasurement`` or a
 ``VisionError``), as ``measure_rois`` does in-process. The ring has ``processes + 1`` slots and at most that
 many frames are in flight; frames are collected in the order they were submitted, so a slot is written again
-only after the frame before it in that slot has been measured (``submit`` waits for it).
+only after the frame before it in that slot has been measured (``submit`` refuses a frame beyond ``capacity``:
+the caller collects the oldest first).
 
 What can go wrong, and what happens:
 - /dev/shm cannot hold the ring (a container's 64 MB default): ``start`` raises OSError and the worker measures
@@ -50,7 +51,8 @@ class MeasurerBroken(Exception):
 
 @dataclass
 class Ticket:
-    """A frame in flight: its future and the boxes it was submitted with (in the order of its outcomes);
+    """A frame in flight: its futures (one per group of boxes) and the boxes it was submitted with (in the order of
+    its outcomes);
     ``lost`` once a measuring process died with it in flight."""
 
     futures: list[Future[list[Outcome]]]

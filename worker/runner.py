@@ -203,8 +203,14 @@ class Worker:
         try:
             self.measurer.start(cam.width * cam.height * 3)  # a decoded BGR side-by-side frame
         except OSError as exc:
-            self.measurer = None
-            log.warning("cannot measure in processes of their own (%s); measuring in the worker's process", exc)
+            self._measure_here(exc)
+
+    def _measure_here(self, problem: OSError) -> None:
+        """The measuring processes cannot be had (shared memory too small): every later frame is measured here."""
+        if self.measurer is not None:
+            self.measurer.stop()
+        self.measurer = None
+        log.warning("cannot measure in processes of their own (%s); measuring in the worker's process", problem)
 
     def _warm_up_kernels(self) -> None:
         try:
@@ -359,9 +365,7 @@ class Worker:
         except OSError as exc:
             while in_flight:
                 collect_oldest()
-            self.measurer.stop()
-            self.measurer = None
-            log.warning("cannot measure in processes of their own (%s); measuring in the worker's process", exc)
+            self._measure_here(exc)
             return False
         in_flight.append((live, ticket))
         return True
