@@ -177,10 +177,6 @@ def test_foreign_sample_whole_frame(whole: dict[str, Any]) -> None:
 
 
 @WHOLE
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "known defect (2026-12-24): in the whole frame, c009's neighbour reads a 31.5 mm 'tube' on brick joints 74-96 "
-    "rows above its package's located top (its own is 19.4 mm), with no unsound flag; a rule from the package's "
-    "located end lost correct cores (docs/benchmarks.md)"))
 def test_foreign_sample_whole_frame_cores(whole: dict[str, Any]) -> None:
     """Every core the whole frames measure, of any of the frame's bobbins, is near its truth: a neighbour's core is
     a margin the MES reads too (c009's neighbour read a 31.5 mm "tube" on the brick wall above its 19.4 mm one)."""

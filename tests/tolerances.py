@@ -55,9 +55,10 @@ SIDE_ALTERNATIVE_PX = 0.05
 FOREIGN_MIN_MEASURED_TIGHT = 15
 FOREIGN_MIN_MEASURED_PATROL = 14
 FOREIGN_MIN_SOUND_TIGHT = 15
-# Whole frames (no box): the target found, sound, in 12 of 16 (bench/foreign.py, 2026-12-20: 8 before the window
-# search, measure.frame_windows); pinned at the count, so that losing one frame fails.
-FOREIGN_MIN_MEASURED_WHOLE = 12
+# Whole frames (no box): the target found, sound, in 13 of 16 (bench/foreign.py, 2026-12-20: 8 before the window
+# search, measure.frame_windows, then 12; 2026-12-24: 13, c000's tube reached past its side pair's middle rows,
+# core_tube._stub); pinned at the count, so that losing one frame fails.
+FOREIGN_MIN_MEASURED_WHOLE = 13
 FOREIGN_MIN_SOUND_PATROL = 14
 # |error| <= 3 sigma, of the readings: measured 13 of 13 (tight) and 11 of 11 (patrol; 14 of 14 and 12 of 12 at
 # stop 25) since the located sides' bias enters the sigma (edges.located_bias_px; 12 of 13 and 10 of 11 before:
@@ -81,9 +82,11 @@ FOREIGN_SOUND_MM = 0.9
 FOREIGN_MIN_CORES_TIGHT = 13
 FOREIGN_CORE_MM = 1.5
 # Whole frames (2026-12-24): 13 cores measured among the readings of the frames' bobbins (targets and neighbours),
-# 12 within 0.40 mm and c009's neighbour 12 mm off (a known defect, the test is an expected failure until it is
-# mended); the floor is one less than the 12, so that a core lost is seen, not a wrong one bought back.
-FOREIGN_MIN_CORES_WHOLE = 11
+# all within 0.40 mm (c000's target now among them); c009's neighbour, which read a 31.5 mm "tube" on brick joints
+# for its 19.4 mm one, is no longer reported (the tube starts where its package's own lines end,
+# ``core_tube._end_allowance``). The floor is one less than the 13, so that a core lost is seen, not a wrong one
+# bought back.
+FOREIGN_MIN_CORES_WHOLE = 12
 FOREIGN_CORE_MEDIAN_MM = 0.05
 # The median error of the sound readings: measured +0.006 mm (tight) and +0.007 mm (patrol), pinned at 0.05 mm,
 # so that adding 0.1 mm to every radius fails (checked by doing it).

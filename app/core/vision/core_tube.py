@@ -17,8 +17,9 @@ the same radius. So:
 2. for every candidate radius (``RADIUS_RANGE`` of the package's, in steps of about half a pixel), on each
    of the four predicted lines, the rows where a step stands out of the texture around it, within 1 px
    of the line (``STEP_RATIO``), and the longest run of such rows that both lines of an eye share and that
-   starts near the package's end (``START_WITHIN``, ``SETTLE_ROWS``: a stacked bobbin is coaxial too, but
-   beyond a gap);
+   starts near the package's end (a stacked bobbin is coaxial too, but beyond a gap): where the package's own
+   two lines stop holding steps, plus its end face's ellipse and ``SETTLE_ROWS``; where they hold none, within
+   ``START_WITHIN`` of the box's height;
 3. the radius whose *weakest* line has the longest run wins, if that run is long enough to fit, both eyes
    on the same end of the tube where one end holds such a run in both; where the winning run lasts to the
    edge of the search (the image's border, or the reach) no core is read: a coaxial bobbin's package, too
@@ -62,6 +63,7 @@ SETTLE_ROWS = 24
 # and a side pair's box stops short of the package's end faces by up to 6 % of its height on the foreign sample.
 START_WITHIN = 0.18
 GAP_ROWS = 3  # a run may miss the step on this many rows in a row
+EXTENSIONS = 4  # a stub's rows are reached out past the package's own end at most this many times
 STEP_RATIO = 2.0  # a step stands out where it is this many times the mean step within +-TEXTURE_PX
 TEXTURE_PX = 14
 MIN_STEP = 4.0  # grey levels per pixel: below this no step counts
@@ -188,6 +190,81 @@ def _longest_runs(hits: NDArray[np.bool_], start_within: int | None = None
     return np.where(longest > 0, start_of[np.arange(r), at], 0), longest
 
 
+def _package_end(steps: NDArray[np.bool_], x0: int, cols: FloatArray) -> int | None:
+    """Index into a stub's rows (walking outwards) where the package's own two silhouette lines (``cols``, (2, rows):
+    predicted at its solved radius) stop holding steps: the end of the run, gaps of up to GAP_ROWS bridged, in
+    which both lines hold one, where that run starts within GAP_ROWS of the stub's first row (inside the
+    package, ``INSET``). None where they hold nothing there (too little contrast to tell). Both: one line alone
+    runs on along any collinear edge (a post, a shadow; on a Table 1 render the left line held 45 rows past the
+    package's top, where both ended within 4 rows of each other in the two eyes)."""
+    hits = _hits(steps, x0, cols)
+    starts, lengths = _longest_runs((hits[0] & hits[1])[None, :], GAP_ROWS)
+    return int(starts[0] + lengths[0]) if lengths[0] > 0 else None
+
+
+def _end_allowance(rows: NDArray[np.int64], end: int, package_line: FloatArray, eye: Eye, package_radius_mm: float,
+                   focal_px: float) -> int:
+    """How far into a stub's rows the tube's run may start, the package's lines ending at index ``end``: that
+    end, plus the half-height of the end face's ellipse there (the tube comes out of the end face's middle, seen
+    up to that much beyond the package's lines), plus ``SETTLE_ROWS``. ``package_line``: its two generator lines
+    (2, n, 3), left camera frame."""
+    uv = eye.project(package_line.reshape(-1, 3)).reshape(2, -1, 2)
+    # The point of the package's line at its end row: the end face's ellipse there has a half-height of
+    # R |cos(ray, axis)| f / |ray| (the circle seen tilted by the ray's angle to the end face).
+    row = float(rows[min(end, len(rows) - 1)])
+    line = package_line[0]
+    order = np.argsort(uv[0, :, 1])
+    at = np.array([np.interp(row, uv[0, order, 1], line[order, k]) for k in range(3)])
+    ray = at - eye.centre_mm
+    axis = line[-1] - line[0]
+    tilt = abs(float(ray @ axis)) / (float(np.linalg.norm(ray)) * float(np.linalg.norm(axis)))
+    half_height = package_radius_mm * tilt * focal_px / float(np.linalg.norm(ray))
+    return end + int(np.ceil(half_height)) + SETTLE_ROWS
+
+
+def _stub(planes: Sequence[NDArray[np.float32]], first: int, outwards: int, limit: int, inset: int, height: int,
+          band: tuple[int, int], package_line: FloatArray, eye: Eye, other_end: int | None = None
+          ) -> tuple[NDArray[np.int64], int, NDArray[np.bool_], int | None] | None:
+    """One stub's search: rows from ``first`` (``inset`` rows inside the box's edge) ``outwards`` (-1 up, +1 down)
+    to ``STUB_REACH`` of the box's ``height`` beyond its edge, not past ``limit``, over columns ``band`` (x0, x1).
+    Returns (rows, x0, step map, the index where the package's own lines (``package_line``, (2, n, 3)) end, or
+    None where they hold nothing); None where fewer than MIN_RUN_ROWS rows fit.
+
+    The rows reach beyond the package's end where it lies further out than the box's edge: a side pair's box may
+    span only the package's
+    middle rows (foreign c000 in the whole frame: 277 of its 640), and its tube then lasted to the edge of the
+    search, which reads as another bobbin's package on the same peg. The reach is then ``STUB_REACH`` of the
+    package's height as far as it is known: the box's, and as much again beyond each edge as the package's lines
+    run on beyond this one, in this eye or, where it is given and further (``other_end``), in the other."""
+    def rows_of(n: int) -> NDArray[np.int64]:
+        stop = max(first - n, limit) if outwards < 0 else min(first + n, limit)
+        return np.arange(first, stop, outwards, dtype=np.int64)
+
+    def steps_of(rows: NDArray[np.int64]) -> NDArray[np.bool_]:
+        grad = _gradient_band(planes, rows, *band)
+        return _step_map(grad, _texture_level(grad))
+
+    count = inset + int(STUB_REACH * height)
+    rows = rows_of(count)
+    if len(rows) < MIN_RUN_ROWS:
+        return None
+    uv = eye.project(package_line.reshape(-1, 3)).reshape(2, -1, 2)
+    steps = steps_of(rows)
+    end = _package_end(steps, band[0], _columns_of(uv, rows))
+    for _ in range(EXTENSIONS):
+        known = max((v for v in (end, other_end) if v is not None), default=None)
+        if known is None or len(rows) < count:  # (fewer rows than asked for: the image's edge is reached)
+            break
+        reach = int(STUB_REACH * (height + 2 * max(known - inset, 0)))
+        if known + reach <= len(rows):
+            break
+        count = known + reach
+        rows = rows_of(count)
+        steps = steps_of(rows)
+        end = _package_end(steps, band[0], _columns_of(uv, rows))
+    return rows, band[0], steps, end
+
+
 def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray[np.float32]]],
                    packages: tuple[tuple[int, int, int, int], tuple[int, int, int, int]], calib: StereoCalibration,
                    axis_point_mm: FloatArray, axis_dir: FloatArray, package_radius_mm: float) -> TubeSearch:
@@ -199,23 +276,43 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
     distance = float(np.linalg.norm(axis_point_mm))
     step_mm = 0.5 * distance / calib.rect.focal_px  # half a pixel of radius at the axis's distance
     radii = np.arange(RADIUS_RANGE[0] * package_radius_mm, RADIUS_RANGE[1] * package_radius_mm, step_mm)
-    # Per eye and stub: the rows (walking outwards from the package), the gradient band and the axis.
-    stubs = []
-    for e, (x, y, w, h) in enumerate(packages):
-        img_h = planes[e][0].shape[0]
-        reach, inset = int(STUB_REACH * h), int(INSET * h)
-        for end, rows in enumerate((np.arange(y + inset, max(y - reach, 1), -1, dtype=np.int64),
-                                    np.arange(y + h - inset, min(y + h + reach, img_h - 1), dtype=np.int64))):
-            if len(rows) < MIN_RUN_ROWS:
-                continue
-            x0, x1 = max(x - 16, 1), min(x + w + 16, planes[e][0].shape[1] - 1)
-            stubs.append((e, end, rows, x0, _gradient_band(planes[e], rows, x0, x1),
-                          int(START_WITHIN * h) + SETTLE_ROWS))
-    if not stubs:
-        return TubeSearch(0.0, 0, None, "no rows above or below the package in either eye")
-    search_end = {(e, end): int(rows[-1]) for e, end, rows, *_ in stubs}  # each stub's outermost row searched
     half = 2.0 * package_radius_mm + distance * 0.25  # generator lines long enough to cover the stub rows
-    step_maps = [_step_map(stub[4], _texture_level(stub[4])) for stub in stubs]
+    # Per eye and stub: the rows (walking outwards from the package), the band's first column, its step map and
+    # how far into the rows the tube's run may start.
+    package_lines = {e: _generators(axis_point_mm, axis_dir, np.array([package_radius_mm]), eyes[e].centre_mm,
+                                    half, 64)[0][0] for e in (0, 1)}
+
+    def search(e: int, end: int, other_end: int | None = None
+               ) -> tuple[NDArray[np.int64], int, NDArray[np.bool_], int | None] | None:
+        x, y, w, h = packages[e]
+        img_h, img_w = planes[e][0].shape
+        inset = int(INSET * h)
+        first, outwards, limit = (y + inset, -1, 1) if end == 0 else (y + h - inset, 1, img_h - 1)
+        return _stub(planes[e], first, outwards, limit, inset, h, (max(x - 16, 1), min(x + w + 16, img_w - 1)),
+                     package_lines[e], eyes[e], other_end)
+
+    found = [(e, end, *stub, int(START_WITHIN * packages[e][3]) + SETTLE_ROWS)
+             for e in (0, 1) for end in (0, 1) if (stub := search(e, end)) is not None]
+    if not found:
+        return TubeSearch(0.0, 0, None, "no rows above or below the package in either eye")
+    # Where the package's own lines show where it ends, the tube must start there, not anywhere within the box's
+    # allowance: a window's box may start well beyond the package (foreign c009's neighbour in the whole frame:
+    # 21 rows), and brick joints 80-110 rows beyond its end held all four lines of a 31.8 mm "tube" for 24 rows.
+    # Both eyes see the same end; the eye whose lines hold further shows it (a shadow or a background close in
+    # tone breaks one eye's lines early: c000's left eye in the whole frame, 3 rows against the right eye's 57).
+    # One of an eye's two tube lines must start there (``_end_allowance``); the other may show only later, where
+    # the tube's edge is close in tone to what lies behind it (c009's right eye in its box grown by 30 %: 36 rows
+    # after the first), within the box's allowance.
+    seen = {end: max((s[5] for s in found if s[1] == end and s[5] is not None), default=None) for end in (0, 1)}
+    stubs = []
+    for e, end, rows, x0, steps, own_end, box_allowance in found:
+        package_end = seen[end]
+        if package_end is not None and package_end != own_end:  # the other eye's lines run on further
+            rows, x0, steps, _ = search(e, end, package_end) or (rows, x0, steps, None)
+        at_end = box_allowance if package_end is None else _end_allowance(
+            rows, package_end, package_lines[e], eyes[e], package_radius_mm, calib.rect.focal_px)
+        stubs.append((e, end, rows, x0, steps, (at_end, max(at_end, box_allowance))))
+    search_end = {(e, end): int(rows[-1]) for e, end, rows, *_ in stubs}  # each stub's outermost row searched
     Picked = list[tuple[int, NDArray[np.int64], FloatArray, FloatArray]]
 
     def scores(candidates: FloatArray) -> tuple[int, float, Picked, bool]:
@@ -228,7 +325,7 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
         chosen: list[list[list[tuple[NDArray[np.int64], FloatArray, FloatArray] | None]]] = [
             [[None] * len(candidates) for _ in range(2)] for _ in range(2)]
         projected: dict[int, tuple[FloatArray, NDArray[np.bool_]]] = {}  # per eye: (R, 2, n, 2) and valid
-        for (e, end, rows, x0, _, start_within), steps in zip(stubs, step_maps, strict=True):
+        for e, end, rows, x0, steps, (at_end, start_within) in stubs:
             if e not in projected:
                 gens, valid = _generators(axis_point_mm, axis_dir, candidates, eyes[e].centre_mm, half, 64)
                 uv = eyes[e].project(gens.reshape(-1, 3)).reshape(len(candidates), 2, -1, 2)
@@ -240,7 +337,7 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
             starts, lengths = _longest_runs(_hits(steps, x0, cols.reshape(-1, len(rows))), start_within)
             starts, ends = starts.reshape(-1, 2), (starts + lengths).reshape(-1, 2)
             first, last = starts.max(axis=1), ends.min(axis=1)
-            held[e, end] = np.where(valid, np.maximum(last - first, 0), 0)
+            held[e, end] = np.where(valid & (starts.min(axis=1) <= at_end), np.maximum(last - first, 0), 0)
             for i in np.flatnonzero(held[e, end] > 0):
                 chosen[e][end][i] = (rows[first[i]:last[i]], cols[i, 0, first[i]:last[i]],
                                      cols[i, 1, first[i]:last[i]])
