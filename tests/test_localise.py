@@ -120,3 +120,18 @@ def test_a_core_stub_stands_beyond_one_package_s_end() -> None:
     assert kept(_pair(100.0, 700.0, 300, 420), package) == [(100.0, 0.0), (250.0, 0.0)]  # taller
     assert kept(_pair(100.0, 700.0, 200, 500), package) == [(100.0, 0.0), (250.0, 0.0)]  # mostly inside
     assert kept(_pair(100.0, 700.0, 300, 700, coverage=0.45), package) == [(100.0, 0.0), (250.0, 0.0)]
+
+
+@pytest.mark.parametrize(("column", "gap", "expected"), [
+    ("....#.#.....##....", 2, "....###.....##...."),  # gaps of up to 2 * gap close; a longer one stays open
+    ("....#.#....##.....", 2, "....#########....."),
+    ("...##......#...", 1, "...##......#..."),
+    ("....#........#....", 4, "....##########...."),
+])
+def test_bridge_closes_gaps_of_up_to_twice_its_gap(column: str, gap: int, expected: str) -> None:
+    """The side search's bridging, away from the map's edges (``sides._bridge``: there the erosion's zero border
+    clears the rows within ``gap`` of them, a quirk its thresholds were chosen with)."""
+    from app.core.vision.sides import _bridge
+
+    hits = np.array([[c == "#"] for c in column])
+    assert "".join("#" if v else "." for v in _bridge(hits, gap)[:, 0]) == expected

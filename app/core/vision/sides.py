@@ -31,8 +31,10 @@ from app.core.vision.kernels import kept_sides, longest_runs, sheared_side_by_si
 FloatArray = NDArray[np.float64]
 
 SLOPES = np.round(np.arange(-0.20, 0.2001, 0.01), 3)  # dx/dy: roll up to 3 deg plus a 9 deg cone's side
-GAP_ROWS = 4  # a side may lose its step on this many consecutive rows (a fibre, a JPEG block, a crossing)
-LONG_GAP_ROWS = 12  # ... or on this many where its background changes; stacked packages are further apart
+# A side may lose its step on up to twice this many consecutive rows (a fibre, a JPEG block, a crossing): ``_bridge``
+# closes gaps of up to 2 * gap.
+GAP_ROWS = 4
+LONG_GAP_ROWS = 12  # ... or on up to twice this many where its background changes; stacked packages are further apart
 ALONG_ROWS = 3  # the ratio is averaged over 2 x this + 1 rows along the line
 ON_LINE_RATIO = 1.8  # ... and a row is on the line where that mean is at least this
 MIN_STEP = 6.0  # colour levels: below this no step counts, however quiet the image
@@ -99,7 +101,15 @@ def step_ratio(magnitude: NDArray[np.float32], texture_window: int = 31) -> NDAr
 
 
 def _bridge(hits: NDArray[np.bool_], gap: int) -> NDArray[np.bool_]:
-    """Fill runs of at most ``gap`` False rows between True rows, column by column (axis 0)."""
+    """Fill runs of at most ``2 * gap`` False rows between True rows, column by column (axis 0).
+
+    A closing (dilation, then erosion) by a (2 gap + 1)-row kernel: the dilation from either side of a gap covers
+    ``gap`` rows, so a gap of up to twice that closes. The border is zero for both, so the erosion also clears the
+    True rows within ``gap`` of the map's top and bottom: a run that reaches a map's edge loses its last rows there.
+    Tried on 2026-12-24 with OpenCV's default border, which keeps them (docs/benchmarks.md): whole frames of the
+    foreign sample fell from 13 to 8 measured, with three sound readings of no bobbin (which pairs came first moved in
+    most boxes; not looked into further). The side search's thresholds were all chosen with this border; it stays
+    until they are chosen again with the other."""
     if gap <= 0:
         return hits
     kernel = np.ones((2 * gap + 1, 1), np.uint8)
@@ -113,7 +123,7 @@ def find_sides(ratio: NDArray[np.float32], min_length: int, max_sides: int = 60)
 
     For every slope in ``SLOPES`` the point map is sheared so that lines of that slope become columns
     (a point within a pixel of the line counts); per column the longest run of rows with points, gaps of
-    up to ``GAP_ROWS`` bridged. Sides shorter than ``min_length`` rows, or on which fewer than 60 % of the
+    up to twice ``GAP_ROWS`` bridged. Sides shorter than ``min_length`` rows, or on which fewer than 60 % of the
     rows carry a point, are dropped; of sides that nearly coincide (within 2 px over their common rows)
     only the longest is kept.
     """
