@@ -604,3 +604,53 @@ def test_docker_files_name_real_entry_points() -> None:
     assert any("pip install" in line for line in docker)
     assert any("yarn-margin warm-up" in line for line in docker)  # the kernels compiled into the image
     assert (ROOT / ".dockerignore").is_file()
+
+
+def test_a_failure_at_a_station_the_worker_has_left_is_that_station_s(recording: Recording, tmp_path: Path) -> None:
+    """The capture process fails at M1-A (never recorded) just as the worker moves on to M1-B: the failure is
+    M1-A's, so M1-B is one more attempt at once, not a 30 s backoff (CI, stop 31: fault scenario wrong_station lost
+    a patrol's M1-B readings; the M1-A failure, seen after the worker had asked for M1-B, backed the camera off past
+    M1-B's visit). The supervisor is held on its lock while the worker moves on, so that it sees the failure late."""
+    from worker.capture_child import Want
+
+    policy = Policy(frame_timeout_s=5, startup_grace_s=5, backoff_base_s=30, backoff_max_s=60)
+    capture = _folder_replay(tmp_path, recording.frames["M1-B"][1:4], ["M1-B"] * 3, policy=policy)
+    capture.start()
+    try:
+        _wait(lambda: capture._proc is not None, 30, "the capture process to be started")
+        with capture._lock:
+            proc, control = capture._proc, capture._control
+            assert proc is not None and control is not None
+            capture._request += 1
+            capture._station = "M1-A"
+            control.put(Want(capture._request, "M1-A", 1))
+            _wait(lambda: not proc.is_alive(), 30, "the capture process to fail at M1-A")
+            capture._station = "M1-B"  # what take("M1-B") sets
+        got = _take_all(capture, "M1-B", 2, 10)
+        assert [f.station for f in got] == ["M1-B", "M1-B"], (capture.camera_state, capture.last_problem)
+    finally:
+        capture.stop()
+
+
+def test_the_capture_process_acts_on_the_newest_request() -> None:
+    """Of the requests waiting when the capture process looks, the newest: the worker may have moved on while
+    the process was still starting, and the older station's request would fail it (a replay that never visited
+    it) and take the newer one with it. A Stop among them ends it."""
+    import multiprocessing
+
+    from worker.capture_child import Stop, Want, _newest
+
+    control = multiprocessing.get_context("spawn").Queue()
+    try:
+        assert _newest(control, 0) is None
+        for cmd in (Want(1, "M1-A", 3), Want(2, "M1-B", 3)):
+            control.put(cmd)
+        _wait(lambda: not control.empty(), 10, "the requests to arrive")
+        time.sleep(0.2)  # a multiprocessing queue's feeder thread hands them over in order
+        assert _newest(control, 1.0) == Want(2, "M1-B", 3)
+        for cmd in (Want(3, "M1-A", 3), Stop(), Want(4, "M1-B", 3)):
+            control.put(cmd)
+        time.sleep(0.3)
+        assert _newest(control, 1.0) == Stop()
+    finally:
+        control.close()

@@ -80,6 +80,9 @@ class Capture:
         self._thread = threading.Thread(target=self._supervise, name="capture-supervisor", daemon=True)
         self._request = 0
         self._station: str | None = None  # the station of the latest take(): a failure there is its failure
+        # ... unless the failing child says it failed at another (``Failed.station``): the worker may have moved on
+        # while the child still worked on the previous station's request.
+        self._failed_station: str | None = None
         # Kept here, not in the child, so that they survive its restarts (issue 13: each restart let one
         # frozen frame through, and a replay started again at its first frame).
         self._recent: deque[bytes] = deque(maxlen=FROZEN_WINDOW)
@@ -118,6 +121,7 @@ class Capture:
         self._proc = proc
         self._generation += 1
         self._got_frame_since_start = False
+        self._failed_station = None
         self._state = CaptureState(running=True, opened_at=now, last_frame_at=self._state.last_frame_at,
                                    failures=self._state.failures, last_attempt_at=now)
 
@@ -213,7 +217,9 @@ class Capture:
     def _mark_failed(self, now: float, problem: str) -> None:
         self._kill()
         failures = 0 if self._got_frame_since_start else self._state.failures + 1
-        self._state = CaptureState(False, None, self._state.last_frame_at, max(failures, 1), now, self._station)
+        at = self._failed_station or self._station
+        self._failed_station = None
+        self._state = CaptureState(False, None, self._state.last_frame_at, max(failures, 1), now, at)
         self.last_problem = self._failure = problem
         self._set_state(CameraState.FAILED, problem)
 
@@ -231,8 +237,9 @@ class Capture:
                     log.info("camera %s opened: %s", self.plan.camera.id, description)
                 case Skipped(reason):
                     self._skip(reason)
-                case Failed(reason):
+                case Failed(reason, station):
                     self.last_problem = reason
+                    self._failed_station = station
                 case Ended(reason):
                     self._kill()
                     self._state = CaptureState(False, None, self._state.last_frame_at, 0, None)

@@ -53,6 +53,9 @@ class Skipped:
 @dataclass(frozen=True)
 class Failed:
     reason: str  # the camera cannot be opened or read
+    # The station asked for when it failed (None: before any was asked): a failure at a station the worker has
+    # since left says nothing of the one it is at now (``watchdog.decide``).
+    station: str | None = None
 
 
 @dataclass(frozen=True)
@@ -112,10 +115,7 @@ def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock
     failures = 0
     try:
         while True:
-            try:
-                cmd = control.get(timeout=0.2 if (wanted == 0 and source.on_demand and settle == 0) else 0)
-            except queue.Empty:
-                cmd = None
+            cmd = _newest(control, 0.2 if (wanted == 0 and source.on_demand and settle == 0) else 0)
             if isinstance(cmd, Stop):
                 return
             if isinstance(cmd, Want):
@@ -134,7 +134,7 @@ def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock
                 else:
                     failures += 1
                     if failures >= MAX_READ_FAILURES:
-                        status.put(Failed(f"{failures} reads in a row failed (unplugged?)"))
+                        status.put(Failed(f"{failures} reads in a row failed (unplugged?)", station))
                         return
                 continue
             frame = source.read()
@@ -142,7 +142,7 @@ def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock
             if frame is None:
                 failures += 1
                 if failures >= MAX_READ_FAILURES:
-                    status.put(Failed(f"{failures} reads in a row failed (unplugged?)"))
+                    status.put(Failed(f"{failures} reads in a row failed (unplugged?)", station))
                     return
             if problem is not None:
                 status.put(Skipped(problem))
@@ -170,11 +170,29 @@ def capture_main(plan: PatrolPlan, control: Any, frames: Any, status: Any, clock
     except EndOfRecording as exc:
         status.put(Ended(str(exc)))
     except SourceError as exc:
-        status.put(Failed(str(exc)))
+        status.put(Failed(str(exc), station))
     finally:
         source.close()
         if ring is not None:
             ring.close()
+
+
+def _newest(control: Any, timeout_s: float) -> Want | Stop | None:
+    """The next command, waiting up to ``timeout_s`` for one; of several waiting, the newest Want, or Stop where
+    one is among them. A Want is the worker's whole request, so a newer one replaces an older: the worker may
+    have moved on to the next station while this process was still starting (fault scenario wrong_station in CI:
+    the previous station's Want, for a station the replay never visited, failed the camera, and the next
+    station's Want went with it)."""
+    try:
+        cmd = control.get(timeout=timeout_s) if timeout_s > 0 else control.get_nowait()
+    except queue.Empty:
+        return None
+    while not isinstance(cmd, Stop):
+        try:
+            cmd = control.get_nowait()
+        except queue.Empty:
+            break
+    return cmd
 
 
 _IN_RING = np.empty((0,), np.uint8)  # the frame field of a frame handed over in the ring
