@@ -17,9 +17,9 @@ the same radius. So:
 2. for every candidate radius (``RADIUS_RANGE`` of the package's, in steps of about half a pixel), on each
    of the four predicted lines, the rows where a step stands out of the texture around it, within 1 px
    of the line (``STEP_RATIO``), and the longest run of such rows that both lines of an eye share and that
-   starts near the package's end (a stacked bobbin is coaxial too, but beyond a gap): where the package's own
-   two lines stop holding steps, plus its end face's ellipse and ``SETTLE_ROWS``; where they hold none, within
-   ``START_WITHIN`` of the box's height;
+   starts near the package's end (a stacked bobbin is coaxial too, but beyond a gap): one of the two lines
+   within its end face's ellipse and ``SETTLE_ROWS`` of where the package's own two lines stop holding steps,
+   the other within ``START_WITHIN`` of the box's height (all of it so where the package's lines hold none);
 3. the radius whose *weakest* line has the longest run wins, if that run is long enough to fit, both eyes
    on the same end of the tube where one end holds such a run in both; where the winning run lasts to the
    edge of the search (the image's border, or the reach) no core is read: a coaxial bobbin's package, too
@@ -222,6 +222,13 @@ def _end_allowance(rows: NDArray[np.int64], end: int, package_line: FloatArray, 
     return end + int(np.ceil(half_height)) + SETTLE_ROWS
 
 
+def _rows_needed(end: int, inset: int, height: int) -> int:
+    """How many stub rows reach ``STUB_REACH`` of the package's known height beyond its end (index ``end``, the
+    box's edge at ``inset``, its ``height``): the box's height, and as much again beyond each edge as the package's
+    lines run on beyond this one."""
+    return end + int(STUB_REACH * (height + 2 * max(end - inset, 0)))
+
+
 def _stub(planes: Sequence[NDArray[np.float32]], first: int, outwards: int, limit: int, inset: int, height: int,
           band: tuple[int, int], package_line: FloatArray, eye: Eye, other_end: int | None = None
           ) -> tuple[NDArray[np.int64], int, NDArray[np.bool_], int | None] | None:
@@ -231,11 +238,10 @@ def _stub(planes: Sequence[NDArray[np.float32]], first: int, outwards: int, limi
     None where they hold nothing); None where fewer than MIN_RUN_ROWS rows fit.
 
     The rows reach beyond the package's end where it lies further out than the box's edge: a side pair's box may
-    span only the package's
-    middle rows (foreign c000 in the whole frame: 277 of its 640), and its tube then lasted to the edge of the
-    search, which reads as another bobbin's package on the same peg. The reach is then ``STUB_REACH`` of the
-    package's height as far as it is known: the box's, and as much again beyond each edge as the package's lines
-    run on beyond this one, in this eye or, where it is given and further (``other_end``), in the other."""
+    span only the package's middle rows (foreign c000 in the whole frame: 277 of its 640), and its tube then lasted
+    to the edge of the search, which reads as another bobbin's package on the same peg. The reach is then
+    ``STUB_REACH`` of the package's height as far as it is known (``_rows_needed``), the end being this eye's or,
+    where it is given and further (``other_end``), the other's."""
     def rows_of(n: int) -> NDArray[np.int64]:
         stop = max(first - n, limit) if outwards < 0 else min(first + n, limit)
         return np.arange(first, stop, outwards, dtype=np.int64)
@@ -255,10 +261,10 @@ def _stub(planes: Sequence[NDArray[np.float32]], first: int, outwards: int, limi
         known = max((v for v in (end, other_end) if v is not None), default=None)
         if known is None or len(rows) < count:  # (fewer rows than asked for: the image's edge is reached)
             break
-        reach = int(STUB_REACH * (height + 2 * max(known - inset, 0)))
-        if known + reach <= len(rows):
+        needed = _rows_needed(known, inset, height)
+        if needed <= len(rows):
             break
-        count = known + reach
+        count = needed
         rows = rows_of(count)
         steps = steps_of(rows)
         end = _package_end(steps, band[0], _columns_of(uv, rows))
@@ -307,7 +313,9 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
     stubs = []
     for e, end, rows, x0, steps, own_end, box_allowance in found:
         package_end = seen[end]
-        if package_end is not None and package_end != own_end:  # the other eye's lines run on further
+        h = packages[e][3]
+        if (package_end is not None and package_end != own_end  # the other eye's lines run on further ...
+                and _rows_needed(package_end, int(INSET * h), h) > len(rows)):  # ... than this eye's rows reach
             rows, x0, steps, _ = search(e, end, package_end) or (rows, x0, steps, None)
         at_end = box_allowance if package_end is None else _end_allowance(
             rows, package_end, package_lines[e], eyes[e], package_radius_mm, calib.rect.focal_px)
