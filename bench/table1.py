@@ -124,7 +124,8 @@ def run(count: int, seed: int, boards: int) -> dict[str, object]:
         row = Row(i, kind, main.distance_mm(), radius, measured, times, roi_ms, n_found, sigma, core_err)
         rows.append(row)
         errs = " ".join(f"{m}={'FAIL' if v is None else f'{v - radius:+.3f}'}" for m, v in measured.items())
-        print(f"{i:3d} {kind:8s} d={row.distance_mm:6.1f} R={radius:7.3f}  {errs}", flush=True)
+        core = "-" if core_err is None else f"{core_err:+.3f}"  # per frame: which core a change moved
+        print(f"{i:3d} {kind:8s} d={row.distance_mm:6.1f} R={radius:7.3f}  {errs} core={core}", flush=True)
     return summarise(rows, calib_rms, boards)
 
 
