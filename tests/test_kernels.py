@@ -378,3 +378,33 @@ def test_the_tone_curve_s_table_is_the_curve_itself() -> None:
     assert np.array_equal(linear_light(between), _inverse_curve(between))
     outside = np.concatenate([whole.ravel(), [-3.0, 300.0]])  # clipped, as before
     assert np.array_equal(linear_light(outside), _inverse_curve(outside))
+
+
+def _pairwise_distinct(boxes: list[tuple[int, int, int, int]], nested: bool) -> list[int]:
+    """The pair-by-pair test ``side_pairs.locate_pairs`` made before issue 11's matrix form."""
+    from app.core.vision.side_pairs import NEAR_DUPLICATE, _overlap_of
+
+    kept: list[int] = []
+    for i, box in enumerate(boxes):
+        if nested:
+            clear = all(min(_overlap_of(box, boxes[k]), _overlap_of(boxes[k], box)) < NEAR_DUPLICATE for k in kept)
+        else:
+            clear = all(_overlap_of(box, boxes[k]) < 0.3 for k in kept)
+        if clear:
+            kept.append(i)
+    return kept
+
+
+def test_distinct_pairs_are_the_pairwise_choice() -> None:
+    from app.core.vision.side_pairs import _distinct
+
+    rng = np.random.default_rng(11)
+    for trial in range(40):
+        n = int(rng.integers(0, 120))
+        # Boxes clustered in a small area, so that near-duplicates, nesting and exact repeats all occur.
+        x, y = rng.integers(0, 60, n), rng.integers(0, 60, n)
+        w, h = rng.integers(0, 80, n), rng.integers(0, 80, n)
+        boxes = [(int(a), int(b), int(c), int(d)) for a, b, c, d in zip(x, y, w, h, strict=True)]
+        boxes += boxes[: n // 10]  # repeats: a box always clashes with itself
+        for nested in (True, False):
+            assert _distinct(boxes, nested) == _pairwise_distinct(boxes, nested), (trial, nested)

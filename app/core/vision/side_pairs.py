@@ -348,13 +348,7 @@ def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px
     # Inside an ROI, which holds one bobbin, the pairs nested in a better one stay: where the best pairs one
     # of the package's sides with a neighbour's or a post's, the package is a pair inside it (issue 10: this
     # took the boxes grown by 15 % from 6 to 10 frames of 16 measured); only near-duplicates go.
-    kept: list[Candidate] = []
-    for cand in found:
-        if roi is not None:
-            if all(min(_overlap_of(cand.bbox, k.bbox), _overlap_of(k.bbox, cand.bbox)) < NEAR_DUPLICATE for k in kept):
-                kept.append(cand)
-        elif all(_overlap_of(cand.bbox, k.bbox) < 0.3 for k in kept):
-            kept.append(cand)
+    kept = [found[k] for k in _distinct([c.bbox for c in found], nested=roi is not None)]
     # A side may run on past its package's end along a collinear edge of the wall or the core; the
     # package ends where an end face closes the pair best.
     trimmed = []
@@ -382,6 +376,29 @@ def _trimmed(pair: _Pair, maps: SideMaps) -> _Pair:
     y0 = best_end(np.arange(pair.y0, pair.y0 + reach + 1), pair.y0)
     y1 = best_end(np.arange(pair.y1, pair.y1 - reach - 1, -1), pair.y1)
     return pair if (y0, y1) == (pair.y0, pair.y1) or y1 - y0 < 0.5 * n else replace(pair, y0=y0, y1=y1)
+
+
+def _distinct(boxes: list[tuple[int, int, int, int]], nested: bool) -> list[int]:
+    """Indices of the boxes kept, best first, where each box is dropped that overlaps a kept better one: with
+    ``nested`` (inside an ROI) where each covers ``NEAR_DUPLICATE`` of the other, else where the kept one covers
+    0.3 of it. The same choice as testing each box against the kept ones with ``_overlap_of`` (the same integer
+    arithmetic and one division), as one (n, n) matrix: a box's pairs run to the thousands in a window, and the
+    test pair by pair took half of ``locate_pairs``' time in a patrol box (issue 11)."""
+    if not boxes:
+        return []
+    b = np.array(boxes, np.int64)
+    x0, y0, x1, y1 = b[:, 0], b[:, 1], b[:, 0] + b[:, 2], b[:, 1] + b[:, 3]
+    ix = np.maximum(0, np.minimum(x1[:, None], x1[None, :]) - np.maximum(x0[:, None], x0[None, :]))
+    iy = np.maximum(0, np.minimum(y1[:, None], y1[None, :]) - np.maximum(y0[:, None], y0[None, :]))
+    covered = (ix * iy) / np.maximum(b[:, 2] * b[:, 3], 1)[:, None]  # [i, j]: the fraction of box i that j covers
+    clash = np.minimum(covered, covered.T) >= NEAR_DUPLICATE if nested else covered >= 0.3
+    kept: list[int] = []
+    dropped = np.zeros(len(boxes), bool)
+    for i in range(len(boxes)):
+        if not dropped[i]:
+            kept.append(i)
+            dropped |= clash[:, i]  # every box that this kept one rules out
+    return kept
 
 
 def _overlap_of(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> float:
