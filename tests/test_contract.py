@@ -63,7 +63,7 @@ def test_no_other_class_writes_out_a_reading() -> None:
     from tests.conftest import ROOT
 
     allowed = {("app/contract.py", "Reading"), ("app/db/models.py", "_Reading"),
-               ("app/core/vision/measure.py", "BobbinMeasurement"), ("app/schemas.py", "MarginPublic"),
+               ("app/core/vision/reading.py", "BobbinMeasurement"), ("app/schemas.py", "MarginPublic"),
                ("app/core/views.py", "StateView")}
     found = set()
     for path in sorted([*(ROOT / "app").rglob("*.py"), *(ROOT / "worker").rglob("*.py")]):

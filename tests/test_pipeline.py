@@ -392,7 +392,7 @@ def test_a_strip_of_a_cut_bobbin_is_not_read_for_the_whole_one_in_the_box(true_c
     strip of the bobbin stacked above, cut by the image's top (302) or by the box's own top (310). The strip outlined
     as well as a whole package (a cut rectangle has no far side to miss), ranked first and was read as the target's
     radius: 103.4 mm for 92.0, 69.0 for 73.9. Cut outlines are tried after the whole ones taller than them
-    (``measure._whole_first``): now the target's own."""
+    (``boxes._whole_first``): now the target's own."""
     from dataclasses import replace
 
     from app.core.vision.measure import BobbinMeasurement, measure_rois

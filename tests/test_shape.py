@@ -186,8 +186,8 @@ def test_an_outline_that_continues_into_another_part_is_not_a_package() -> None:
     """Where the localiser splits a stepped package into its two parts, each part alone is a clean
     cylinder: only the neighbouring outline tells. End faces (flat, not package-like) and stacked bobbins
     (a gap of ~100 px) do not count."""
+    from app.core.vision.bobbin import continued
     from app.core.vision.localise import Candidate, Region
-    from app.core.vision.measure import _continued
 
     def cand(x: int, y: int, w: int, h: int, score: float = 0.95) -> Candidate:
         return Candidate(Region((x, y, w, h), np.full((h, w), 255, np.uint8)), score)
@@ -196,12 +196,12 @@ def test_an_outline_that_continues_into_another_part_is_not_a_package() -> None:
                           distance_mm=620.0, center_mm=(0.0, 0.0, 620.0), uncertainty_mm=0.05, roi=(0, 0, 1, 1),
                           match_score=0.95, flags=[], shape="cylinder", yarn_volume_cm3=2100.0)
     upper = cand(800, 300, 340, 180)
-    split = _continued(m, upper, [upper, cand(805, 482, 330, 180)])  # the lower part, 2 px below
+    split = continued(m, upper, [upper, cand(805, 482, 330, 180)])  # the lower part, 2 px below
     assert split.shape == "unknown" and "shape_inconsistent" in split.flags and "continues below" in split.shape_reason
     assert split.yarn_volume_cm3 is None
     end_face = cand(800, 482, 340, 40, score=0.3)
     stacked = cand(800, 590, 330, 360)
-    assert _continued(m, upper, [upper, end_face, stacked]) is m
+    assert continued(m, upper, [upper, end_face, stacked]) is m
     # Another outline of the same part (a side pair nested in it, on most of its rows) is not a next part.
     nested = cand(806, 330, 328, 170)
-    assert _continued(m, upper, [upper, nested]) is m
+    assert continued(m, upper, [upper, nested]) is m

@@ -29,7 +29,7 @@ confirms the dark-limb model's move of a side (``limb.dark_limb_shift``), never 
 which JPEG keeps at half resolution, it scatters by about 1 px about the silhouette (bench.conditions, light from
 the camera: docs/benchmarks.md).
 
-Pure numpy; arrays are (H, W) float32 planes of levels (0-255) as ``measure.Planes`` gives them.
+Pure numpy; arrays are (H, W) float32 planes of levels (0-255) as ``planes.Planes`` gives them.
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ from app.core.vision.shape import ShapeRules
 from app.core.vision.solver import EdgeLine
 
 FloatArray = NDArray[np.float64]
-Planes = Sequence[NDArray[np.float32]]  # one eye's image planes, grey first (``measure.Planes``)
+Planes = Sequence[NDArray[np.float32]]  # one eye's image planes, grey first (``planes.Planes``)
 Picks = tuple[tuple[int, int], tuple[int, int]]  # per eye, the left and the right side's alternative
 
 
@@ -59,7 +59,7 @@ def plane_bend_px(gray: Planes, plane: NDArray[np.float32], rows: NDArray[np.int
 class SideBends:
     """How far each side of the package departs from its fitted line, in both eyes and for each of its
     alternatives (``edges.Silhouette.alternatives``), probed once each: the choice of sides
-    (``silhouettes.consistent_sides``) and the shape rule (``measure._shape``) both read it.
+    (``silhouettes.consistent_sides``) and the shape rule (``bobbin._shape``) both read it.
 
     The probe looks at the middle 80 % of *all* the package's rows (``edges.bend_px``, px). The silhouette
     fit itself uses only the longest run of full-width rows, so a narrower part (the smaller of two merged
