@@ -132,7 +132,6 @@ def find_sides(ratio: NDArray[np.float32], min_length: int, max_sides: int = 60)
     wide = wide_ratio >= TEXTURE_FACTOR
     yc = (h - 1) / 2.0
     ys = np.arange(h)
-    found: list[tuple[int, float, float, int, int]] = []  # (length, slope, x at yc, y0, y1)
     # Every slope's sheared map side by side in one (H, slopes x W) image: the filters below work on each
     # column alone (a vertical box, a vertical closing, runs down a column), so one call for all slopes gives
     # what one call per slope gave, without 80 rounds of small calls (issue 11).
@@ -144,23 +143,23 @@ def find_sides(ratio: NDArray[np.float32], min_length: int, max_sides: int = 60)
     on_line = along >= ON_LINE_RATIO
     # Twice: with short gaps bridged, and with the longer gaps where the background behind a side changes (a
     # shadow ending, a texture patch as bright as the yarn); the support test below keeps a bridged run honest.
-    runs = []
-    for gap in (GAP_ROWS, LONG_GAP_ROWS):
+    found = []  # per gap: (slope index, column, run length, run end) of every ridge
+    for which, gap in enumerate((GAP_ROWS, LONG_GAP_ROWS)):
         length, end = (a.reshape(n, w) for a in longest_runs(np.ascontiguousarray(_bridge(on_line, gap))))
         # Local maxima of the run length across each slope's columns: one side per ridge.
         ridge = ((length >= min_length) & (length >= np.roll(length, 1, axis=1))
                  & (length >= np.roll(length, -1, axis=1)))
-        runs.append((length, end, ridge))
-    for k, slope in enumerate(SLOPES):
-        for length, end, ridge in runs:
-            for x in np.flatnonzero(ridge[k]):
-                y1 = int(end[k, x])
-                found.append((int(length[k, x]), float(slope), float(x), y1 - int(length[k, x]) + 1, y1))
-    if not found:
+        k, x = np.nonzero(ridge)
+        found.append((k, x, np.full(len(k), which), length[k, x], end[k, x]))
+    k, x, g, length, end = (np.concatenate(parts) for parts in zip(*found, strict=True))
+    if len(k) == 0:
         return []
-    lengths = np.array([f[0] for f in found])
-    order = np.argsort(-lengths, kind="stable")  # longest first; as found among equally long ones
-    cand = np.array([f[1:] for f in found], np.float64)[order]
+    # The sides in the order a loop over slopes, then gaps, then columns finds them (one array pass, issue 11: the
+    # loop built thousands of tuples a box); then longest first, as found among equally long ones.
+    found_order = np.lexsort((x, g, k))
+    k, x, length, end = k[found_order], x[found_order], length[found_order], end[found_order]
+    order = np.argsort(-length, kind="stable")
+    cand = np.column_stack([SLOPES[k], x, end - length + 1, end]).astype(np.float64)[order]
     keep, support, x_mid = kept_sides(np.ascontiguousarray(wide), cand[:, 0].copy(), cand[:, 1].copy(),
                                       cand[:, 2].astype(np.int64), cand[:, 3].astype(np.int64), float(yc),
                                       int(min_length), int(max_sides))
