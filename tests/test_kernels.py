@@ -408,3 +408,18 @@ def test_distinct_pairs_are_the_pairwise_choice() -> None:
         boxes += boxes[: n // 10]  # repeats: a box always clashes with itself
         for nested in (True, False):
             assert _distinct(boxes, nested) == _pairwise_distinct(boxes, nested), (trial, nested)
+
+
+def test_row_strips_are_each_row_s_slices_stacked() -> None:
+    from app.core.vision.edges import _row_strips
+
+    rng = np.random.default_rng(5)
+    planes = [rng.uniform(0, 255, (40, 60)).astype(np.float32) for _ in range(3)]
+    rows = rng.integers(0, 40, 25)
+    lo = rng.integers(0, 50, 25)
+    hi = lo + rng.integers(0, 10, 25)
+    expected = np.concatenate([np.stack([p[y, a:b + 1] for p in planes], axis=1)
+                               for y, a, b in zip(rows, lo, hi, strict=True)])
+    got = _row_strips(planes, rows, lo, hi)
+    assert got.dtype == expected.dtype and got.shape == expected.shape
+    assert np.array_equal(got, expected)

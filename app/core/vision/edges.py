@@ -674,23 +674,33 @@ def _beside_is_background(planes: Sequence[NDArray[np.float32]], fit: SideFit, l
     rows = (gap >= GAP_MIN_PX + 2 * GAP_MARGIN_PX)
     if rows.sum() < 0.5 * len(fit.y):
         return False
-    gap_px, inside_px = [], []
-    for x, lx, y in zip(fit.x[rows], located_x[rows], fit.y[rows].astype(int), strict=True):
-        near_col, far_col = int(np.rint(x)) - inward * GAP_MARGIN_PX, int(np.rint(lx)) + inward * GAP_MARGIN_PX
-        lo, hi = sorted((near_col, far_col))
-        width = hi - lo
-        start = int(np.rint(x)) + inward * GAP_MARGIN_PX
-        ilo, ihi = sorted((start, start + inward * width))
-        if lo < 0 or ilo < 0 or hi >= planes[0].shape[1] or ihi >= planes[0].shape[1]:
-            continue
-        gap_px.append(np.stack([p[y, lo:hi + 1] for p in planes], axis=1))
-        inside_px.append(np.stack([p[y, ilo:ihi + 1] for p in planes], axis=1))
-    if len(gap_px) < 0.5 * len(fit.y):
+    # Per row: the gap between the two lines (lo .. hi), and a strip as wide just inside the side found.
+    x = np.rint(fit.x[rows]).astype(np.int64)
+    near_col, far_col = x - inward * GAP_MARGIN_PX, np.rint(located_x[rows]).astype(np.int64) + inward * GAP_MARGIN_PX
+    lo, hi = np.minimum(near_col, far_col), np.maximum(near_col, far_col)
+    start = x + inward * GAP_MARGIN_PX
+    ilo, ihi = np.minimum(start, start + inward * (hi - lo)), np.maximum(start, start + inward * (hi - lo))
+    width = planes[0].shape[1]
+    inside = (lo >= 0) & (ilo >= 0) & (hi < width) & (ihi < width)
+    if inside.sum() < 0.5 * len(fit.y):
         return False
-    g, i = np.concatenate(gap_px), np.concatenate(inside_px)
+    y = fit.y[rows].astype(np.int64)[inside]
+    g, i = _row_strips(planes, y, lo[inside], hi[inside]), _row_strips(planes, y, ilo[inside], ihi[inside])
     if float(np.linalg.norm(g.mean(axis=0) - i.mean(axis=0))) <= float(np.linalg.norm(i.std(axis=0))):
         return False
     return colour_step(planes, fit.x, fit.y) >= COMPLETED_MIN_STEP * colour_step(planes, located.x, located.y)
+
+
+def _row_strips(planes: Sequence[NDArray[np.float32]], rows: NDArray[np.int64], lo: NDArray[np.int64],
+                hi: NDArray[np.int64]) -> NDArray[np.float32]:
+    """(N, planes) the pixels of columns ``lo[k] .. hi[k]`` of each row ``rows[k]``, row after row, one column per
+    plane: what stacking each row's slices and concatenating them gives, gathered in one indexing per plane (issue
+    11: the slices were 40 % of the completed-side test's time)."""
+    counts = hi - lo + 1
+    first = np.repeat(np.cumsum(counts) - counts, counts)  # each pixel's row's first index in the result
+    cols = np.repeat(lo, counts) + (np.arange(int(counts.sum())) - first)
+    at = np.repeat(rows, counts)
+    return np.stack([p[at, cols] for p in planes], axis=1)
 
 
 def colour_step(planes: Sequence[NDArray[np.float32]], x: FloatArray, y: FloatArray) -> float:
