@@ -31,9 +31,6 @@ from app.core.vision.trial import (
 )
 from app.core.vocabulary import Flag
 
-FloatArray = NDArray[np.float64]
-
-
 # Side pairs measured at most in one ROI before it is reported as not measurable. In a patrol box that also
 # holds parts of neighbours, the pairs that span a neighbour's side, a post or the wall rank above the target
 # (their score grows with their size), and each fails only at the geometry (the eyes disagree, an implausible

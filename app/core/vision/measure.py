@@ -62,7 +62,6 @@ __all__ = [  # the measurement's public face: what the service, the worker, the 
     "to_gray_float",
 ]
 
-FloatArray = NDArray[np.float64]
 
 
 def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCalibration,
