@@ -63,7 +63,6 @@ __all__ = [  # the measurement's public face: what the service, the worker, the 
 ]
 
 
-
 def measure_stereo(left: NDArray[np.uint8], right: NDArray[np.uint8], calib: StereoCalibration,
                    rois: list[Roi] | None = None, options: MeasureOptions | None = None,
                    traces: list[Trace] | None = None) -> MeasureResult:
