@@ -382,7 +382,7 @@ def _distinct(boxes: list[tuple[int, int, int, int]], nested: bool) -> list[int]
     """Indices of the boxes kept, best first, where each box is dropped that overlaps a kept better one: with
     ``nested`` (inside an ROI) where each covers ``NEAR_DUPLICATE`` of the other, else where the kept one covers
     0.3 of it. The same choice as testing each box against the kept ones with ``_overlap_of`` (the same integer
-    arithmetic and one division), as one (n, n) matrix: a box's pairs run to the thousands in a window, and the
+    arithmetic and one division), as one (n, n) matrix: a window holds up to about 700 pairs, and the
     test pair by pair took half of ``locate_pairs``' time in a patrol box (issue 11)."""
     if not boxes:
         return []
