@@ -172,7 +172,8 @@ def _package(cand: Candidate, matches: list[Candidate], gray_l: Planes, gray_r: 
 
 
 def _package_flags(calib: StereoCalibration, pkg: _Package, shape: _ShapeResult, axis_fit: CircleFit,
-                   score: float, options: MeasureOptions) -> tuple[float, float, float, FloatArray, list[str]]:
+                   score: float, solver: str, options: MeasureOptions
+                   ) -> tuple[float, float, float, FloatArray, list[str]]:
     """Stage 2: the package's radius and sigma (the cone's where the package is no cylinder), its axis's
     distance and mid-height point (left camera frame) and the package's flags: (radius, sigma, distance, centre,
     flags)."""
@@ -184,7 +185,7 @@ def _package_flags(calib: StereoCalibration, pkg: _Package, shape: _ShapeResult,
         diff = shape.cone.radius_left_mm - shape.cone.radius_right_mm
     # Two estimates of the sides' systematic offsets: the one each side's own evidence predicts, and the one
     # the eyes' disagreement shows. They estimate one thing, so the larger counts, not both.
-    located = located_bias_mm(calib, pkg.sil_l, pkg.sil_r, methods.method(options.method).solver)
+    located = located_bias_mm(calib, pkg.sil_l, pkg.sil_r, solver)
     sigma = math.hypot(sigma, max(located, side_bias_mm(diff, pkg.solved.sigma_lr_mm)))
     # Geometry of the axis, in the left camera frame (rectified frame rotated back by R1^T).
     a_rect, p_rect = axis_fit.axis_dir, axis_fit.axis_point_mm  # a cone's: at the visible mid-height
@@ -254,7 +255,8 @@ def measure_candidate(cand: Candidate, right_cands: list[Candidate], gray_l: Pla
     # A cone's silhouette planes do not share the cylinder fit's axis; the core tube shares the cone's.
     axis_fit = pkg.solved.fit if shape.verdict.shape == Shape.CYLINDER else replace(
         pkg.solved.fit, axis_point_mm=shape.cone.axis_point_mm, axis_dir=shape.cone.axis_dir)
-    radius, sigma, distance, centre, flags = _package_flags(calib, pkg, shape, axis_fit, cand.score, options)
+    radius, sigma, distance, centre, flags = _package_flags(calib, pkg, shape, axis_fit, cand.score, chosen.solver,
+                                                          options)
     x, y, w, h = roi.as_list() if roi is not None else cand.package.bbox
 
     def reading(radius: float, sigma: float, core_radius: float | None, core_source: str | None

@@ -679,7 +679,8 @@ def _beside_is_background(planes: Sequence[NDArray[np.float32]], fit: SideFit, l
     near_col, far_col = x - inward * GAP_MARGIN_PX, np.rint(located_x[rows]).astype(np.int64) + inward * GAP_MARGIN_PX
     lo, hi = np.minimum(near_col, far_col), np.maximum(near_col, far_col)
     start = x + inward * GAP_MARGIN_PX
-    ilo, ihi = np.minimum(start, start + inward * (hi - lo)), np.maximum(start, start + inward * (hi - lo))
+    end = start + inward * (hi - lo)
+    ilo, ihi = np.minimum(start, end), np.maximum(start, end)
     width = planes[0].shape[1]
     inside = (lo >= 0) & (ilo >= 0) & (hi < width) & (ihi < width)
     if inside.sum() < 0.5 * len(fit.y):
