@@ -202,13 +202,12 @@ def _package_end(steps: NDArray[np.bool_], x0: int, cols: FloatArray) -> int | N
     return int(starts[0] + lengths[0]) if lengths[0] > 0 else None
 
 
-def _end_allowance(rows: NDArray[np.int64], end: int, package_line: FloatArray, eye: Eye, package_radius_mm: float,
-                   focal_px: float) -> int:
+def _end_allowance(rows: NDArray[np.int64], end: int, package_line: FloatArray, uv: FloatArray, eye: Eye,
+                   package_radius_mm: float, focal_px: float) -> int:
     """How far into a stub's rows the tube's run may start, the package's lines ending at index ``end``: that
     end, plus the half-height of the end face's ellipse there (the tube comes out of the end face's middle, seen
     up to that much beyond the package's lines), plus ``SETTLE_ROWS``. ``package_line``: its two generator lines
-    (2, n, 3), left camera frame."""
-    uv = eye.project(package_line.reshape(-1, 3)).reshape(2, -1, 2)
+    (2, n, 3), left camera frame; ``uv``: the same in ``eye``'s raw pixels (2, n, 2)."""
     # The point of the package's line at its end row: the end face's ellipse there has a half-height of
     # R |cos(ray, axis)| f / |ray| (the circle seen tilted by the ray's angle to the end face).
     row = float(rows[min(end, len(rows) - 1)])
@@ -230,12 +229,13 @@ def _rows_needed(end: int, inset: int, height: int) -> int:
 
 
 def _stub(planes: Sequence[NDArray[np.float32]], first: int, outwards: int, limit: int, inset: int, height: int,
-          band: tuple[int, int], package_line: FloatArray, eye: Eye, other_end: int | None = None
+          band: tuple[int, int], package_uv: FloatArray, other_end: int | None = None
           ) -> tuple[NDArray[np.int64], int, NDArray[np.bool_], int | None] | None:
     """One stub's search: rows from ``first`` (``inset`` rows inside the box's edge) ``outwards`` (-1 up, +1 down)
     to ``STUB_REACH`` of the box's ``height`` beyond its edge, not past ``limit``, over columns ``band`` (x0, x1).
-    Returns (rows, x0, step map, the index where the package's own lines (``package_line``, (2, n, 3)) end, or
-    None where they hold nothing); None where fewer than MIN_RUN_ROWS rows fit.
+    Returns (rows, x0, step map, the index where the package's own lines (``package_uv``: its two generator lines
+    in the eye's raw pixels, (2, n, 2)) end, or None where they hold nothing); None where fewer than MIN_RUN_ROWS
+    rows fit.
 
     The rows reach beyond the package's end where it lies further out than the box's edge: a side pair's box may
     span only the package's middle rows (foreign c000 in the whole frame: 277 of its 640), and its tube then lasted
@@ -254,9 +254,8 @@ def _stub(planes: Sequence[NDArray[np.float32]], first: int, outwards: int, limi
     rows = rows_of(count)
     if len(rows) < MIN_RUN_ROWS:
         return None
-    uv = eye.project(package_line.reshape(-1, 3)).reshape(2, -1, 2)
     steps = steps_of(rows)
-    end = _package_end(steps, band[0], _columns_of(uv, rows))
+    end = _package_end(steps, band[0], _columns_of(package_uv, rows))
     for _ in range(EXTENSIONS):
         known = max((v for v in (end, other_end) if v is not None), default=None)
         if known is None or len(rows) < count:  # (fewer rows than asked for: the image's edge is reached)
@@ -267,7 +266,7 @@ def _stub(planes: Sequence[NDArray[np.float32]], first: int, outwards: int, limi
         count = needed
         rows = rows_of(count)
         steps = steps_of(rows)
-        end = _package_end(steps, band[0], _columns_of(uv, rows))
+        end = _package_end(steps, band[0], _columns_of(package_uv, rows))
     return rows, band[0], steps, end
 
 
@@ -287,6 +286,8 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
     # how far into the rows the tube's run may start.
     package_lines = {e: _generators(axis_point_mm, axis_dir, np.array([package_radius_mm]), eyes[e].centre_mm,
                                     half, 64)[0][0] for e in (0, 1)}
+    # ... and in each eye's raw pixels, projected once: every stub and its end allowance read them.
+    package_uv = {e: eyes[e].project(package_lines[e].reshape(-1, 3)).reshape(2, -1, 2) for e in (0, 1)}
 
     def search(e: int, end: int, other_end: int | None = None
                ) -> tuple[NDArray[np.int64], int, NDArray[np.bool_], int | None] | None:
@@ -295,7 +296,7 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
         inset = int(INSET * h)
         first, outwards, limit = (y + inset, -1, 1) if end == 0 else (y + h - inset, 1, img_h - 1)
         return _stub(planes[e], first, outwards, limit, inset, h, (max(x - 16, 1), min(x + w + 16, img_w - 1)),
-                     package_lines[e], eyes[e], other_end)
+                     package_uv[e], other_end)
 
     found = [(e, end, *stub, int(START_WITHIN * packages[e][3]) + SETTLE_ROWS)
              for e in (0, 1) for end in (0, 1) if (stub := search(e, end)) is not None]
@@ -318,7 +319,7 @@ def find_core_tube(planes: tuple[Sequence[NDArray[np.float32]], Sequence[NDArray
                 and _rows_needed(package_end, int(INSET * h), h) > len(rows)):  # ... than this eye's rows reach
             rows, x0, steps, _ = search(e, end, package_end) or (rows, x0, steps, None)
         at_end = box_allowance if package_end is None else _end_allowance(
-            rows, package_end, package_lines[e], eyes[e], package_radius_mm, calib.rect.focal_px)
+            rows, package_end, package_lines[e], package_uv[e], eyes[e], package_radius_mm, calib.rect.focal_px)
         stubs.append((e, end, rows, x0, steps, (at_end, max(at_end, box_allowance))))
     search_end = {(e, end): int(rows[-1]) for e, end, rows, *_ in stubs}  # each stub's outermost row searched
     Picked = list[tuple[int, NDArray[np.int64], FloatArray, FloatArray]]
