@@ -78,8 +78,8 @@ def test_shape_rules() -> None:
     assert classify(cone(0.5), 0.2, 1.0).shape == "cylinder"  # within 4 sigma of zero
     assert classify(cone(3.0), 0.02, 1.0).shape == "cone"
     assert classify(cone(-6.0), 0.02, 1.0).shape == "cone"  # narrowing downwards
-    bent = classify(cone(3.0), 0.02, 1.0, bend_px=rules.max_bend_px + 0.1)
-    assert bent.shape == "unknown" and "bends" in bent.reason
+    bent = classify(cone(3.0), 0.02, 1.0, bend_px=rules.max_bend_px + 0.1, bent_side="the right eye's left side")
+    assert bent.shape == "unknown" and bent.reason.startswith("the right eye's left side bends by 0.9 px")
     assert classify(cone(0.0), 0.02, rules.max_profile_px + 1).shape == "unknown"
     assert classify(cone(3.0, angle_res=0.01), 0.02, 1.0).shape == "unknown"
     assert classify(cone(3.0, res_mm=2.0), 0.02, 1.0).shape == "unknown"

@@ -251,7 +251,7 @@ def measure_candidate(cand: Candidate, right_cands: list[Candidate], gray_l: Pla
     other, sil_l = pkg.other, pkg.sil_l
     if trace is not None:
         _trace_package(trace, calib, sil_l, pkg.sil_r, other, pkg.solved.fit)
-    shape = _shape(calib, sil_l, pkg.sil_r, pkg.solved, cand.package, pkg.bends.worst(pkg.picks))
+    shape = _shape(calib, sil_l, pkg.sil_r, pkg.solved, cand.package, *pkg.bends.worst(pkg.picks))
     # A cone's silhouette planes do not share the cylinder fit's axis; the core tube shares the cone's.
     axis_fit = pkg.solved.fit if shape.verdict.shape == Shape.CYLINDER else replace(
         pkg.solved.fit, axis_point_mm=shape.cone.axis_point_mm, axis_dir=shape.cone.axis_dir)
@@ -320,9 +320,9 @@ class _ShapeResult:
 
 
 def _shape(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, pkg: Solved, package: Region,
-           bend: float) -> _ShapeResult:
+           bend: float, bent_side: str) -> _ShapeResult:
     """Cylinder, cone or neither, from the four silhouette planes and the straightness of the outline
-    (``bend``: the worst side's, ``SideBends``)."""
+    (``bend``: the worst side's, ``bent_side``, ``SideBends.worst``)."""
     rect = calib.rect
     edges = [sil_l.left, sil_l.right, sil_r.left, sil_r.right]
     ref_y = 0.5 * (sil_l.left.y_ref + sil_l.right.y_ref)
@@ -332,7 +332,7 @@ def _shape(calib: StereoCalibration, sil_l: Silhouette, sil_r: Silhouette, pkg: 
     mid = 0.5 * (s_top + s_bottom)
     # Again with the reference at mid-height, so that the propagated sigma is that of the radius there.
     cone, cov = fit_cone_with_covariance(rect.P1, rect.P2, edges, ref_y, first.moved_to(mid).axis_point_mm)
-    verdict = classify(cone, math.sqrt(max(cov[0, 0], 0.0)), profile_px(package), bend)
+    verdict = classify(cone, math.sqrt(max(cov[0, 0], 0.0)), profile_px(package), bend, bent_side=bent_side)
     return _ShapeResult(verdict, cone, math.sqrt(max(cov[1, 1], 0.0)), s_top - mid, s_bottom - mid)
 
 

@@ -140,14 +140,14 @@ class ShapeVerdict:
 
 
 def classify(cone: ConeFit, sigma_half_angle_deg: float, profile_px: float, bend_px: float = 0.0,
-             rules: ShapeRules = ShapeRules()) -> ShapeVerdict:
+             rules: ShapeRules = ShapeRules(), bent_side: str = "a silhouette") -> ShapeVerdict:
     """Cylinder, cone or unknown, from the cone fit, its half-angle uncertainty and the straightness of
     the silhouettes: ``profile_px``, the worst RMS distance of the coarse outline's sides from straight
     lines over the whole visible package, and ``bend_px``, the worst disagreement of a side's upper and
-    lower halves at full resolution (``edges.bend_px``)."""
+    lower halves at full resolution (``edges.bend_px``), of the side ``bent_side`` names."""
     if bend_px > rules.max_bend_px:
         return ShapeVerdict(Shape.UNKNOWN, bend_px,
-                            f"a silhouette bends by {bend_px:.1f} px (step, bulge or something in front)")
+                            f"{bent_side} bends by {bend_px:.1f} px (step, bulge or something in front)")
     if profile_px > rules.max_profile_px:
         return ShapeVerdict(Shape.UNKNOWN, profile_px,
                             f"outline not straight: {profile_px:.1f} px off a line (step, bulge or occlusion)")

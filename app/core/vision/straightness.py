@@ -27,6 +27,7 @@ Picks = tuple[tuple[int, int], tuple[int, int]]  # per eye, the left and the rig
 
 
 STRAIGHTNESS_SEARCH_PX = 30  # how far from the fitted line a side's rows are searched for their own edge
+STRONGEST_ROWS = 0.75  # the share of rows a side made of each row's strongest edge must cover
 
 
 def line_in_raw(line: EdgeLine, rows: NDArray[np.int64], eye: Eye) -> FloatArray:
@@ -46,14 +47,74 @@ def probe_rows(package: Region) -> NDArray[np.int64] | None:
 
 
 def plane_bend_px(gray: Planes, plane: NDArray[np.float32], rows: NDArray[np.int64], side: str, line: EdgeLine,
-                  eye: Eye) -> float:
+                  eye: Eye, limit: float = float("inf")) -> float:
     """One side's bend on grey and on the plane it was aimed on where that is another (``edges``: where the
     wall differs from the yarn in hue, grey shows the yarn's texture more clearly than the silhouette, and
     a colour plane's 4:2:0 chroma can bend by a pixel where the wall's colour changes). A real step or
-    bulge shows on every plane that shows the side: the straighter counts."""
+    bulge shows on every plane that shows the side: the straighter counts.
+
+    Where both bend beyond ``limit``, the side is probed once more on every plane, taking on each row the
+    plane whose edge there is the strongest (``_strongest_per_row``): a coloured object touching the side
+    from behind (a yellow board beside a white package, as grey nearly as bright as the yarn) hides the
+    silhouette in grey on its rows, where the probe takes texture a pixel inside, while the blue plane shows
+    the silhouette strongly on those rows and weakly on the others (``bench.conditions`` seed 504: grey
+    1.35 px, green 1.60, this 0.31). Only beyond the limit, so that a straight side costs no more probes and
+    its bend is the same number. ``SideBends`` asks for it only for the shape rule's verdict on the sides
+    chosen, never while choosing them: a side made of each row's strongest edge is a looser test, and
+    among a side's alternatives it passed a line 2.4 px outside the one the strict probe keeps, which
+    then stood as the outermost straight one (foreign sample c005 in its box grown by 15 %: +1.58 mm
+    where the strict probe keeps +0.25 mm)."""
     guess = line_in_raw(line, rows, eye)
     planes = [gray[0]] + ([plane] if plane is not gray[0] else [])
-    return min(side_bend_px(p, rows, guess, side, line, eye) for p in planes)
+    bend = min(side_bend_px(p, rows, guess, side, line, eye) for p in planes)
+    if bend <= limit:
+        return bend
+    return min(bend, _strongest_per_row(gray, rows, guess, side, line, eye))
+
+
+def _side_points(plane: NDArray[np.float32], rows: NDArray[np.int64], guess: FloatArray, side: str,
+                 line: EdgeLine) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """x, y, |contrast| (N,) of the edges near the line on one plane that have the silhouette's polarity and
+    about its contrast. A package edge has both; a background edge that won a row where the silhouette is
+    faint has neither as a rule, and is not evidence of a step."""
+    found = find_edge_points(plane, rows, guess, side, refine_px=STRAIGHTNESS_SEARCH_PX,
+                             offsets=wide_offsets(line.step_width_px))
+    if len(found.x) < 20:
+        return found.x[:0], found.y[:0], found.contrast[:0]
+    on_line = np.abs(found.x - np.interp(found.y, rows.astype(float), guess)) < 1.0
+    typical = median(found.contrast[on_line]) if on_line.sum() >= 10 else median(found.contrast)
+    alike = (np.sign(found.contrast) == np.sign(typical)) & (np.abs(found.contrast) >= 0.5 * abs(typical))
+    return found.x[alike], found.y[alike], np.abs(found.contrast[alike])
+
+
+def side_bend_px(plane: NDArray[np.float32], rows: NDArray[np.int64], guess: FloatArray, side: str, line: EdgeLine,
+                 eye: Eye) -> float:
+    """``SideBends.bend`` of one side on one plane: inf where most rows show no edge of the silhouette near
+    the line."""
+    x, y, _ = _side_points(plane, rows, guess, side, line)
+    if len(x) < 20:
+        return float("inf")
+    rx, ry = eye.rectify(x, y)
+    return bend_px(rx, ry, line)
+
+
+def _strongest_per_row(gray: Planes, rows: NDArray[np.int64], guess: FloatArray, side: str, line: EdgeLine,
+                       eye: Eye) -> float:
+    """The bend of the side made of each row's strongest edge over all planes (grey and each colour, in the
+    same grey levels); inf where that shows the side on fewer than ``STRONGEST_ROWS`` of the rows, since a
+    side that shows on only part of them could miss a step's rows."""
+    best_x = np.full(len(rows), np.nan)
+    best_c = np.zeros(len(rows))
+    for plane in gray:
+        x, y, contrast = _side_points(plane, rows, guess, side, line)
+        k = np.searchsorted(rows, np.round(y).astype(np.int64))
+        stronger = contrast > best_c[k]
+        best_x[k[stronger]], best_c[k[stronger]] = x[stronger], contrast[stronger]
+    shown = ~np.isnan(best_x)
+    if shown.sum() < max(20, STRONGEST_ROWS * len(rows)):
+        return float("inf")
+    rx, ry = eye.rectify(best_x[shown], rows[shown].astype(float))
+    return bend_px(rx, ry, line)
 
 
 class SideBends:
@@ -73,11 +134,12 @@ class SideBends:
         self._eyes = calib.eyes()
         self._packages, self._grays, self._sils = packages, grays, sils
         self._limit = ShapeRules().max_bend_px
-        self._cache: dict[tuple[int, int, int], float] = {}
+        self._cache: dict[tuple[int, int, int, bool], float] = {}
 
-    def bend(self, eye: int, side: int, alt: int) -> float:
-        """Side ``side`` (0 left) of eye ``eye`` (0 left) as its alternative ``alt`` (0: the located one)."""
-        key = (eye, side, alt)
+    def bend(self, eye: int, side: int, alt: int, every_plane: bool = False) -> float:
+        """Side ``side`` (0 left) of eye ``eye`` (0 left) as its alternative ``alt`` (0: the located one);
+        ``every_plane``: where it bends beyond the limit, probed again on every plane (``plane_bend_px``)."""
+        key = (eye, side, alt, every_plane)
         if key not in self._cache:
             rows = probe_rows(self._packages[eye])
             sil, gray = self._sils[eye], self._grays[eye]
@@ -88,34 +150,19 @@ class SideBends:
                     line, plane = (sil.left, sil.right)[side], (sil.planes or (gray[0],) * 2)[side]
                 else:
                     line, plane = sil.alternatives[side][alt].line, sil.alternatives[side][alt].plane
-                self._cache[key] = plane_bend_px(gray, plane, rows, ("left", "right")[side], line, self._eyes[eye])
+                self._cache[key] = plane_bend_px(gray, plane, rows, ("left", "right")[side], line, self._eyes[eye],
+                                                 self._limit if every_plane else float("inf"))
         return self._cache[key]
 
     def straight(self, eye: int, side: int, alt: int) -> bool:
         """Whether that side is within the shape rules' bend limit."""
         return self.bend(eye, side, alt) <= self._limit
 
-    def worst(self, picks: Picks) -> float:
-        """The largest bend of the four sides chosen (per eye: left and right alternative)."""
-        return max(self.bend(e, k, picks[e][k]) for e in (0, 1) for k in (0, 1))
-
-
-def side_bend_px(plane: NDArray[np.float32], rows: NDArray[np.int64], guess: FloatArray, side: str, line: EdgeLine,
-                 eye: Eye) -> float:
-    """``SideBends.bend`` of one side on one plane: inf where most rows show no edge near the line."""
-    found = find_edge_points(plane, rows, guess, side, refine_px=STRAIGHTNESS_SEARCH_PX,
-                             offsets=wide_offsets(line.step_width_px))
-    if len(found.x) < 20:
-        return float("inf")  # most rows show no edge near the line: not a clean silhouette
-    # A package edge has the silhouette's polarity and about its contrast; a background edge that
-    # won a row where the silhouette is faint has neither as a rule, and is not evidence of a step.
-    on_line = np.abs(found.x - np.interp(found.y, rows.astype(float), guess)) < 1.0
-    typical = median(found.contrast[on_line]) if on_line.sum() >= 10 else median(found.contrast)
-    alike = (np.sign(found.contrast) == np.sign(typical)) & (np.abs(found.contrast) >= 0.5 * abs(typical))
-    if alike.sum() < 20:
-        return float("inf")
-    rx, ry = eye.rectify(found.x[alike], found.y[alike])
-    return bend_px(rx, ry, line)
+    def worst(self, picks: Picks) -> tuple[float, str]:
+        """The largest bend of the four sides chosen (per eye: left and right alternative), each probed on
+        every plane where it bends beyond the limit, and which side that is ("the right eye's left side")."""
+        bend, eye, side = max((self.bend(e, k, picks[e][k], every_plane=True), e, k) for e in (0, 1) for k in (0, 1))
+        return bend, f"the {('left', 'right')[eye]} eye's {('left', 'right')[side]} side"
 
 
 def profile_px(package: Region, parts: int = 4) -> float:
