@@ -8,6 +8,7 @@ last bit) on random profiles, steps and candidate sets.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from app.core.vision.kernels import level_crossings, ransac_votes, row_profiles
 from app.core.vision.tone import linear_light
@@ -150,7 +151,7 @@ def test_warm_up_compiles_the_signatures_the_edge_search_uses() -> None:
     locate_pairs(pattern)
     for kernel in (kernels.row_profiles, kernels.ransac_votes, kernels.level_crossings, kernels._median,
                    kernels.end_tables, kernels.end_closures, kernels.kept_sides, kernels.longest_runs,
-                   kernels.sheared_side_by_side):
+                   kernels.sheared_side_by_side, kernels.bridged_runs):
         assert len(kernel.signatures) == 1, (kernel, kernel.signatures)
 
 
@@ -281,6 +282,42 @@ def test_longest_runs_are_the_numpy_runs() -> None:
     got, want = longest_runs(filled), _numpy_longest_runs(filled)
     assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
     assert got[1][2] == 4 and got[0][0] == 0 and got[0][1] == 150 and len(set(got[0].tolist())) > 20
+
+
+def _numpy_bridged_runs(hits: np.ndarray, start_within: int | None, gap: int) -> tuple[np.ndarray, np.ndarray]:
+    """``core_tube._longest_runs`` before issue 11's kernel: the gaps bridged by two accumulations, the runs'
+    starts and ends found by shifted copies."""
+    r, n = hits.shape
+    idx = np.broadcast_to(np.arange(n), (r, n))
+    before = np.maximum.accumulate(np.where(hits, idx, -n - gap - 2), axis=1)
+    after = np.minimum.accumulate(np.where(hits, idx, 2 * n + gap + 2)[:, ::-1], axis=1)[:, ::-1]
+    filled = hits | (after - before <= gap + 1)
+    begins = filled & ~np.pad(filled, ((0, 0), (1, 0)))[:, :-1]
+    ends = filled & ~np.pad(filled, ((0, 0), (0, 1)))[:, 1:]
+    start_of = np.maximum.accumulate(np.where(begins, idx, 0), axis=1)
+    length = np.where(ends, idx - start_of + 1, 0)
+    if start_within is not None:
+        length = np.where(start_of <= start_within, length, 0)
+    at = np.argmax(length, axis=1)
+    longest = length[np.arange(r), at]
+    return np.where(longest > 0, start_of[np.arange(r), at], 0), longest
+
+
+@pytest.mark.parametrize("start_within", [None, 0, 3, 40])
+def test_bridged_runs_are_the_numpy_runs(start_within: int | None) -> None:
+    """Random rows of every density (runs, gaps of every length, ties), an empty and a full row."""
+    from app.core.vision.core_tube import GAP_ROWS, _longest_runs
+
+    rng = np.random.default_rng(17)
+    hits = rng.random((400, 180)) < np.linspace(0.0, 1.0, 400)[:, None] ** 0.5
+    hits[0] = False
+    hits[1] = True
+    hits[2] = [i % 12 < 5 for i in range(180)]  # equally long runs, gaps of 7 not bridged: the first counts
+    got, want = _longest_runs(hits, start_within), _numpy_bridged_runs(hits, start_within, GAP_ROWS)
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+    assert len(set(got[1].tolist())) > 20 and int(got[1][0]) == 0
+    if start_within is None:
+        assert (int(got[0][1]), int(got[1][1])) == (0, 180) and (int(got[0][2]), int(got[1][2])) == (0, 5)
 
 
 def test_end_closures_of_many_pairs_are_the_numpy_curve_search() -> None:

@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 
 from app.core.vision.camera import Eye, StereoCalibration
 from app.core.vision.edges import Silhouette, measure_silhouette
-from app.core.vision.kernels import curve_columns, row_profiles
+from app.core.vision.kernels import bridged_runs, curve_columns, row_profiles
 
 FloatArray = NDArray[np.float64]
 
@@ -172,22 +172,11 @@ def _longest_runs(hits: NDArray[np.bool_], start_within: int | None = None
                   ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Per row of ``hits`` (R, N): (start, length) of its longest run of hits, gaps of up to GAP_ROWS bridged,
     among the runs that start within ``start_within`` columns of index 0 (any, where None); (0, 0) where
-    there is none; the first of equally long runs. (R,) starts and (R,) lengths."""
-    r, n = hits.shape
-    idx = np.broadcast_to(np.arange(n), (r, n))
-    # A miss is bridged where the hits before and after it lie at most GAP_ROWS + 1 apart.
-    before = np.maximum.accumulate(np.where(hits, idx, -n - GAP_ROWS - 2), axis=1)
-    after = np.minimum.accumulate(np.where(hits, idx, 2 * n + GAP_ROWS + 2)[:, ::-1], axis=1)[:, ::-1]
-    filled = hits | (after - before <= GAP_ROWS + 1)
-    begins = filled & ~np.pad(filled, ((0, 0), (1, 0)))[:, :-1]
-    ends = filled & ~np.pad(filled, ((0, 0), (0, 1)))[:, 1:]
-    start_of = np.maximum.accumulate(np.where(begins, idx, 0), axis=1)
-    length = np.where(ends, idx - start_of + 1, 0)
-    if start_within is not None:
-        length = np.where(start_of <= start_within, length, 0)
-    at = np.argmax(length, axis=1)  # the first of equally long runs
-    longest = length[np.arange(r), at]
-    return np.where(longest > 0, start_of[np.arange(r), at], 0), longest
+    there is none; the first of equally long runs. (R,) starts and (R,) lengths (compiled:
+    ``kernels.bridged_runs``)."""
+    n = hits.shape[1]
+    return bridged_runs(np.ascontiguousarray(hits, np.bool_), n if start_within is None else int(start_within),
+                        GAP_ROWS)
 
 
 def _package_end(steps: NDArray[np.bool_], x0: int, cols: FloatArray) -> int | None:

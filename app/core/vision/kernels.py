@@ -17,7 +17,8 @@ asks for about 250 of them (line fits, RANSAC thresholds, straightness probes). 
 (the end-face curve search, thousands per box, on a map's ``end_tables``), ``kept_sides`` (the choice among a map's
 candidate lines, with the near-coincidence test against every side kept), ``sheared_side_by_side`` and
 ``longest_runs`` (every slope's sheared map side by side, and per column the longest run of rows on the line:
-numpy needed a gather and five passes over a (rows, 41 x columns) array for them).
+numpy needed a gather and five passes over a (rows, 41 x columns) array for them). For the core tube:
+``curve_columns`` (its candidate lines on each stub row) and ``bridged_runs`` (each line's longest run of steps).
 
 Each computes exactly what the numpy code it replaced did, in the same order of operations (the tests
 compare them on random input). The first call on a machine compiles them (5-7 s in all; ``warm_up``, and
@@ -354,6 +355,40 @@ def longest_runs(filled: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[
 
 
 @njit(cache=True)
+def bridged_runs(hits: NDArray[np.bool_], start_within: int, gap: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Per row of ``hits`` (R, N): (start, length) of its longest run of hits, misses bridged where the hits either
+    side lie at most ``gap`` + 1 apart, among the runs that start at or before ``start_within``; the first of
+    equally long runs; (0, 0) where there is none (``core_tube._longest_runs``, which scores every candidate
+    radius of the core tube: numpy needed two accumulations and six passes over the (R, N) array)."""
+    r, n = hits.shape
+    starts = np.zeros(r, np.int64)
+    lengths = np.zeros(r, np.int64)
+    after = np.empty(n, np.int64)
+    for k in range(r):
+        nxt = 2 * n + gap + 2  # no hit after: never bridged
+        for i in range(n - 1, -1, -1):
+            if hits[k, i]:
+                nxt = i
+            after[i] = nxt
+        before = -n - gap - 2  # no hit before: never bridged
+        run_start = -1
+        for i in range(n + 1):
+            filled = False
+            if i < n:
+                if hits[k, i]:
+                    before = i
+                filled = hits[k, i] or after[i] - before <= gap + 1
+            if filled:
+                if run_start < 0:
+                    run_start = i
+            elif run_start >= 0:  # a run ended at i - 1
+                if run_start <= start_within and i - run_start > lengths[k]:
+                    starts[k], lengths[k] = run_start, i - run_start
+                run_start = -1
+    return starts, lengths
+
+
+@njit(cache=True)
 def sheared_side_by_side(image: NDArray[np.float32], shift: NDArray[np.int64]) -> NDArray[np.float32]:
     """(H, S x W): for each of S shears (``shift``: (S, H) columns per row), ``image`` (H, W) with row y moved left
     by ``shift[s, y]``, 0 where that reaches past the image; shear s in columns s W .. (s + 1) W - 1."""
@@ -419,6 +454,7 @@ def warm_up_edges() -> None:
     ransac_votes(np.zeros(4), np.arange(4.0), idx, idx[:2], idx[2:], 4, 2.0)
     median(np.arange(5.0))
     curve_columns(np.zeros((1, 4)), np.zeros((1, 4)), np.arange(3.0))
+    bridged_runs(np.zeros((2, 4), np.bool_), 4, 3)
 
 
 def warm_up_side_pairs() -> None:
