@@ -1,10 +1,11 @@
 """The measurement under the conditions of issue 10's harder set, on the project's own renderer.
 
     .venv/bin/python -m bench.conditions [--seeds 6] [--first-seed 300] [--out bench/out/conditions.json]
+                                         [--only CONDITION ...]
 
 The hidden harder set holds motion blur, unequal exposure of the two eyes, low light, near-uniform yarn, bobbins
 near and far, backlight, three or four stacked, and more. This renders each of them (``synth.Imaging``'s
-``motion_blur_px``, ``exposure``, ``sharpen``; the scene's yarn, wall, light, distance and stack) on the same
+``motion_blur_px``, ``exposure``, ``sharpen``; the scene's yarn, wall, light, sheen, distance and stack) on the same
 ``bench_scene`` draws, lab and workshop alternating, and
 measures every render once in its target's patrol box with the true calibration, so that what a condition costs
 shows against the plain renders of the same scenes. It is not the harder set: it says which conditions break
@@ -89,6 +90,11 @@ CONDITIONS: dict[str, Change] = {
     "near (430 mm)": lambda s, i: (_at_distance(s, 430.0), i),
     "far (950 mm)": lambda s, i: (_at_distance(s, 950.0), i),
     "three stacked": lambda s, i: (_stacked(s), i),
+    # Added 2026-12-24 (stop 34): specular sheen, which the renderer did not draw before (``Scene.specular``).
+    "specular sheen": lambda s, i: (replace(s, specular=0.5), i),
+    "sheen, light from behind right": lambda s, i: (replace(s, specular=0.6, light_dir=(0.9, -0.2, 0.4)), i),
+    "sheen on dark yarn": lambda s, i: (_yarn(replace(s, specular=0.5, shininess=60.0), yarn_rgb=(0.22, 0.26, 0.45)),
+                                        i),
 }
 
 
@@ -102,13 +108,15 @@ def draws(seeds: int, first: int) -> list[tuple[int, str, float, float]]:
     return out
 
 
-def run(seeds: int, first: int) -> dict[str, Any]:
+def run(seeds: int, first: int, only: list[str] | None = None) -> dict[str, Any]:
     cv2.setNumThreads(1)
     cal = hbvcam_truth()
     rows: list[dict[str, Any]] = []
     for seed, kind, radius, distance in draws(seeds, first):
         base_scene, base_imaging = bench_scene(kind, radius, distance, seed)
         for name, change in CONDITIONS.items():
+            if only is not None and name not in only:
+                continue
             scene, imaging = change(base_scene, base_imaging)
             roi = Roi(*bobbin_roi(scene.bobbins[0], cal))  # the changed scene's: a move changes the box
             render = render_stereo(cal, scene, imaging)
@@ -126,7 +134,7 @@ def run(seeds: int, first: int) -> dict[str, Any]:
             rows.append(row)
     return {"date": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()}, {os.cpu_count()} cores",
             "rows": rows, "summary": {name: summary([r for r in rows if r["condition"] == name])
-                                      for name in CONDITIONS}}
+                                      for name in CONDITIONS if only is None or name in only}}
 
 
 def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -161,10 +169,15 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=6, help="scenes, each rendered once per condition")
     parser.add_argument("--first-seed", type=int, default=300)
     parser.add_argument("--out", type=Path, default=Path("bench/out/conditions.json"))
+    parser.add_argument("--only", action="append", default=None, metavar="CONDITION",
+                        help="run only this condition (repeatable); the names are the table's")
     args = parser.parse_args()
     if args.seeds < 1:
         parser.error("--seeds must be at least 1")
-    result = run(args.seeds, args.first_seed)
+    unknown = sorted(set(args.only or []) - set(CONDITIONS))
+    if unknown:
+        parser.error(f"unknown condition(s) {unknown}; known: {sorted(CONDITIONS)}")
+    result = run(args.seeds, args.first_seed, args.only)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1))
     print(table(result))

@@ -56,3 +56,28 @@ def test_sharpening_overshoots_on_both_sides_of_the_step() -> None:
     assert sharp[STEP_COLUMN] > plain[STEP_COLUMN] + 10  # the bright side's halo
     assert sharp[STEP_COLUMN - 1] < plain[STEP_COLUMN - 1] - 10  # the dark side's
     assert sharp[5] == plain[5] and sharp[-5] == plain[-5]  # far from the step, nothing
+
+
+def test_sheen_is_a_white_highlight_on_the_yarn_alone_and_off_by_default() -> None:
+    """A package lit from the camera: the highlight stands where the surface faces the light and the eye (the
+    package's middle column), and nothing else of the render changes; ``specular=0`` renders as before, bit for bit."""
+    from dataclasses import replace
+
+    from app.simulation.synth import Bobbin, Scene, hbvcam_truth, render_stereo
+
+    cal = hbvcam_truth()
+    bobbin = Bobbin((0.0, 0.0, 600.0), 60.0, 120.0, 20.0, 180.0, yarn_rgb=(0.3, 0.35, 0.5), texture_contrast=0.0)
+    scene = Scene(bobbins=[bobbin], light_dir=(0.0, 0.0, -1.0), seed=1)
+    imaging = Imaging(supersample=1, blur_sigma_px=0.0, noise_sigma=0.0, jpeg_quality=None)
+    plain = render_stereo(cal, scene, imaging).left.astype(int)
+    assert np.array_equal(plain, render_stereo(cal, replace(scene, specular=0.0), imaging).left.astype(int))
+    shiny = render_stereo(cal, replace(scene, specular=0.4, shininess=30.0), imaging).left.astype(int)
+    eye = cal.rectified().eye("left")  # its projection is into the raw image
+    (u_mid, v_mid), (u_limb, _), (u_core, v_core) = eye.project(
+        np.array([[0.0, 0.0, 540.0], [-58.0, 0.0, 584.5], [0.0, -75.0, 580.0]])).round().astype(int)
+    # White, added in linear light: every channel 0.4 brighter there (measured 0.395-0.403), n . h = 1.
+    added = linear_light(shiny[v_mid, u_mid].astype(float)) - linear_light(plain[v_mid, u_mid].astype(float))
+    assert np.allclose(added, 0.4, atol=0.01)
+    assert np.abs(shiny[v_mid, u_limb] - plain[v_mid, u_limb]).max() <= 2  # 75 deg round the package: none
+    assert np.array_equal(shiny[v_core, u_core], plain[v_core, u_core])  # the core tube
+    assert np.array_equal(shiny[:, :200], plain[:, :200])  # the wall

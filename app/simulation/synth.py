@@ -183,6 +183,11 @@ class Scene:
     uneven_light: float = 0.0  # amplitude of a smooth multiplicative light field across the image
     background_rgb: tuple[float, float, float] = (0.45, 0.47, 0.50)
     seed: int = 0
+    # Sheen on the yarn (issue 10's harder set): a Blinn-Phong highlight, white, added in linear light on the
+    # package's side and end faces: specular * max(n . h, 0) ** shininess, h halfway between the light and the
+    # view. 0 (the default) renders as before, bit for bit.
+    specular: float = 0.0
+    shininess: float = 30.0
 
 
 @dataclass(frozen=True)
@@ -399,6 +404,12 @@ def _colour(scene: Scene, tex: tuple[NDArray[np.float32], float, float], eye: _E
     hit = np.isfinite(hits.t)
     lam = np.clip(hits.normal[hit] @ light, 0.0, None)
     col[hit] = hits.rgb[hit] * (scene.ambient + scene.diffuse * lam)[:, None]
+    if scene.specular > 0:
+        yarn = hit & (hits.ident % 8 <= 2)  # the package's side and its two end faces (``_shade_bobbin``'s order)
+        half = light[None, :] - d[yarn]
+        half /= np.linalg.norm(half, axis=1, keepdims=True)
+        sheen = np.clip(np.einsum("ij,ij->i", hits.normal[yarn], half), 0.0, None) ** scene.shininess
+        col[yarn] += scene.specular * sheen[:, None]
     return col
 
 
