@@ -1,4 +1,5 @@
-"""The straightness probe (``straightness.plane_bend_px``) on synthetic sides with a known shape.
+"""The straightness probes (``straightness.plane_bend_px``, ``every_plane_bend_px``) on synthetic sides with a known
+shape.
 
 A white package's left side, straight in the rectified image, drawn in a raw image of the project's rig with a
 grey wall beside it. Straight sides stay well under the shape rule's bend limit (``ShapeRules.max_bend_px``,
@@ -14,7 +15,13 @@ from app.core.vision.camera import Eye
 from app.core.vision.planes import Planes
 from app.core.vision.shape import ShapeRules
 from app.core.vision.solver import EdgeLine
-from app.core.vision.straightness import STRONGEST_ROWS, _strongest_per_row, line_in_raw, plane_bend_px
+from app.core.vision.straightness import (
+    STRONGEST_ROWS,
+    _strongest_per_row,
+    every_plane_bend_px,
+    line_in_raw,
+    plane_bend_px,
+)
 from app.simulation.synth import hbvcam_truth
 
 ROWS = np.arange(300, 700, dtype=np.int64)
@@ -56,29 +63,37 @@ def _side(board_px: int = 0, step_px: float = 0.0, hidden: bool = False) -> np.n
     return np.clip(image + rng.normal(0.0, 1.5, image.shape), 0, 255).astype(np.uint8)
 
 
-def _bend(image: np.ndarray, limit: float) -> float:
+def _strict(image: np.ndarray) -> float:
+    """The probe on grey (the side's aimed plane here)."""
     planes = Planes(image)
-    return plane_bend_px(planes, planes[0], ROWS, "left", _line(), _eye(), limit)
+    return plane_bend_px(planes, planes[0], ROWS, "left", _line(), _eye())
+
+
+def _every_plane(image: np.ndarray) -> float:
+    return every_plane_bend_px(Planes(image), ROWS, "left", _line(), _eye())
 
 
 def test_a_straight_side_bends_by_a_fraction_of_the_limit() -> None:
-    # Measured 0.07 px (the noise of 1.5 grey levels on a one-pixel ramp).
-    assert _bend(_side(), LIMIT) < 0.25 * LIMIT
+    # Measured 0.07 px on both (the noise of 1.5 grey levels on a one-pixel ramp).
+    image = _side()
+    assert _strict(image) < 0.25 * LIMIT and _every_plane(image) < 0.25 * LIMIT
 
 
-def test_a_board_as_bright_as_the_yarn_in_grey_touching_the_side_does_not_bend_it() -> None:
+def test_a_board_as_bright_as_the_yarn_in_grey_touching_the_side_does_not_bend_it_on_every_plane() -> None:
     image = _side(board_px=20)
-    # Grey alone (no limit: no other plane is probed) takes the board's far edge for the side on its rows.
-    assert _bend(image, float("inf")) > 5 * LIMIT
+    # Grey takes the board's far edge for the side on its rows (measured 20 px).
+    assert _strict(image) > 5 * LIMIT
     # The blue plane shows the silhouette's step on every row (measured 0.07 px, as the side without the board).
-    assert _bend(image, LIMIT) < 0.25 * LIMIT
+    assert _every_plane(image) < 0.25 * LIMIT
 
 
 @pytest.mark.parametrize("board_px", [0, 20])
 @pytest.mark.parametrize("step_px", [1.5, 3.0])
 def test_a_step_of_the_package_itself_bends_by_its_size_on_every_plane(board_px: int, step_px: float) -> None:
-    # Measured 1.53 and 3.01 px without the board, 2.95 px with it: a bend is the step's size to 0.1 px.
-    assert _bend(_side(board_px=board_px, step_px=step_px), LIMIT) == pytest.approx(step_px, abs=0.2)
+    # Measured 1.55 and 3.01 px without the board, 1.53 and 2.96 px with it: a bend is the step's size to 0.1 px.
+    image = _side(board_px=board_px, step_px=step_px)
+    assert _every_plane(image) == pytest.approx(step_px, abs=0.2)
+    assert _strict(image) > step_px - 0.2
 
 
 def test_a_side_made_of_each_row_s_strongest_edge_must_show_on_most_rows() -> None:

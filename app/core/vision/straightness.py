@@ -47,29 +47,24 @@ def probe_rows(package: Region) -> NDArray[np.int64] | None:
 
 
 def plane_bend_px(gray: Planes, plane: NDArray[np.float32], rows: NDArray[np.int64], side: str, line: EdgeLine,
-                  eye: Eye, limit: float = float("inf")) -> float:
+                  eye: Eye) -> float:
     """One side's bend on grey and on the plane it was aimed on where that is another (``edges``: where the
     wall differs from the yarn in hue, grey shows the yarn's texture more clearly than the silhouette, and
     a colour plane's 4:2:0 chroma can bend by a pixel where the wall's colour changes). A real step or
-    bulge shows on every plane that shows the side: the straighter counts.
-
-    Where both bend beyond ``limit``, the side is probed once more on every plane, taking on each row the
-    plane whose edge there is the strongest (``_strongest_per_row``): a coloured object touching the side
-    from behind (a yellow board beside a white package, as grey nearly as bright as the yarn) hides the
-    silhouette in grey on its rows, where the probe takes texture a pixel inside, while the blue plane shows
-    the silhouette strongly on those rows and weakly on the others (``bench.conditions`` seed 504: grey
-    1.35 px, green 1.60, this 0.31). Only beyond the limit, so that a straight side costs no more probes and
-    its bend is the same number. ``SideBends`` asks for it only for the shape rule's verdict on the sides
-    chosen, never while choosing them: a side made of each row's strongest edge is a looser test, and
-    among a side's alternatives it passed a line 2.4 px outside the one the strict probe keeps, which
-    then stood as the outermost straight one (foreign sample c005 in its box grown by 15 %: +1.58 mm
-    where the strict probe keeps +0.25 mm)."""
+    bulge shows on every plane that shows the side: the straighter counts."""
     guess = line_in_raw(line, rows, eye)
     planes = [gray[0]] + ([plane] if plane is not gray[0] else [])
-    bend = min(side_bend_px(p, rows, guess, side, line, eye) for p in planes)
-    if bend <= limit:
-        return bend
-    return min(bend, _strongest_per_row(gray, rows, guess, side, line, eye))
+    return min(side_bend_px(p, rows, guess, side, line, eye) for p in planes)
+
+
+def every_plane_bend_px(gray: Planes, rows: NDArray[np.int64], side: str, line: EdgeLine, eye: Eye) -> float:
+    """One side's bend with each row's strongest edge over every plane (``_strongest_per_row``), for a side that
+    bends on grey and on its aimed plane (``SideBends.bend``): a coloured object touching the side from behind
+    (a yellow board beside a white package, as grey nearly as bright as the yarn) hides the silhouette in grey
+    on its rows, where the probe takes texture a pixel inside, while the blue plane shows the silhouette
+    strongly on those rows and weakly on the others (``bench.conditions`` seed 504: grey 1.35 px, green 1.60,
+    this 0.31)."""
+    return _strongest_per_row(gray, rows, line_in_raw(line, rows, eye), side, line, eye)
 
 
 def _side_points(plane: NDArray[np.float32], rows: NDArray[np.int64], guess: FloatArray, side: str,
@@ -137,8 +132,18 @@ class SideBends:
         self._cache: dict[tuple[int, int, int, bool], float] = {}
 
     def bend(self, eye: int, side: int, alt: int, every_plane: bool = False) -> float:
-        """Side ``side`` (0 left) of eye ``eye`` (0 left) as its alternative ``alt`` (0: the located one);
-        ``every_plane``: where it bends beyond the limit, probed again on every plane (``plane_bend_px``)."""
+        """Side ``side`` (0 left) of eye ``eye`` (0 left) as its alternative ``alt`` (0: the located one).
+
+        ``every_plane``: where it bends beyond the limit, the straighter of that and ``every_plane_bend_px``.
+        Asked for the shape rule's verdict on the sides chosen, never while choosing them: a side made of each
+        row's strongest edge is a looser test, and among a side's alternatives it passed a line 2.4 px outside
+        the one the strict probe keeps, which then stood as the outermost straight one (foreign sample c005 in
+        its box grown by 15 %: +1.58 mm where the strict probe keeps +0.25 mm). Only beyond the limit, so that
+        a straight side costs no more probes and its bend is the same number."""
+        strict = self._probe(eye, side, alt, False)
+        return min(strict, self._probe(eye, side, alt, True)) if every_plane and strict > self._limit else strict
+
+    def _probe(self, eye: int, side: int, alt: int, every_plane: bool) -> float:
         key = (eye, side, alt, every_plane)
         if key not in self._cache:
             rows = probe_rows(self._packages[eye])
@@ -150,8 +155,9 @@ class SideBends:
                     line, plane = (sil.left, sil.right)[side], (sil.planes or (gray[0],) * 2)[side]
                 else:
                     line, plane = sil.alternatives[side][alt].line, sil.alternatives[side][alt].plane
-                self._cache[key] = plane_bend_px(gray, plane, rows, ("left", "right")[side], line, self._eyes[eye],
-                                                 self._limit if every_plane else float("inf"))
+                name, at = ("left", "right")[side], self._eyes[eye]
+                self._cache[key] = (every_plane_bend_px(gray, rows, name, line, at) if every_plane
+                                    else plane_bend_px(gray, plane, rows, name, line, at))
         return self._cache[key]
 
     def straight(self, eye: int, side: int, alt: int) -> bool:
