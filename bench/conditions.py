@@ -111,12 +111,11 @@ def draws(seeds: int, first: int) -> list[tuple[int, str, float, float]]:
 def run(seeds: int, first: int, only: list[str] | None = None) -> dict[str, Any]:
     cv2.setNumThreads(1)
     cal = hbvcam_truth()
+    chosen = {name: change for name, change in CONDITIONS.items() if only is None or name in only}
     rows: list[dict[str, Any]] = []
     for seed, kind, radius, distance in draws(seeds, first):
         base_scene, base_imaging = bench_scene(kind, radius, distance, seed)
-        for name, change in CONDITIONS.items():
-            if only is not None and name not in only:
-                continue
+        for name, change in chosen.items():
             scene, imaging = change(base_scene, base_imaging)
             roi = Roi(*bobbin_roi(scene.bobbins[0], cal))  # the changed scene's: a move changes the box
             render = render_stereo(cal, scene, imaging)
@@ -133,8 +132,7 @@ def run(seeds: int, first: int, only: list[str] | None = None) -> dict[str, Any]
             print(json.dumps(row), flush=True)
             rows.append(row)
     return {"date": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()}, {os.cpu_count()} cores",
-            "rows": rows, "summary": {name: summary([r for r in rows if r["condition"] == name])
-                                      for name in CONDITIONS if only is None or name in only}}
+            "rows": rows, "summary": {name: summary([r for r in rows if r["condition"] == name]) for name in chosen}}
 
 
 def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
