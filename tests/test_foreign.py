@@ -36,6 +36,7 @@ from tests.tolerances import (
     FOREIGN_MIN_MEDIAN_Z,
     FOREIGN_MIN_SOUND_PATROL,
     FOREIGN_MIN_SOUND_TIGHT,
+    FOREIGN_MIN_TRUSTED_TIGHT,
     FOREIGN_MIN_WITHIN_3_SIGMA,
     FOREIGN_SOUND_MEDIAN_MM,
     FOREIGN_SOUND_MM,
@@ -109,6 +110,22 @@ TIGHT, PATROL, WHOLE = (pytest.mark.xdist_group(f"foreign-{name}") for name in (
 @TIGHT
 def test_foreign_sample_tight_roi(tight: dict[str, Any]) -> None:
     _check(tight, FOREIGN_MIN_MEASURED_TIGHT, FOREIGN_MIN_SOUND_TIGHT)
+
+
+@TIGHT
+def test_foreign_sample_scores_count_the_measured_core(tight: dict[str, Any]) -> None:
+    """A side pair is a bobbin by its core tube on its axis. The localiser looks for the stub on a quarter-size
+    image and misses the sample's short tubes; the core the measurement then finds counts in the score, so most
+    readings are not flagged ``low_match_score``."""
+    from app.core.vision.errors import VisionError
+    from app.core.vocabulary import Flag
+
+    measured = {k: m for k, m in tight.items() if not isinstance(m, VisionError)}
+    trusted = [k for k, m in measured.items() if not {Flag.LOW_MATCH_SCORE, *UNSOUND} & set(m.flags)]
+    scores = {k: (round(m.match_score, 3), m.flags) for k, m in measured.items()}
+    assert len(trusted) >= FOREIGN_MIN_TRUSTED_TIGHT, scores
+    for k, m in measured.items():  # the score reported is the one the flag was decided by
+        assert (m.match_score < 0.8) == (Flag.LOW_MATCH_SCORE in m.flags), (k, m.match_score, m.flags)
 
 
 @TIGHT

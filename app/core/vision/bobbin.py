@@ -172,11 +172,10 @@ def _package(cand: Candidate, matches: list[Candidate], gray_l: Planes, gray_r: 
 
 
 def _package_flags(calib: StereoCalibration, pkg: _Package, shape: _ShapeResult, axis_fit: CircleFit,
-                   score: float, solver: str, options: MeasureOptions
-                   ) -> tuple[float, float, float, FloatArray, list[str]]:
+                   solver: str, options: MeasureOptions) -> tuple[float, float, float, FloatArray, list[str]]:
     """Stage 2: the package's radius and sigma (the cone's where the package is no cylinder), its axis's
     distance and mid-height point (left camera frame) and the package's flags: (radius, sigma, distance, centre,
-    flags)."""
+    flags). The template score's flag waits for the core tube (``measure_candidate``)."""
     fit = pkg.solved.fit
     radius, sigma = fit.radius_mm, pkg.solved.sigma_mm
     diff = fit.radius_left_mm - fit.radius_right_mm  # the two eyes' radii
@@ -195,8 +194,6 @@ def _package_flags(calib: StereoCalibration, pkg: _Package, shape: _ShapeResult,
     lo, hi = options.working_range_mm
     if not lo <= distance <= hi:
         flags.append(Flag.OUTSIDE_WORKING_RANGE)
-    if score < options.min_match_score:
-        flags.append(Flag.LOW_MATCH_SCORE)
     if shape.verdict.shape == Shape.UNKNOWN:
         flags.append(Flag.SHAPE_INCONSISTENT)
     if abs(diff) > max(LR_AGREE_SIGMA * pkg.solved.sigma_lr_mm, 0.3):
@@ -255,8 +252,8 @@ def measure_candidate(cand: Candidate, right_cands: list[Candidate], gray_l: Pla
     # A cone's silhouette planes do not share the cylinder fit's axis; the core tube shares the cone's.
     axis_fit = pkg.solved.fit if shape.verdict.shape == Shape.CYLINDER else replace(
         pkg.solved.fit, axis_point_mm=shape.cone.axis_point_mm, axis_dir=shape.cone.axis_dir)
-    radius, sigma, distance, centre, flags = _package_flags(calib, pkg, shape, axis_fit, cand.score, chosen.solver,
-                                                          options)
+    radius, sigma, distance, centre, flags = _package_flags(calib, pkg, shape, axis_fit, chosen.solver, options)
+    score = cand.score
     x, y, w, h = roi.as_list() if roi is not None else cand.package.bbox
 
     def reading(radius: float, sigma: float, core_radius: float | None, core_source: str | None
@@ -265,7 +262,7 @@ def measure_candidate(cand: Candidate, right_cands: list[Candidate], gray_l: Pla
         return BobbinMeasurement(
             radius_mm=float(radius), core_radius_mm=core_radius, core_source=core_source, margin_mm=margin,
             distance_mm=distance, center_mm=(float(centre[0]), float(centre[1]), float(centre[2])),
-            uncertainty_mm=sigma, roi=(x, y, w, h), match_score=cand.score, flags=sorted(flags),
+            uncertainty_mm=sigma, roi=(x, y, w, h), match_score=score, flags=sorted(flags),
             **shape.fields(radius, core_radius),
         )
 
@@ -275,6 +272,15 @@ def measure_candidate(cand: Candidate, right_cands: list[Candidate], gray_l: Pla
     core_radius, c_l, c_r = _core((gray_l, gray_r), (cand.package.bbox, other.package.bbox), calib, axis_fit,
                                   pkg.solved.fit.radius_mm, trace)
     core_source = None if core_radius is None else CoreSource.MEASURED
+    if core_source == CoreSource.MEASURED and cand.cored_score is not None:
+        # The bobbin's signature is its core tube on the package's axis. The side-pair localiser looks for the stub
+        # as a pair of its own on a quarter-size image, 80 px tall at least; a tube that stands out 20-40 mm shows
+        # 17-96 px at 500-800 mm (the foreign sample: 14 of its 15 readings had no stub found there and all 15 were
+        # flagged low_match_score, though 13 measured their core here). The core tube stage found it at full scale,
+        # one radius about the solved axis in both eyes: that is the evidence the score lacked.
+        score = cand.cored_score
+    if score < options.min_match_score:
+        flags.append(Flag.LOW_MATCH_SCORE)
     if core_radius is None:
         flags.append(Flag.CORE_NOT_VISIBLE)
         if options.core_radius_mm is not None:

@@ -211,6 +211,9 @@ class Candidate:
     package: Region
     score: float  # a cell: centroid-distance NCC with the template, in [-1, 1]; a side pair: Evidence.score
     outline_px: int | None = None  # how far the outline may be off the silhouette; None: a cell's (edges.SCAN_IN_PX)
+    # A side pair whose core stub the localiser did not see: the score it has with a core tube on its axis, which the
+    # measurement's core tube stage may find (``bobbin.measure_candidate``); None where ``score`` already counts one.
+    cored_score: float | None = None
 
     @property
     def bbox(self) -> tuple[int, int, int, int]:

@@ -335,7 +335,8 @@ def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px
         region = _mask_region(pair, maps.scale, offset, image.shape[:2])
         if roi is not None and _overlap_of(region.bbox, (roi.x, roi.y, roi.w, roi.h)) < 0.7:
             continue
-        found.append(Candidate(package=region, score=pair.evidence.score, outline_px=OUTLINE_PX))
+        cored = None if pair.evidence.core >= 1.0 else replace(pair.evidence, core=1.0).score
+        found.append(Candidate(package=region, score=pair.evidence.score, outline_px=OUTLINE_PX, cored_score=cored))
         pair_of[id(found[-1])] = pair
     if roi is None:
         found.sort(key=lambda c: -c.score)
