@@ -62,9 +62,10 @@ FOREIGN_MIN_MEASURED_WHOLE = 13
 FOREIGN_MIN_SOUND_PATROL = 14
 # Trusted readings (no low_match_score either) with the tight box: 1 of 15 while a side pair's score counted only
 # the stubs the localiser saw on its quarter-size image (80 px tall at least; the sample's tubes stand out 17-96
-# px); 9 of 15 since the core tube the measurement finds counts (bobbin.measure_candidate, 2026-12-25). Pinned at
-# the count, so that the flag falling back to every reading fails.
-FOREIGN_MIN_TRUSTED_TIGHT = 9
+# px); 9 of 15 since the core tube the measurement finds counts (bobbin.measure_candidate, 2026-12-25), 10 with the
+# outline's evidence counted on its own rows (side_pairs._outline_evidence). Pinned at the count, so that the flag
+# falling back to every reading fails.
+FOREIGN_MIN_TRUSTED_TIGHT = 10
 # |error| <= 3 sigma, of the readings: measured 13 of 13 (tight) and 11 of 11 (patrol; 14 of 14 and 12 of 12 at
 # stop 25) since the located sides' bias enters the sigma (edges.located_bias_px; 12 of 13 and 10 of 11 before:
 # c015 at 5.2 sigma). Pinned at 0.95, so that one reading out fails either mode.

@@ -253,7 +253,7 @@ def measure_candidate(cand: Candidate, right_cands: list[Candidate], gray_l: Pla
     axis_fit = pkg.solved.fit if shape.verdict.shape == Shape.CYLINDER else replace(
         pkg.solved.fit, axis_point_mm=shape.cone.axis_point_mm, axis_dir=shape.cone.axis_dir)
     radius, sigma, distance, centre, flags = _package_flags(calib, pkg, shape, axis_fit, chosen.solver, options)
-    score = cand.score
+    score = cand.score if cand.outline_score is None else cand.outline_score
     x, y, w, h = roi.as_list() if roi is not None else cand.package.bbox
 
     def reading(radius: float, sigma: float, core_radius: float | None, core_source: str | None
@@ -277,7 +277,8 @@ def measure_candidate(cand: Candidate, right_cands: list[Candidate], gray_l: Pla
         # as a pair of its own on a quarter-size image, 80 px tall at least; a tube that stands out 20-40 mm shows
         # 17-96 px at 500-800 mm (the foreign sample: 14 of its 15 readings had no stub found there and all 15 were
         # flagged low_match_score, though 13 measured their core here). The core tube stage found it at full scale,
-        # one radius about the solved axis in both eyes: that is the evidence the score lacked.
+        # one radius about the solved axis in both eyes: that is the evidence the score lacked. (``outline_score``: the
+        # outline's score as the localiser handed it over, on its own rows, ``side_pairs._outline_evidence``.)
         score = cand.cored_score
     if score < options.min_match_score:
         flags.append(Flag.LOW_MATCH_SCORE)

@@ -211,8 +211,10 @@ class Candidate:
     package: Region
     score: float  # a cell: centroid-distance NCC with the template, in [-1, 1]; a side pair: Evidence.score
     outline_px: int | None = None  # how far the outline may be off the silhouette; None: a cell's (edges.SCAN_IN_PX)
-    # A side pair whose core stub the localiser did not see: the score it has with a core tube on its axis, which the
-    # measurement's core tube stage may find (``bobbin.measure_candidate``); None where ``score`` already counts one.
+    # A side pair: the score of the outline handed over (``side_pairs._outline_evidence``: its sides on its own rows,
+    # its ends), which the reading reports; and where the localiser saw no core stub, the same with a core tube on its
+    # axis, which the measurement's core tube stage may find (``bobbin.measure_candidate``). None: ``score`` is it.
+    outline_score: float | None = None
     cored_score: float | None = None
 
     @property

@@ -335,8 +335,8 @@ def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px
         region = _mask_region(pair, maps.scale, offset, image.shape[:2])
         if roi is not None and _overlap_of(region.bbox, (roi.x, roi.y, roi.w, roi.h)) < 0.7:
             continue
-        cored = None if pair.evidence.core >= 1.0 else replace(pair.evidence, core=1.0).score
-        found.append(Candidate(package=region, score=pair.evidence.score, outline_px=OUTLINE_PX, cored_score=cored))
+        found.append(Candidate(package=region, score=pair.evidence.score, outline_px=OUTLINE_PX,
+                               **_reported(pair.evidence)))
         pair_of[id(found[-1])] = pair
     if roi is None:
         found.sort(key=lambda c: -c.score)
@@ -355,8 +355,46 @@ def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px
     trimmed = []
     for cand in kept:
         pair = _trimmed(pair_of[id(cand)], maps)
-        trimmed.append(replace(cand, package=_mask_region(pair, maps.scale, offset, image.shape[:2])))
+        trimmed.append(replace(cand, package=_mask_region(pair, maps.scale, offset, image.shape[:2]),
+                               **_reported(_outline_evidence(pair, maps))))
     return trimmed
+
+
+def _reported(evidence: Evidence) -> dict[str, float | None]:
+    """``Candidate``'s reported scores for an outline with this evidence: as it is, and with a core tube on its axis
+    where it has none."""
+    return {"outline_score": evidence.score,
+            "cored_score": None if evidence.core >= 1.0 else replace(evidence, core=1.0).score}
+
+
+def _outline_evidence(pair: _Pair, maps: SideMaps) -> Evidence:
+    """The evidence of the outline handed over, on its own rows. ``Side.support`` counts a side's whole length, and a
+    side may run on past its package along a collinear edge of the wall, the core or a shadow (on the foreign sample,
+    in boxes grown by 15 %, pairs 1.2-1.5x the package's height, trimmed by ``_trimmed`` to it): here each side's
+    support is counted on the pair's rows, as ``sides.find_sides`` counts it (a step point within a pixel of the
+    line), and the end faces are looked for at the pair's ends. Coverage and core are the pair's."""
+    rows = np.arange(pair.y0, pair.y1 + 1)
+    top, bottom = np.array([pair.y0]), np.array([pair.y1])
+    ends = max(float(_end_closures(maps, pair.left.x_at(top.astype(float)), pair.right.x_at(top.astype(float)),
+                                   top)[0]),
+               float(_end_closures(maps, pair.left.x_at(bottom.astype(float)),
+                                   pair.right.x_at(bottom.astype(float)), bottom)[0]))
+    sides = 0.5 * (_support_on(maps.across, pair.left, rows) + _support_on(maps.across, pair.right, rows))
+    return replace(pair.evidence, sides=sides, ends=ends)
+
+
+def _support_on(ratio: NDArray[np.float32], side: Side, rows: NDArray[np.int64]) -> float:
+    """The share of ``rows`` (those whose line point lies in the map) that hold a step point on ``side``'s line: a
+    ratio of at least ``TEXTURE_FACTOR`` within a pixel of it (``find_sides``' ``wide`` map)."""
+    h, w = ratio.shape
+    rows = rows[(rows >= 0) & (rows < h)]
+    x = np.rint(side.x_at(rows.astype(float))).astype(np.int64)
+    inside = (x >= 0) & (x < w)
+    rows, x = rows[inside], x[inside]
+    if len(rows) == 0:
+        return 0.0
+    near = np.max([ratio[rows, np.clip(x + d, 0, w - 1)] for d in (-1, 0, 1)], axis=0)
+    return float(np.mean(near >= TEXTURE_FACTOR))
 
 
 TRIM_REACH = 0.4  # an end is looked for this fraction of the pair's rows in from each of its ends
