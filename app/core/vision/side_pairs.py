@@ -335,8 +335,9 @@ def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px
         region = _mask_region(pair, maps.scale, offset, image.shape[:2])
         if roi is not None and _overlap_of(region.bbox, (roi.x, roi.y, roi.w, roi.h)) < 0.7:
             continue
-        found.append(Candidate(package=region, score=pair.evidence.score, outline_px=OUTLINE_PX,
-                               **_reported(pair.evidence)))
+        outline, cored = _reported(pair.evidence)
+        found.append(Candidate(package=region, score=pair.evidence.score, outline_px=OUTLINE_PX, outline_score=outline,
+                               cored_score=cored))
         pair_of[id(found[-1])] = pair
     if roi is None:
         found.sort(key=lambda c: -c.score)
@@ -355,16 +356,16 @@ def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px
     trimmed = []
     for cand in kept:
         pair = _trimmed(pair_of[id(cand)], maps)
+        outline, cored = _reported(_outline_evidence(pair, maps))
         trimmed.append(replace(cand, package=_mask_region(pair, maps.scale, offset, image.shape[:2]),
-                               **_reported(_outline_evidence(pair, maps))))
+                               outline_score=outline, cored_score=cored))
     return trimmed
 
 
-def _reported(evidence: Evidence) -> dict[str, float | None]:
-    """``Candidate``'s reported scores for an outline with this evidence: as it is, and with a core tube on its axis
-    where it has none."""
-    return {"outline_score": evidence.score,
-            "cored_score": None if evidence.core >= 1.0 else replace(evidence, core=1.0).score}
+def _reported(evidence: Evidence) -> tuple[float, float | None]:
+    """``Candidate``'s reported scores for an outline with this evidence (``outline_score``, ``cored_score``): as it
+    is, and with a core tube on its axis where it has none."""
+    return evidence.score, None if evidence.core >= 1.0 else replace(evidence, core=1.0).score
 
 
 def _outline_evidence(pair: _Pair, maps: SideMaps) -> Evidence:
