@@ -141,7 +141,7 @@ def test_a_pair_s_reported_evidence_counts_its_sides_on_its_own_rows() -> None:
     """A side that runs on past its package (along the core or the wall) holds steps on the package's rows only; the
     outline handed over is scored on its own rows, where the side search's ``Side.support`` counts the whole run."""
     from app.core.vision.kernels import end_tables
-    from app.core.vision.side_pairs import Evidence, SideMaps, _outline_evidence, _Pair, _support_on
+    from app.core.vision.side_pairs import Evidence, SideMaps, _outline_evidence, _Pair, _SideArrays, _supports
     from app.core.vision.sides import TEXTURE_FACTOR, Side
 
     across = np.zeros((100, 300), np.float32)
@@ -149,10 +149,10 @@ def test_a_pair_s_reported_evidence_counts_its_sides_on_its_own_rows() -> None:
     along = np.zeros_like(across)
     maps = SideMaps(0.25, across, along, end_tables(along, TEXTURE_FACTOR))
     left, right = Side(0.0, 100.0, 10, 90, 51 / 81), Side(0.0, 200.0, 10, 90, 51 / 81)
-    assert _support_on(across, left, np.arange(25, 76)) == 1.0
-    assert _support_on(across, right, np.arange(25, 76)) == 1.0  # within a pixel of the line
-    assert _support_on(across, left, np.arange(10, 91)) == pytest.approx(51 / 81)
+    both = _SideArrays.of([left, right, left])
+    support = _supports(across, both, np.array([25, 25, 10]), np.array([75, 75, 90]))
+    assert support.tolist() == pytest.approx([1.0, 1.0, 51 / 81])  # the right one within a pixel of its line
     pair = _Pair(left, right, 25, 75, Evidence(51 / 81, 0.9, 0.0, 0.0))
-    evidence = _outline_evidence(pair, maps)
+    (evidence,) = _outline_evidence([pair], [pair], maps)
     assert evidence.sides == 1.0 and evidence.ends == 0.0 and (evidence.coverage, evidence.core) == (0.9, 0.0)
     assert evidence.score > pair.evidence.score

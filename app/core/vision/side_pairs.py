@@ -353,10 +353,11 @@ def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px
     kept = [found[k] for k in _distinct([c.bbox for c in found], nested=roi is not None)]
     # A side may run on past its package's end along a collinear edge of the wall or the core; the
     # package ends where an end face closes the pair best.
+    found_pairs = [pair_of[id(cand)] for cand in kept]
+    pairs = [_trimmed(pair, maps) for pair in found_pairs]
     trimmed = []
-    for cand in kept:
-        pair = _trimmed(pair_of[id(cand)], maps)
-        outline, cored = _reported(_outline_evidence(pair, maps))
+    for cand, pair, evidence in zip(kept, pairs, _outline_evidence(pairs, found_pairs, maps), strict=True):
+        outline, cored = _reported(evidence)
         trimmed.append(replace(cand, package=_mask_region(pair, maps.scale, offset, image.shape[:2]),
                                outline_score=outline, cored_score=cored))
     return trimmed
@@ -368,34 +369,50 @@ def _reported(evidence: Evidence) -> tuple[float, float | None]:
     return evidence.score, None if evidence.core >= 1.0 else replace(evidence, core=1.0).score
 
 
-def _outline_evidence(pair: _Pair, maps: SideMaps) -> Evidence:
-    """The evidence of the outline handed over, on its own rows. ``Side.support`` counts a side's whole length, and a
-    side may run on past its package along a collinear edge of the wall, the core or a shadow (on the foreign sample,
-    in boxes grown by 15 %, pairs 1.2-1.5x the package's height, trimmed by ``_trimmed`` to it): here each side's
-    support is counted on the pair's rows, as ``sides.find_sides`` counts it (a step point within a pixel of the
-    line), and the end faces are looked for at the pair's ends. Coverage and core are the pair's."""
-    rows = np.arange(pair.y0, pair.y1 + 1)
-    top, bottom = np.array([pair.y0]), np.array([pair.y1])
-    ends = max(float(_end_closures(maps, pair.left.x_at(top.astype(float)), pair.right.x_at(top.astype(float)),
-                                   top)[0]),
-               float(_end_closures(maps, pair.left.x_at(bottom.astype(float)),
-                                   pair.right.x_at(bottom.astype(float)), bottom)[0]))
-    sides = 0.5 * (_support_on(maps.across, pair.left, rows) + _support_on(maps.across, pair.right, rows))
-    return replace(pair.evidence, sides=sides, ends=ends)
+def _outline_evidence(pairs: list[_Pair], found: list[_Pair], maps: SideMaps) -> list[Evidence]:
+    """The evidence of each outline handed over (``pairs``, trimmed from ``found``), on its own rows.
+
+    ``Side.support`` counts a side's whole length, and a side may run on past its package along a collinear edge of
+    the wall, the core or a shadow (on the foreign sample, in boxes grown by 15 %, pairs 1.2-1.5x the package's
+    height, trimmed by ``_trimmed`` to it): here each side's support is counted on the pair's rows, as
+    ``sides.find_sides`` counts it (a step point within a pixel of the line), and the end faces are looked for at the
+    pair's ends (as ``_paired`` found them where the pair was not trimmed: all trimmed pairs in one call). Coverage
+    and core are the pair's."""
+    ends = [p.evidence.ends for p in pairs]
+    moved = [k for k, (p, f) in enumerate(zip(pairs, found, strict=True)) if (p.y0, p.y1) != (f.y0, f.y1)]
+    if moved:
+        left, right = _SideArrays.of([pairs[k].left for k in moved]), _SideArrays.of([pairs[k].right for k in moved])
+        every = np.arange(len(moved))
+        at = [np.array([getattr(pairs[k], end) for k in moved], np.int64) for end in ("y0", "y1")]
+        closure = np.maximum(*(_end_closures(maps, left.x_at(every, y.astype(float)),
+                                             right.x_at(every, y.astype(float)), y) for y in at))
+        for n, k in enumerate(moved):
+            ends[k] = float(closure[n])
+    y0 = np.array([p.y0 for p in pairs], np.int64)
+    y1 = np.array([p.y1 for p in pairs], np.int64)
+    support = [_supports(maps.across, _SideArrays.of([getattr(p, side) for p in pairs]), y0, y1)
+               for side in ("left", "right")]
+    return [replace(pair.evidence, sides=0.5 * float(support[0][k] + support[1][k]), ends=ends[k])
+            for k, pair in enumerate(pairs)]
 
 
-def _support_on(ratio: NDArray[np.float32], side: Side, rows: NDArray[np.int64]) -> float:
-    """The share of ``rows`` (those whose line point lies in the map) that hold a step point on ``side``'s line: a
-    ratio of at least ``TEXTURE_FACTOR`` within a pixel of it (``find_sides``' ``wide`` map)."""
+def _supports(ratio: NDArray[np.float32], sides: _SideArrays, y0: NDArray[np.int64], y1: NDArray[np.int64]
+              ) -> FloatArray:
+    """Per side ``k``: the share of its rows ``y0[k] .. y1[k]`` (those whose line point lies in the map) that hold a
+    step point on its line, a ratio of at least ``TEXTURE_FACTOR`` within a pixel of it (``find_sides``' ``wide``
+    map). Every side in one gather: a whole image keeps about a hundred pairs."""
+    if len(y0) == 0:
+        return np.zeros(0)
     h, w = ratio.shape
-    rows = rows[(rows >= 0) & (rows < h)]
-    x = np.rint(side.x_at(rows.astype(float))).astype(np.int64)
-    inside = (x >= 0) & (x < w)
-    rows, x = rows[inside], x[inside]
-    if len(rows) == 0:
-        return 0.0
-    near = np.max([ratio[rows, np.clip(x + d, 0, w - 1)] for d in (-1, 0, 1)], axis=0)
-    return float(np.mean(near >= TEXTURE_FACTOR))
+    counts = np.maximum(y1 - y0 + 1, 0)
+    k = np.repeat(np.arange(len(y0)), counts)
+    rows = np.repeat(y0, counts) + (np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts))
+    x = np.rint(sides.x_at(k, rows.astype(float))).astype(np.int64)
+    inside = (rows >= 0) & (rows < h) & (x >= 0) & (x < w)
+    k, rows, x = k[inside], rows[inside], x[inside]
+    near = np.max([ratio[rows, np.clip(x + d, 0, w - 1)] for d in (-1, 0, 1)], axis=0) >= TEXTURE_FACTOR
+    total = np.bincount(k, minlength=len(y0))
+    return np.asarray(np.bincount(k, weights=near, minlength=len(y0)) / np.maximum(total, 1), np.float64)
 
 
 TRIM_REACH = 0.4  # an end is looked for this fraction of the pair's rows in from each of its ends
