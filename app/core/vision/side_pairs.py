@@ -335,9 +335,7 @@ def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px
         region = _mask_region(pair, maps.scale, offset, image.shape[:2])
         if roi is not None and _overlap_of(region.bbox, (roi.x, roi.y, roi.w, roi.h)) < 0.7:
             continue
-        outline, cored = _reported(pair.evidence)
-        found.append(Candidate(package=region, score=pair.evidence.score, outline_px=OUTLINE_PX, outline_score=outline,
-                               cored_score=cored))
+        found.append(Candidate(package=region, score=pair.evidence.score, outline_px=OUTLINE_PX))
         pair_of[id(found[-1])] = pair
     if roi is None:
         found.sort(key=lambda c: -c.score)
@@ -346,7 +344,7 @@ def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px
     # One candidate per object: a pair that lies mostly inside a better one is a part of it (a texture
     # line paired with a silhouette, a side cut short).
     if not distinct:
-        return found
+        return found  # the right eye's search (``span``): its outlines' scores are never reported
     # Inside an ROI, which holds one bobbin, the pairs nested in a better one stay: where the best pairs one
     # of the package's sides with a neighbour's or a post's, the package is a pair inside it (issue 10: this
     # took the boxes grown by 15 % from 6 to 10 frames of 16 measured); only near-duplicates go.
