@@ -153,6 +153,6 @@ def test_a_pair_s_reported_evidence_counts_its_sides_on_its_own_rows() -> None:
     support = _supports(across, both, np.array([25, 25, 10]), np.array([75, 75, 90]))
     assert support.tolist() == pytest.approx([1.0, 1.0, 51 / 81])  # the right one within a pixel of its line
     pair = _Pair(left, right, 25, 75, Evidence(51 / 81, 0.9, 0.0, 0.0))
-    (evidence,) = _outline_evidence([pair], [pair], maps)
+    (evidence,) = _outline_evidence([pair], maps)
     assert evidence.sides == 1.0 and evidence.ends == 0.0 and (evidence.coverage, evidence.core) == (0.9, 0.0)
     assert evidence.score > pair.evidence.score

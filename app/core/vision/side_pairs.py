@@ -351,10 +351,9 @@ def locate_pairs(image: NDArray[np.uint8], roi: Roi | None = None, min_height_px
     kept = [found[k] for k in _distinct([c.bbox for c in found], nested=roi is not None)]
     # A side may run on past its package's end along a collinear edge of the wall or the core; the
     # package ends where an end face closes the pair best.
-    found_pairs = [pair_of[id(cand)] for cand in kept]
-    pairs = [_trimmed(pair, maps) for pair in found_pairs]
+    pairs = [_trimmed(pair_of[id(cand)], maps) for cand in kept]
     trimmed = []
-    for cand, pair, evidence in zip(kept, pairs, _outline_evidence(pairs, found_pairs, maps), strict=True):
+    for cand, pair, evidence in zip(kept, pairs, _outline_evidence(pairs, maps), strict=True):
         outline, cored = _reported(evidence)
         trimmed.append(replace(cand, package=_mask_region(pair, maps.scale, offset, image.shape[:2]),
                                outline_score=outline, cored_score=cored))
@@ -367,31 +366,19 @@ def _reported(evidence: Evidence) -> tuple[float, float | None]:
     return evidence.score, None if evidence.core >= 1.0 else replace(evidence, core=1.0).score
 
 
-def _outline_evidence(pairs: list[_Pair], found: list[_Pair], maps: SideMaps) -> list[Evidence]:
-    """The evidence of each outline handed over (``pairs``, trimmed from ``found``), on its own rows.
+def _outline_evidence(pairs: list[_Pair], maps: SideMaps) -> list[Evidence]:
+    """The evidence of each outline handed over (``pairs``, trimmed), on its own rows.
 
     ``Side.support`` counts a side's whole length, and a side may run on past its package along a collinear edge of
     the wall, the core or a shadow (on the foreign sample, in boxes grown by 15 %, pairs 1.2-1.5x the package's
     height, trimmed by ``_trimmed`` to it): here each side's support is counted on the pair's rows, as
-    ``sides.find_sides`` counts it (a step point within a pixel of the line), and the end faces are looked for at the
-    pair's ends (as ``_paired`` found them where the pair was not trimmed: all trimmed pairs in one call). Coverage
-    and core are the pair's."""
-    ends = [p.evidence.ends for p in pairs]
-    moved = [k for k, (p, f) in enumerate(zip(pairs, found, strict=True)) if (p.y0, p.y1) != (f.y0, f.y1)]
-    if moved:
-        left, right = _SideArrays.of([pairs[k].left for k in moved]), _SideArrays.of([pairs[k].right for k in moved])
-        every = np.arange(len(moved))
-        at = [np.array([getattr(pairs[k], end) for k in moved], np.int64) for end in ("y0", "y1")]
-        closure = np.maximum(*(_end_closures(maps, left.x_at(every, y.astype(float)),
-                                             right.x_at(every, y.astype(float)), y) for y in at))
-        for n, k in enumerate(moved):
-            ends[k] = float(closure[n])
+    ``sides.find_sides`` counts it (a step point within a pixel of the line). The end faces are the pair's own
+    (``_trimmed`` gives a trimmed pair the closure at its new ends); coverage and core are the pair's."""
     y0 = np.array([p.y0 for p in pairs], np.int64)
     y1 = np.array([p.y1 for p in pairs], np.int64)
     support = [_supports(maps.across, _SideArrays.of([getattr(p, side) for p in pairs]), y0, y1)
                for side in ("left", "right")]
-    return [replace(pair.evidence, sides=0.5 * float(support[0][k] + support[1][k]), ends=ends[k])
-            for k, pair in enumerate(pairs)]
+    return [replace(pair.evidence, sides=0.5 * float(support[0][k] + support[1][k])) for k, pair in enumerate(pairs)]
 
 
 def _supports(ratio: NDArray[np.float32], sides: _SideArrays, y0: NDArray[np.int64], y1: NDArray[np.int64]
@@ -418,19 +405,24 @@ TRIM_GAIN = 0.15  # ... and moved only where it closes the pair this much better
 
 
 def _trimmed(pair: _Pair, maps: SideMaps) -> _Pair:
-    """The pair with its first and last rows moved in to where an end face closes it best."""
+    """The pair with its first and last rows moved in to where an end face closes it best, its ``ends`` evidence
+    the closure at its new ends."""
     n = pair.y1 - pair.y0 + 1
     reach = int(TRIM_REACH * n)
 
-    def best_end(rows: NDArray[np.int64], at: int) -> int:
-        """The row of ``rows`` (from the side's end inwards) where an end face closes the pair best, or ``at``."""
+    def best_end(rows: NDArray[np.int64]) -> tuple[int, float]:
+        """The row of ``rows`` (from the side's end inwards) where an end face closes the pair best, or the side's
+        end ``rows[0]``; and the closure there."""
         ys = rows.astype(float)
         closure = _end_closures(maps, pair.left.x_at(ys), pair.right.x_at(ys), rows)
-        return int(rows[np.argmax(closure)]) if closure.max() >= closure[0] + TRIM_GAIN else at
+        best = int(np.argmax(closure)) if closure.max() >= closure[0] + TRIM_GAIN else 0
+        return int(rows[best]), float(closure[best])
 
-    y0 = best_end(np.arange(pair.y0, pair.y0 + reach + 1), pair.y0)
-    y1 = best_end(np.arange(pair.y1, pair.y1 - reach - 1, -1), pair.y1)
-    return pair if (y0, y1) == (pair.y0, pair.y1) or y1 - y0 < 0.5 * n else replace(pair, y0=y0, y1=y1)
+    (y0, top), (y1, bottom) = (best_end(np.arange(pair.y0, pair.y0 + reach + 1)),
+                               best_end(np.arange(pair.y1, pair.y1 - reach - 1, -1)))
+    if (y0, y1) == (pair.y0, pair.y1) or y1 - y0 < 0.5 * n:
+        return pair
+    return replace(pair, y0=y0, y1=y1, evidence=replace(pair.evidence, ends=max(top, bottom)))
 
 
 def _distinct(boxes: list[tuple[int, int, int, int]], nested: bool) -> list[int]:
